@@ -1,0 +1,37 @@
+"""Repeated runs of one test (the paper repeats it five times): mean, sd and a 95 % interval."""
+from __future__ import annotations
+
+import numpy as np
+from scipy import stats
+
+from .result import FitResult, plain
+
+
+def aggregate(results: list[FitResult], mass_kg: float | None = None, mass_sd_kg: float = 0.0) -> dict:
+    """Across-run statistics per parameter.
+
+    The interval is mean ± t(0.975, n−1)·sd/√n (Student). For k and c a mass uncertainty is shared
+    by every run, so it does not average away: its part, value·σm/m, is added in quadrature.
+    With one run the interval falls back to that run's own ±1.96 stderr.
+    """
+    names = [n for n in results[0].params if all(n in r.params for r in results)]
+    n = len(results)
+    out = {}
+    for name in names:
+        v = np.array([r.params[name].value for r in results])
+        mean = float(v.mean())
+        if n > 1:
+            sd = float(v.std(ddof=1))
+            half = float(stats.t.ppf(0.975, n - 1) * sd / np.sqrt(n))
+            se = sd / np.sqrt(n)
+        else:
+            sd = float("nan")
+            se = float(results[0].params[name].stderr)
+            half = 1.96 * se
+        if name in ("k", "c") and mass_kg and mass_sd_kg and n > 1:
+            sys_ = abs(mean) * mass_sd_kg / mass_kg
+            half = float(np.hypot(half, 1.96 * sys_))
+            se = float(np.hypot(se, sys_))
+        out[name] = {"value": mean, "stderr": se, "sd": sd, "ci95": [mean - half, mean + half],
+                     "n": n, "unit": results[0].params[name].unit}
+    return plain(out)

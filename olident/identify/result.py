@@ -1,0 +1,103 @@
+"""Result types of the identification, with JSON-safe plain-data views (``to_dict``)."""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+UNITS = {"omega_n": "rad/s", "omega_d": "rad/s", "f_n": "Hz", "zeta": "1", "alpha": "1/s",
+         "k": "N/m", "c": "N*s/m", "omega_n_2": "rad/s", "f_n_2": "Hz", "zeta_2": "1",
+         "K1": "1/s", "K2": "1/s^2"}
+
+
+def _num(x):
+    """JSON-safe float: NaN and infinities become None."""
+    if x is None:
+        return None
+    x = float(x)
+    return x if math.isfinite(x) else None
+
+
+def plain(obj):
+    """Recursively turn numpy scalars/arrays and tuples into JSON-safe Python values."""
+    if isinstance(obj, dict):
+        return {k: plain(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [plain(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return [plain(v) for v in obj.tolist()]
+    if isinstance(obj, (bool, np.bool_)):
+        return bool(obj)
+    if isinstance(obj, (int, np.integer)):
+        return int(obj)
+    if isinstance(obj, (float, np.floating)):
+        return _num(obj)
+    return obj
+
+
+@dataclass(frozen=True)
+class Param:
+    value: float
+    stderr: float
+    unit: str
+
+    def to_dict(self) -> dict:
+        return {"value": _num(self.value), "stderr": _num(self.stderr), "unit": self.unit}
+
+
+@dataclass(frozen=True)
+class Window:
+    start_s: float
+    end_s: float
+    release_s: float
+    transient_s: float
+    automatic: bool
+
+    def to_dict(self) -> dict:
+        return plain(self.__dict__)
+
+
+@dataclass(frozen=True)
+class FitResult:
+    """One identified free decay. Times are on the input's own time axis (s)."""
+    method: str
+    params: dict[str, Param]
+    crlb: dict[str, float]
+    window: Window
+    snr_db: float
+    noise_sd: float
+    unit: str
+    n_samples: int
+    warnings: tuple[str, ...]
+    amplitude_dependence: dict | None = None
+    start_sweep: dict | None = None
+    second_mode: dict | None = None
+    stiffness: dict | None = None
+    extra: dict = field(default_factory=dict)
+    # for plots; not serialised
+    t: np.ndarray = field(default=None, repr=False, compare=False)
+    y: np.ndarray = field(default=None, repr=False, compare=False)
+    fitted: np.ndarray = field(default=None, repr=False, compare=False)
+    theta: np.ndarray = field(default=None, repr=False, compare=False)
+
+    def value(self, name: str) -> float:
+        return self.params[name].value
+
+    def to_dict(self) -> dict:
+        return {
+            "method": self.method,
+            "window": self.window.to_dict(),
+            "n_samples": self.n_samples,
+            "snr_db": _num(self.snr_db),
+            "noise_sd": _num(self.noise_sd),
+            "unit": self.unit,
+            "params": {k: p.to_dict() for k, p in self.params.items()},
+            "crlb": plain(self.crlb),
+            "amplitude_dependence": plain(self.amplitude_dependence),
+            "start_sweep": plain(self.start_sweep),
+            "second_mode": plain(self.second_mode),
+            "stiffness": plain(self.stiffness),
+            **({"method_details": plain(self.extra)} if self.extra else {}),
+            "warnings": list(self.warnings),
+        }

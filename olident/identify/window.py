@@ -1,0 +1,84 @@
+"""Where the free decay is: release instant, end of the release transient, clipped samples.
+
+The release is found from the energy of the oscillation, not from the largest sample step: the
+record is band-passed around its dominant line, its Hilbert envelope smoothed over one period,
+and the release put where that envelope rises through half-way between its floor and its peak.
+That stays put at low SNR, where single-sample differences are dominated by noise.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import signal as sps
+from scipy.ndimage import uniform_filter1d
+
+from . import spectral
+
+
+@dataclass(frozen=True)
+class Onset:
+    release_s: float       # where the free decay begins
+    start_s: float         # first sample worth fitting: after the release transient
+    f_hz: float            # dominant frequency of the record
+    transient_s: float     # length of the release transient that was skipped
+
+
+def dominant_line(t: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray, float, float]:
+    tu, yu, dt = spectral.uniform(t, y)
+    f0 = spectral.dominant_frequency(spectral.remove_step(yu), dt)
+    return tu, yu, dt, f0
+
+
+def find_onset(t: np.ndarray, y: np.ndarray) -> Onset:
+    """Release instant and fit start of a free-decay record (times in the record's seconds)."""
+    tu, yu, dt, f0 = dominant_line(t, y)
+    if not np.isfinite(f0) or f0 <= 0:
+        return Onset(float(t[0]), float(t[0]), float("nan"), 0.0)
+    period = 1.0 / f0
+    nyq = 0.5 / dt
+    lo, hi = f0 / 1.6, min(f0 * 1.6, 0.95 * nyq)
+    sos = sps.butter(2, [lo, hi], btype="bandpass", fs=1.0 / dt, output="sos")
+    band = sps.sosfiltfilt(sos, yu - np.median(yu))
+    per = max(1, int(round(period / dt)))
+    env = uniform_filter1d(np.abs(sps.hilbert(band)), per, mode="nearest")
+    ipk = int(np.argmax(env))
+    floor = float(np.percentile(env, 10))
+    half = floor + 0.5 * (env[ipk] - floor)
+    below = np.flatnonzero(env[:ipk] < half)
+    release = float(tu[below[-1] + 1]) if below.size else float(tu[0])
+
+    # Transient: high-frequency content (above 2·f0) after the release, e.g. the shock of the
+    # weight coming off. Skip until its envelope is back to its own floor, at least half a period.
+    transient = 0.5 * period
+    if 2.5 * f0 < 0.9 * nyq:
+        sos_hp = sps.butter(2, 2.5 * f0, btype="highpass", fs=1.0 / dt, output="sos")
+        hp = np.abs(sps.sosfiltfilt(sos_hp, yu))
+        hpe = uniform_filter1d(hp, max(1, per // 2), mode="nearest")
+        hfloor = 3.0 * np.median(hpe)
+        after = np.flatnonzero((tu > release) & (hpe > hfloor))
+        if after.size:
+            # last contiguous stretch of elevated HF energy that starts near the release
+            runs = np.split(after, np.flatnonzero(np.diff(after) > 1) + 1)
+            first = runs[0]
+            if tu[first[0]] - release < period:
+                transient = max(transient, float(tu[first[-1]] - release))
+    transient = min(transient, 5.0 * period)
+    start = max(release + transient, float(tu[ipk]) if ipk > 0 else release)
+    start = float(t[np.searchsorted(t, start)]) if start <= t[-1] else float(t[-1])
+    return Onset(release, start, float(f0), transient)
+
+
+def clipped_mask(y: np.ndarray) -> np.ndarray:
+    """Samples sitting on the record's own rails (saturated sensor or ADC).
+
+    A rail is the extreme value repeated in runs: at least 3 samples equal to the maximum (or the
+    minimum), two of them consecutive. A smooth decay touches its extreme once.
+    """
+    mask = np.zeros(y.size, bool)
+    span = float(np.ptp(y)) or 1.0
+    for extreme in (y.max(), y.min()):
+        at = np.abs(y - extreme) <= 1e-9 * span
+        if at.sum() >= 3 and np.any(at[1:] & at[:-1]):
+            mask |= at
+    return mask

@@ -1,0 +1,51 @@
+"""Figures of an identification: the decay with its fit, the residuals, the envelope."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")  # files only; never needs a display
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from .identify import FitResult  # noqa: E402
+
+
+def plot_fit(result: FitResult, title: str, out: Path) -> Path:
+    """Three panels: signal and fit over the window, residuals, envelope on a log scale."""
+    w = result.window
+    t, y = result.t, result.y
+    in_win = (t >= w.start_s) & (t <= w.end_s)
+    tw = t[in_win]
+    unit = f" [{result.unit}]" if result.unit else ""
+    th = result.theta
+    offset = th[-1]
+    alpha = result.params["alpha"].value
+    amp = float(np.hypot(th[0], th[1]))
+    fig, ax = plt.subplots(3, 1, figsize=(9, 8), sharex=True, constrained_layout=True)
+    ax[0].plot(t, y, ".", ms=2, color="0.6", label="measured")
+    ax[0].plot(tw, result.fitted, "-", lw=1, color="C0", label=f"fit ({result.method})")
+    ax[0].axvline(w.release_s, color="C3", ls=":", lw=1, label="release")
+    ax[0].axvspan(w.start_s, w.end_s, color="C0", alpha=0.06, label="window")
+    ax[0].set_ylabel(f"signal{unit}")
+    ax[0].legend(loc="upper right", fontsize=8)
+    p = result.params
+    ax[0].set_title(f"{title}\nωn = {p['omega_n'].value:.4g} ± {p['omega_n'].stderr:.2g} rad/s, "
+                    f"ζ = {p['zeta'].value:.4g} ± {p['zeta'].stderr:.2g}, SNR {result.snr_db:.1f} dB",
+                    fontsize=10)
+    ax[1].plot(tw, y[in_win] - result.fitted, ".", ms=2, color="C1")
+    ax[1].axhline(0, color="k", lw=0.5)
+    ax[1].set_ylabel(f"residual{unit}")
+    env = amp * np.exp(-alpha * (tw - w.start_s))
+    ax[2].semilogy(tw, np.abs(y[in_win] - offset), ".", ms=2, color="0.6", label="|signal − offset|")
+    ax[2].semilogy(tw, env, "-", color="C0", label="fitted envelope A·e^(−αt)")
+    ax[2].axhline(result.noise_sd, color="C3", ls="--", lw=1, label="noise sd")
+    ax[2].set_ylim(result.noise_sd / 10, amp * 3)
+    ax[2].set_xlabel("time [s]")
+    ax[2].set_ylabel(f"envelope{unit}")
+    ax[2].legend(loc="upper right", fontsize=8)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out
