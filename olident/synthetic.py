@@ -107,7 +107,7 @@ def free_vibration_imu(*, mass_kg=PAPER["mass_kg"], k_N_m=PAPER["k_N_m"], c_Ns_m
 
 def decay(*, fs_hz=200.0, duration_s=5.0, f_hz=5.0, zeta=0.03, amplitude=1.0, snr_db=30.0,
           offset=0.0, phase=0.0, seed=0) -> tuple[np.ndarray, np.ndarray, float]:
-    """A bare damped cosine in white noise starting at t = 0: (t, y, noise_sd). For bound checks."""
+    """A bare damped cosine in white noise from t = 0: (t, y, noise_sd). ``f_hz`` is the damped frequency."""
     rng = np.random.default_rng(seed)
     t = np.arange(int(round(duration_s * fs_hz))) / fs_hz
     wn = 2 * np.pi * f_hz / np.sqrt(1 - zeta ** 2)
@@ -115,6 +115,26 @@ def decay(*, fs_hz=200.0, duration_s=5.0, f_hz=5.0, zeta=0.03, amplitude=1.0, sn
     sd = noise_for_snr(amplitude, snr_db)
     y = offset + amplitude * np.exp(-zeta * wn * t) * np.cos(wd * t + phase) + rng.normal(0, sd, t.size)
     return t, y, sd
+
+
+def nonlinear_decay(*, fs_hz=200.0, duration_s=8.0, omega_n=31.3, zeta=0.01, quad=0.0, cubic=0.0,
+                    x0=1.0, noise_sd=0.0, seed=0) -> tuple[np.ndarray, np.ndarray]:
+    """Free decay of ÿ + 2ζωn·ẏ + quad·ẏ|ẏ| + ωn²·y + cubic·y³ = 0 from rest at x0, in white noise.
+
+    Quadratic (aerodynamic-like) damping makes ζ grow with amplitude; a cubic (hardening) spring
+    makes ωn grow with it: the nonlinear lines that the amplitude check must catch.
+    """
+    from scipy.integrate import solve_ivp
+
+    t = np.arange(int(round(duration_s * fs_hz))) / fs_hz
+
+    def rhs(_, s):
+        y, v = s
+        return (v, -2 * zeta * omega_n * v - quad * v * abs(v) - omega_n ** 2 * y - cubic * y ** 3)
+
+    sol = solve_ivp(rhs, (0.0, t[-1]), (x0, 0.0), t_eval=t, rtol=1e-10, atol=1e-12 * abs(x0), method="DOP853")
+    rng = np.random.default_rng(seed)
+    return t, sol.y[0] + rng.normal(0.0, noise_sd, t.size)
 
 
 SAMPLE_RUNS = 5

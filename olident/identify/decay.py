@@ -66,7 +66,10 @@ def linear_amplitudes(tau: np.ndarray, y: np.ndarray, poles: list[tuple[float, f
 def fisher_covariance(tau: np.ndarray, theta: np.ndarray, sigma: float) -> np.ndarray:
     """Inverse Fisher information F⁻¹ = σ²(JᵀJ)⁻¹ for white Gaussian noise of sd ``sigma``."""
     J = jacobian(tau, theta)
-    return sigma ** 2 * np.linalg.pinv(J.T @ J)
+    try:
+        return sigma ** 2 * np.linalg.inv(J.T @ J)
+    except np.linalg.LinAlgError:  # a parameter the data cannot see: no finite bound
+        return np.full((theta.size, theta.size), np.nan)
 
 
 def modal_quantities(alpha: float, omega_d: float, cov: np.ndarray | None = None) -> dict:

@@ -176,23 +176,23 @@ def _coloured_noise_factor(tau, r, f0, warnings) -> float:
     """How much to widen the standard errors when the residual noise is not white.
 
     The least-squares covariance assumes white noise. What sets the error of a damped cosine's
-    pole is the noise density near its own frequency, so the factor is √(P(f0)/P̄): the residual
-    periodogram in 0.7–1.3·f0 against its mean over all frequencies. Only a significant excess
+    pole is the noise density near its own frequency, so the factor is √(P(f0)/σ²): the
+    Lomb–Scargle periodogram of the residuals (on their real time stamps; its mean is σ² for white
+    noise) averaged over 0.7–1.3·f0, against the residual variance. Only a significant excess
     (3 standard errors of an average of exponential ordinates) widens the errors; nothing narrows them.
     """
-    T = tau[-1] - tau[0]
-    fs = 1.0 / np.median(np.diff(tau))
-    f = np.arange(1.0 / T, 0.5 * fs, 1.0 / T)
-    if f.size < 10:
-        return 1.0
     from scipy.signal import lombscargle
-    p = lombscargle(tau, r - r.mean(), 2 * np.pi * f)
-    band = (f >= 0.7 * f0) & (f <= 1.3 * f0)
-    nb = int(band.sum())
-    if nb == 0:
+
+    T = tau[-1] - tau[0]
+    f = np.arange(np.ceil(0.7 * f0 * T), np.floor(1.3 * f0 * T) + 1) / T  # independent ordinates
+    f = f[f > 0]
+    rr = r - r.mean()
+    var = float(rr @ rr) / rr.size
+    if f.size == 0 or var == 0:
         return 1.0
-    ratio = float(p[band].mean() / p.mean())
-    if ratio <= 1 + 3 / np.sqrt(nb):
+    p = lombscargle(tau, rr, 2 * np.pi * f, normalize=False)
+    ratio = float(p.mean() / var)
+    if ratio <= 1 + 3 / np.sqrt(f.size):
         return 1.0
     factor = float(np.sqrt(ratio))
     warnings.append(f"the residual noise is coloured ({ratio:.1f}× the average density near the decay's "
@@ -330,11 +330,12 @@ def amplitude_dependence(tau, y, fit, t0, unit, warnings, max_cycles=4.0) -> dic
         out["significant"] = True
         sym = {"zeta": "ζ", "omega_n": "ωn"}
         a0, a1 = rows[0]["amplitude"], rows[-1]["amplitude"]
-        what = "; ".join(f"{sym[n]} {rows[0][n]:.4g} at {a0:.3g} {unit} → {rows[-1][n]:.4g} at {a1:.3g} {unit}"
+        u = f" {unit}" if unit else ""
+        what = "; ".join(f"{sym[n]} {rows[0][n]:.4g} at {a0:.3g}{u} → {rows[-1][n]:.4g} at {a1:.3g}{u}"
                          for n in sig)
         warnings.append(
             f"the decay is not linear ({what}; trend beyond 3 sd): the single (k, c) stands for "
-            f"amplitudes {rng[0]:.3g}–{rng[1]:.3g} {unit}")
+            f"amplitudes {rng[0]:.3g}–{rng[1]:.3g}{u}")
     return out
 
 
@@ -382,7 +383,7 @@ def _residual_mode(tau, y, fit, unit, warnings) -> dict | None:
     amp1 = decay.amplitude(fit.theta)
     pk["below_main_db"] = float(20 * np.log10(amp1 / max(pk["amplitude"], 1e-300)))
     warnings.append(f"a second line at {pk['f_hz']:.3g} Hz stands in the residuals (amplitude "
-                    f"{pk['amplitude']:.3g} {unit}, {pk['below_main_db']:.0f} dB below the main mode, "
+                    f"{pk['amplitude']:.3g}{' ' + unit if unit else ''}, {pk['below_main_db']:.0f} dB below the main mode, "
                     f"false-alarm probability {pk['false_alarm']:.1e}): fit it with --modes 2")
     return pk
 

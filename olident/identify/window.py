@@ -1,9 +1,11 @@
 """Where the free decay is: release instant, end of the release transient, clipped samples.
 
 The release is found from the energy of the oscillation, not from the largest sample step: the
-record is band-passed around its dominant line, its Hilbert envelope smoothed over one period,
-and the release put where that envelope rises through half-way between its floor and its peak.
-That stays put at low SNR, where single-sample differences are dominated by noise.
+record is band-passed around its dominant line and the release put at the start of the stretch
+with the most excess energy, the maximum-sum segment of (band power − 4× its median). That sums
+over many samples, so it stays put at low SNR where single-sample differences are all noise.
+The fit then starts at the envelope's peak within two periods after it (a free decay is largest
+at its start; a hand excitation before the release is left out) and after the release transient.
 """
 from __future__ import annotations
 
@@ -39,14 +41,20 @@ def find_onset(t: np.ndarray, y: np.ndarray) -> Onset:
     nyq = 0.5 / dt
     lo, hi = f0 / 1.6, min(f0 * 1.6, 0.95 * nyq)
     sos = sps.butter(2, [lo, hi], btype="bandpass", fs=1.0 / dt, output="sos")
-    band = sps.sosfiltfilt(sos, yu - np.median(yu))
+    band = sps.sosfiltfilt(sos, yu - np.median(yu), padtype="even")
     per = max(1, int(round(period / dt)))
+    excess = band ** 2 - 4.0 * np.median(band ** 2)
+    # the filter rings at the record's ends: let half a period there count for nothing
+    edge = max(1, per // 2)
+    excess[:edge] = np.minimum(excess[:edge], 0.0)
+    excess[-edge:] = np.minimum(excess[-edge:], 0.0)
+    csum = np.concatenate([[0.0], np.cumsum(excess)])
+    iend = int(np.argmax(csum))
+    irel = int(np.argmin(csum[:iend + 1])) if iend > 0 else 0
+    irel = min(irel, tu.size - 1)
+    release = float(tu[irel])
     env = uniform_filter1d(np.abs(sps.hilbert(band)), per, mode="nearest")
-    ipk = int(np.argmax(env))
-    floor = float(np.percentile(env, 10))
-    half = floor + 0.5 * (env[ipk] - floor)
-    below = np.flatnonzero(env[:ipk] < half)
-    release = float(tu[below[-1] + 1]) if below.size else float(tu[0])
+    ipk = irel + int(np.argmax(env[irel:irel + 2 * per + 1]))
 
     # Transient: high-frequency content (above 2·f0) after the release, e.g. the shock of the
     # weight coming off. Skip until its envelope is back to its own floor, at least half a period.
@@ -64,7 +72,12 @@ def find_onset(t: np.ndarray, y: np.ndarray) -> Onset:
             if tu[first[0]] - release < period:
                 transient = max(transient, float(tu[first[-1]] - release))
     transient = min(transient, 5.0 * period)
-    start = max(release + transient, float(tu[ipk]) if ipk > 0 else release)
+    start = release + transient
+    # A free decay is largest at its start. If the envelope still grows well past the transient,
+    # the record began with an excitation (a hand, a pull): start at its peak instead.
+    i_start = min(int(np.searchsorted(tu, start)), tu.size - 1)
+    if ipk > i_start and env[ipk] > 1.5 * env[i_start]:
+        start = float(tu[ipk])
     start = float(t[np.searchsorted(t, start)]) if start <= t[-1] else float(t[-1])
     return Onset(release, start, float(f0), transient)
 
