@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy import signal as sps
-from scipy.ndimage import uniform_filter1d
+from scipy.ndimage import median_filter, uniform_filter1d
 
 from . import spectral
 
@@ -32,9 +32,46 @@ def dominant_line(t: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray,
     return tu, yu, dt, f0
 
 
+def despike(y: np.ndarray, width: int = 5, k: float = 8.0) -> np.ndarray:
+    """Replace isolated spikes (a bump, a bit error) by the running median, for detection only."""
+    if y.size < 3 * width:
+        return y
+    med = median_filter(y, size=width, mode="nearest")
+    r = y - med
+    mad = 1.4826 * np.median(np.abs(r - np.median(r))) or 1e-300
+    return np.where(np.abs(r) > k * mad, med, y)
+
+
+def refine_release(tu: np.ndarray, yu: np.ndarray, coarse: int, per: int) -> int:
+    """Sharpen the release on the unfiltered signal near the band-pass estimate ``coarse``.
+
+    The band-pass smears the onset over about a period. On the raw samples, the record before the
+    release is a constant plus noise of variance σ0², after it the variance is σ1² = r·σ0². The
+    log-likelihood ratio of that change grows by x²/σ0²·(1 − 1/r) − ln r per sample, so the
+    release is the start of the maximum-sum segment of x²/σ0² − ln r/(1 − 1/r) (a CUSUM).
+    """
+    lo = max(0, coarse - 3 * per)
+    pre = yu[lo:max(lo + 1, coarse - per)]
+    if pre.size < max(8, per // 2):
+        return coarse
+    level = np.median(pre)
+    var = (1.4826 * np.median(np.abs(pre - level))) ** 2 or 1e-300
+    after = yu[coarse + per // 2:coarse + per // 2 + per]
+    if after.size < per // 2:
+        return coarse
+    r = float(np.mean((after - level) ** 2) / var)
+    if r < 1.5:  # too weak a change to place it better than the band-pass did
+        return coarse
+    a, b = max(0, coarse - per), min(yu.size, coarse + 2 * per)
+    excess = (yu[a:b] - level) ** 2 / var - np.log(r) / (1 - 1 / r)
+    c = np.concatenate([[0.0], np.cumsum(excess)])
+    iend = int(np.argmax(c))
+    return a + (int(np.argmin(c[:iend + 1])) if iend > 0 else 0)
+
+
 def find_onset(t: np.ndarray, y: np.ndarray) -> Onset:
     """Release instant and fit start of a free-decay record (times in the record's seconds)."""
-    tu, yu, dt, f0 = dominant_line(t, y)
+    tu, yu, dt, f0 = dominant_line(t, despike(y))
     if not np.isfinite(f0) or f0 <= 0:
         return Onset(float(t[0]), float(t[0]), float("nan"), 0.0)
     period = 1.0 / f0
@@ -51,7 +88,7 @@ def find_onset(t: np.ndarray, y: np.ndarray) -> Onset:
     csum = np.concatenate([[0.0], np.cumsum(excess)])
     iend = int(np.argmax(csum))
     irel = int(np.argmin(csum[:iend + 1])) if iend > 0 else 0
-    irel = min(irel, tu.size - 1)
+    irel = refine_release(tu, yu, min(irel, tu.size - 1), per)
     release = float(tu[irel])
     env = uniform_filter1d(np.abs(sps.hilbert(band)), per, mode="nearest")
     ipk = irel + int(np.argmax(env[irel:irel + 2 * per + 1]))
