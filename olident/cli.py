@@ -132,6 +132,13 @@ def cmd_fit(args) -> int:
                   else f"olident fit: error: {exc}", file=sys.stderr)
             docs.append({"schema": FIT_SCHEMA, "kind": "error", "input": path, "error": str(exc)})
             continue
+        except Exception as exc:  # a bug of ours: say so plainly, keep going with the other inputs
+            failed += 1
+            log.debug("internal error", exc_info=True)
+            msg = f"internal error ({type(exc).__name__}: {exc}); please report it with this input (-v shows where)"
+            print(f"olident fit: error: {path}: {msg}", file=sys.stderr)
+            docs.append({"schema": FIT_SCHEMA, "kind": "error", "input": path, "error": msg})
+            continue
         docs.append(doc)
         results.append((doc, res))
         if args.plot:
@@ -227,8 +234,8 @@ def format_runs(results, agg) -> str:
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
-                        format="olident: %(message)s", stream=sys.stderr)
+    logging.basicConfig(level=logging.WARNING, format="olident: %(message)s", stream=sys.stderr)
+    log.setLevel(logging.DEBUG if args.verbose else logging.WARNING)
     if args.command == "fit":
         _check_fit_args(args, parser)
     try:

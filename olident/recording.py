@@ -161,7 +161,14 @@ def _sniff(lines: list[str], skip_rows: int | None) -> tuple[str, int, bool]:
             raise InputError(f"line {skip_rows + 1} has a single column; a time and a signal column are "
                              "needed (comma, tab or semicolon separated)")
         return d, skip_rows, not all(_is_number(x) for x in _split(first, d))
-    # Find the first line that starts a table: ≥ 2 fields, followed by numeric rows of that width.
+    # A header on the first line, with rows of its width below it (a bad cell is reported later).
+    d0 = delim_of(lines[0])
+    if d0 is not None:
+        n0 = len(_split(lines[0], d0))
+        below = [ln for ln in lines[1:11] if ln.strip()]
+        if below and sum(len(_split(ln, d0)) == n0 for ln in below) >= 0.8 * len(below):
+            return d0, 0, not all(_is_number(x) for x in _split(lines[0], d0))
+    # Else a preamble: the table starts at the first line with ≥ 2 fields and numeric rows below.
     for i in range(min(len(lines), 30)):
         d = delim_of(lines[i])
         if d is None:
@@ -267,7 +274,8 @@ def _pick(frame, label, first_line, time, signal, warnings, meta=None) -> Signal
             raise InputError(f"{label}: {idx.size} of {t.size} rows have empty or NaN cells in {tcol!r} or "
                              f"{ycol!r} (lines {where}); more than {MAX_MISSING_FRACTION:.0%} is not a "
                              "few lost samples: fix the file")
-        warnings.append(f"{label}: dropped {idx.size} row(s) with empty or NaN cells (lines {where})")
+        warnings.append(f"{label}: dropped {idx.size} row(s) with empty or NaN cells "
+                        f"(line{'s' if idx.size > 1 else ''} {where})")
         keep = ~gone
         t, y = t[keep], y[keep]
         lines = first_line + np.flatnonzero(keep)

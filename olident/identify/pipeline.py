@@ -43,6 +43,10 @@ def identify(t: np.ndarray, y: np.ndarray, *, method: str = "nls", modes: int = 
     if t.size < 20:
         raise IdentificationError(f"only {t.size} samples; a free decay needs at least 20")
 
+    if not np.all(np.isfinite(t)) or not np.all(np.isfinite(y)):
+        raise IdentificationError("the record holds NaN or infinite values")
+    if np.ptp(y) == 0:
+        raise IdentificationError(f"the signal is constant ({y[0]:g} {unit}): nothing moves, nothing to fit")
     clipped = window.clipped_mask(y)
     if clipped.any():
         warnings.append(f"{int(clipped.sum())} samples sit on the signal's rails (saturated at "
@@ -54,7 +58,6 @@ def identify(t: np.ndarray, y: np.ndarray, *, method: str = "nls", modes: int = 
     onset = window.find_onset(t_fit, y_fit)
     if not np.isfinite(onset.f_hz):
         raise IdentificationError("no oscillation found: the record has no spectral line to fit")
-    period = 1.0 / onset.f_hz
     automatic = start_s is None
     t0 = onset.start_s if automatic else float(start_s)
     t_last = float(t_fit[-1]) if end_s is None else min(float(end_s), float(t_fit[-1]))
@@ -63,31 +66,45 @@ def identify(t: np.ndarray, y: np.ndarray, *, method: str = "nls", modes: int = 
     if end_s is not None and end_s <= t0:
         raise IdentificationError(f"--end {end_s:g} s is not after the window start {t0:g} s")
     release = onset.release_s if automatic else t0
-    cycles = (t_last - release) / period
-    if cycles < MIN_CYCLES:
-        raise IdentificationError(
-            f"the record holds only {cycles:.1f} cycles of its {onset.f_hz:.3g} Hz line after the release "
-            f"at {release:.3f} s; at least {MIN_CYCLES:g} are needed (record a longer decay)")
-    if (t_last - t0) / period < MIN_WINDOW_CYCLES:
-        raise IdentificationError(
-            f"the window {t0:.3f}…{t_last:.3f} s holds only {(t_last - t0) / period:.1f} cycles; at least "
-            f"{MIN_WINDOW_CYCLES:g} are needed (set an earlier --start or a later --end)")
+
+    def too_short(f_hz):
+        cycles = (t_last - release) * f_hz
+        if cycles < MIN_CYCLES:
+            return IdentificationError(
+                f"the record holds only {cycles:.1f} cycles of its {f_hz:.3g} Hz line after the release "
+                f"at {release:.3f} s; at least {MIN_CYCLES:g} are needed (record a longer decay)")
+        if (t_last - t0) * f_hz < MIN_WINDOW_CYCLES:
+            return IdentificationError(
+                f"the window {t0:.3f}…{t_last:.3f} s holds only {(t_last - t0) * f_hz:.1f} cycles; at "
+                f"least {MIN_WINDOW_CYCLES:g} are needed (set an earlier --start or a later --end)")
+        return None
 
     sel = (t_fit >= t0) & (t_fit <= t_last)
     tau, yw = t_fit[sel] - t0, y_fit[sel]
     try:
+        if tau.size < 8:
+            raise ValueError(f"only {tau.size} samples in the window")
         fit = nls.fit_decay(tau, yw, f_hint=onset.f_hz)
     except ValueError as exc:
-        raise _no_oscillation(tau, yw, t0, unit, str(exc)) from None
+        raise (too_short(onset.f_hz) or _no_oscillation(t_fit, y_fit, unit, str(exc))) from None
 
-    # End of the window: where the envelope meets the noise floor (kept ≥ 3 cycles).
+    # Is there an oscillation at all? Then is the record long enough, and does it decay?
+    f_fit = float(fit.theta[3] / (2 * np.pi))
+    if (tau[-1] - tau[0]) * f_fit < 1.0:
+        raise _no_oscillation(t_fit, y_fit, unit, f"the best damped cosine ({f_fit:.3g} Hz) makes less "
+                              "than one cycle in the window")
+    _check_significance(tau, fit, t_fit, y_fit, unit)
+    err = too_short(f_fit)
+    if err:
+        raise err
+    period = 1.0 / f_fit
     amp0, alpha = decay.amplitude(fit.theta), float(fit.theta[2])
     if alpha <= 0 or fit.cov[2, 2] <= 0 or alpha < 2 * np.sqrt(fit.cov[2, 2]):
         raise IdentificationError(
-            f"no decay: the {fit.theta[3] / 2 / np.pi:.3g} Hz oscillation does not die away over "
+            f"no decay: the {f_fit:.3g} Hz oscillation does not die away over "
             f"{t0:.3f}…{t_last:.3f} s (α = {alpha:.3g} ± {np.sqrt(max(fit.cov[2, 2], 0)):.2g} 1/s); "
             "is this a free-vibration record?")
-    _check_significance(tau, yw, fit, t0, unit)
+    # End of the window: where the envelope meets the noise floor (kept ≥ 3 cycles).
     if end_s is None and amp0 > fit.sigma:
         t_end = t0 + max(np.log(amp0 / fit.sigma) / alpha, MIN_CYCLES * period)
         if t_end < t_last - period:
@@ -201,25 +218,31 @@ def _coloured_noise_factor(tau, r, f0, warnings) -> float:
     return factor
 
 
-def _check_significance(tau, y, fit, t0, unit):
+def _check_significance(tau, fit, t_all, y_all, unit):
     """Is the oscillation real? Explained energy against the largest a noise fit would explain.
 
     Fitting a damped cosine to white noise explains about 2(ln M + …)σ² of energy, the largest of
     M ≈ N/2 exponential periodogram ordinates; ask for a false-alarm probability below 1e-3.
     """
-    expl = float(np.sum((decay.model(tau, fit.theta) - fit.theta[-1]) ** 2)) / fit.sigma ** 2
+    sigma = max(fit.sigma, 1e-12 * float(np.ptp(y_all)))  # a noiseless record is no division by zero
+    expl = float(np.sum((decay.model(tau, fit.theta) - fit.theta[-1]) ** 2)) / sigma ** 2
     M = max(tau.size / 2, 2)
     threshold = 2 * (np.log(M) + np.log(1e3)) + 6
     if expl < threshold:
-        raise _no_oscillation(tau, y, t0, unit,
+        raise _no_oscillation(t_all, y_all, unit,
                               f"the best damped cosine explains only {expl:.0f}σ² (noise alone reaches "
                               f"{threshold:.0f}σ²)")
 
 
-def _no_oscillation(tau, y, t0, unit, why) -> IdentificationError:
-    """The error for a record without oscillation, with an overdamped estimate when one fits."""
+def _no_oscillation(t, y, unit, why) -> IdentificationError:
+    """The error for a record without oscillation, with an overdamped estimate when one fits.
+
+    The overdamped model is fitted from the sample farthest from the final level onwards.
+    """
     msg = f"no oscillation found ({why})"
-    od = overdamped(tau, y)
+    final = np.median(y[-max(3, y.size // 10):])
+    i0 = int(np.argmax(np.abs(y - final)))
+    od = overdamped(t[i0:] - t[i0], y[i0:]) if y.size - i0 >= 10 else None
     if od is not None:
         msg += (f"; an overdamped decay fits: λ1 = {od['lambda1']:.3g} 1/s, λ2 = {od['lambda2']:.3g} 1/s, "
                 f"so ωn ≈ {od['omega_n']:.3g} rad/s and ζ ≈ {od['zeta']:.3g} (≥ 1)")
@@ -229,29 +252,37 @@ def _no_oscillation(tau, y, t0, unit, why) -> IdentificationError:
 def overdamped(tau, y) -> dict | None:
     """Fit y = d + a1·e^(−λ1 τ) + a2·e^(−λ2 τ); ωn = √(λ1λ2), ζ = (λ1+λ2)/(2√(λ1λ2)).
 
-    Returns None when no such decay fits clearly better than a constant.
+    λ1 starts from the time the deviation takes to fall by e; λ2 = λ1 + dl from a few ratios, the
+    best fit kept. Returns None when no such decay fits clearly better than a constant.
     """
     d0 = float(np.median(y[-max(3, y.size // 10):]))
     dev = y - d0
-    T = float(tau[-1] - tau[0]) or 1.0
-    p = lmfit.Parameters()
-    p.add("d", value=d0)
-    p.add("a1", value=float(dev[0]))
-    p.add("l1", value=3.0 / T, min=1e-6)
-    p.add("a2", value=0.0)
-    p.add("dl", value=10.0 / T, min=1e-6)  # λ2 = λ1 + dl keeps the two apart
-    f = lambda q: (q["d"] + q["a1"] * np.exp(-q["l1"] * tau)
-                   + q["a2"] * np.exp(-(q["l1"] + q["dl"]) * tau) - y)
-    try:
-        out = lmfit.minimize(f, p, method="leastsq")
-    except (ValueError, TypeError):
+    below = np.flatnonzero(np.abs(dev) < abs(dev[0]) / np.e)
+    t_e = float(tau[below[0]]) if below.size and tau[below[0]] > 0 else float(tau[-1] - tau[0]) / 3 or 1.0
+    l1_0 = 1.0 / t_e
+    best = None
+    for ratio in (1.0, 4.0, 19.0, 99.0):
+        p = lmfit.Parameters()
+        p.add("d", value=d0)
+        p.add("a1", value=float(dev[0]))
+        p.add("l1", value=l1_0, min=1e-9)
+        p.add("a2", value=0.0)
+        p.add("dl", value=ratio * l1_0, min=1e-9)  # λ2 = λ1 + dl keeps the two apart
+        f = lambda q: (q["d"] + q["a1"] * np.exp(-q["l1"] * tau)
+                       + q["a2"] * np.exp(-(q["l1"] + q["dl"]) * tau) - y)
+        try:
+            out = lmfit.minimize(f, p, method="leastsq")
+        except (ValueError, TypeError):
+            continue
+        if out.success and (best is None or out.chisqr < best.chisqr):
+            best = out
+    if best is None:
         return None
     ss0 = float(np.sum((y - y.mean()) ** 2))
-    ss1 = float(np.sum(out.residual ** 2))
-    if not out.success or ss1 > 0.5 * ss0:
+    if float(np.sum(best.residual ** 2)) > 0.5 * ss0:
         return None
-    l1 = out.params["l1"].value
-    l2 = l1 + out.params["dl"].value
+    l1 = best.params["l1"].value
+    l2 = l1 + best.params["dl"].value
     wn = float(np.sqrt(l1 * l2))
     return {"lambda1": l1, "lambda2": l2, "omega_n": wn, "zeta": (l1 + l2) / (2 * wn)}
 
@@ -320,9 +351,13 @@ def amplitude_dependence(tau, y, fit, t0, unit, warnings, max_cycles=4.0) -> dic
             continue
         wts = 1 / s ** 2
         X = np.column_stack([np.ones_like(x), x])
-        cov = np.linalg.inv(X.T @ (X * wts[:, None]))
+        try:
+            cov = np.linalg.inv(X.T @ (X * wts[:, None]))
+        except np.linalg.LinAlgError:
+            continue
         coef = cov @ X.T @ (wts * v)
-        trends[name] = (float(coef[1]), float(np.sqrt(cov[1, 1])))
+        if cov[1, 1] > 0 and np.isfinite(coef[1]):
+            trends[name] = (float(coef[1]), float(np.sqrt(cov[1, 1])))
     for name, (slope, se) in trends.items():
         out[f"{name}_trend_per_decade"] = {"value": slope, "stderr": se}
     sig = [n for n, (s, e) in trends.items() if abs(s) > 3 * e]
@@ -364,7 +399,8 @@ def start_sweep(tau, y, fit, t0, warnings, step_cycles=0.5, n_steps=6) -> dict:
             q = decay.modal_quantities(float(sub.theta[2]), float(sub.theta[3]), sub.cov[2:4, 2:4])
             for name in ("omega_n", "zeta"):
                 dv = np.sqrt(max(q[name][1] ** 2 - q0[name][1] ** 2, 0.0)) or q0[name][1]
-                zmax = max(zmax, abs(q[name][0] - q0[name][0]) / dv)
+                if dv > 0 and np.isfinite(dv):
+                    zmax = max(zmax, abs(q[name][0] - q0[name][0]) / dv)
         rows.append({"start_s": t0 + lo, "omega_n": q["omega_n"][0], "zeta": q["zeta"][0]})
     stable = zmax <= 4.0
     if not stable:

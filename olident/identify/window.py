@@ -71,7 +71,8 @@ def refine_release(tu: np.ndarray, yu: np.ndarray, coarse: int, per: int) -> int
 
 def find_onset(t: np.ndarray, y: np.ndarray) -> Onset:
     """Release instant and fit start of a free-decay record (times in the record's seconds)."""
-    tu, yu, dt, f0 = dominant_line(t, despike(y))
+    clean = despike(y)
+    tu, yu, dt, f0 = dominant_line(t, clean if np.ptp(clean) > 0 else y)
     if not np.isfinite(f0) or f0 <= 0:
         return Onset(float(t[0]), float(t[0]), float("nan"), 0.0)
     period = 1.0 / f0
@@ -131,4 +132,5 @@ def clipped_mask(y: np.ndarray) -> np.ndarray:
         at = np.abs(y - extreme) <= 1e-9 * span
         if at.sum() >= 3 and np.any(at[1:] & at[:-1]):
             mask |= at
-    return mask
+    # a record that sits mostly on its extremes (a step, a square wave) is not a clipped decay
+    return mask if mask.mean() < 0.25 else np.zeros(y.size, bool)
