@@ -15,6 +15,7 @@ from pathlib import Path
 from . import __version__
 from .identify import IdentificationError, aggregate, identify
 from .identify.methods import METHODS
+from .identify.result import format_pm as _fmt
 from .recording import InputError, read_signal
 
 log = logging.getLogger("olident")
@@ -30,16 +31,6 @@ examples:
 
 SYMBOLS = {"omega_n": "ωn", "omega_d": "ωd", "f_n": "fn", "zeta": "ζ", "alpha": "α", "k": "k", "c": "c",
            "omega_n_2": "ωn₂", "f_n_2": "fn₂", "zeta_2": "ζ₂"}
-
-
-def _fmt(value: float | None, err: float | None = None) -> str:
-    """value ± err with two significant digits of the error."""
-    if value is None or not math.isfinite(value):
-        return "—"
-    if err is None or not math.isfinite(err) or err <= 0:
-        return f"{value:.6g}"
-    d = max(0, 1 - int(math.floor(math.log10(err))))
-    return f"{value:.{d}f} ± {err:.{d}f}"
 
 
 def _sig(x, n=2):

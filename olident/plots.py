@@ -10,6 +10,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from .identify import FitResult  # noqa: E402
+from .identify.result import format_pm  # noqa: E402
 
 
 def plot_fit(result: FitResult, title: str, out: Path) -> Path:
@@ -31,8 +32,8 @@ def plot_fit(result: FitResult, title: str, out: Path) -> Path:
     ax[0].set_ylabel(f"signal{unit}")
     ax[0].legend(loc="upper right", fontsize=8)
     p = result.params
-    ax[0].set_title(f"{title}\nωn = {p['omega_n'].value:.4g} ± {p['omega_n'].stderr:.2g} rad/s, "
-                    f"ζ = {p['zeta'].value:.4g} ± {p['zeta'].stderr:.2g}, SNR {result.snr_db:.1f} dB",
+    ax[0].set_title(f"{title}\nωn = {format_pm(p['omega_n'].value, p['omega_n'].stderr)} rad/s, "
+                    f"ζ = {format_pm(p['zeta'].value, p['zeta'].stderr)}, SNR {result.snr_db:.1f} dB",
                     fontsize=10)
     ax[1].plot(tw, y[in_win] - result.fitted, ".", ms=2, color="C1")
     ax[1].axhline(0, color="k", lw=0.5)

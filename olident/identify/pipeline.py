@@ -154,11 +154,11 @@ def identify(t: np.ndarray, y: np.ndarray, *, method: str = "nls", modes: int = 
             v, sd = second["quantities"][name]
             params[f"{name}_2"] = Param(v, sd, UNITS[f"{name}_2"])
 
-    bound_theta = est.theta if method == "nls" else est.theta[[0, 1, 2, 3, -1]]
-    if method == "nls" and modes == 2:
-        bound_theta = est.theta
-    bound = decay.crlb(tau, bound_theta, sigma)
+    bound = decay.crlb(tau, est.theta, sigma)
     bound = {k: bound[k] for k in ("omega_n", "zeta", "omega_d", "alpha", "f_n")}
+    if mass_kg is not None:  # the fit's own limit for k and c, with the mass taken as exact
+        bound["k"] = 2 * mass_kg * wn * bound["omega_n"]
+        bound["c"] = 2 * mass_kg * bound["alpha"]
     amp_start = decay.amplitude(est.theta)
     snr_db = float(10 * np.log10(amp_start ** 2 / (2 * sigma ** 2)))
 

@@ -19,6 +19,16 @@ def _num(x):
     return x if math.isfinite(x) else None
 
 
+def format_pm(value: float | None, err: float | None = None) -> str:
+    """``value ± err`` with two significant digits of the error (— when unknown)."""
+    if value is None or not math.isfinite(value):
+        return "—"
+    if err is None or not math.isfinite(err) or err <= 0:
+        return f"{value:.6g}"
+    d = max(0, 1 - int(math.floor(math.log10(err))))
+    return f"{value:.{d}f} ± {err:.{d}f}"
+
+
 def plain(obj):
     """Recursively turn numpy scalars/arrays and tuples into JSON-safe Python values."""
     if isinstance(obj, dict):
