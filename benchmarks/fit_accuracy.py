@@ -1,7 +1,7 @@
 """Accuracy of the free-vibration estimators against the Cramér–Rao bound, and their speed.
 
 Run by hand (not by CI):  python benchmarks/fit_accuracy.py [--runs 200] [--workers 2]
-(about 15 minutes on 2 cores; finished cells are cached in benchmarks/.cache/, delete it to rerun)
+(about 5 minutes on 2 cores; finished cells are cached in benchmarks/.cache/, delete it to rerun)
 
 For each method and a plain scipy.optimize.curve_fit baseline, over SNR 0–40 dB at 100 and
 200 Hz, it simulates the paper's free-vibration test (olident.synthetic.free_vibration_imu: m =
