@@ -124,3 +124,18 @@ def test_clean_runs_rarely_raise_a_second_mode_false_alarm():
     alarms = sum(identify(*(lambda d: (d["t_s"], d["acc_z_g"]))(imu(28.0, 300 + s))).second_mode is not None
                  for s in range(30))
     assert alarms <= 1
+
+
+def test_laser_displacement_with_its_release_step():
+    # A laser under the line reads a constant while the weight hangs, then the decay about the new
+    # equilibrium: a step at release, in mm, at 100 Hz with 0.01 mm resolution.
+    rng = np.random.default_rng(0)
+    t = np.arange(0, 6, 0.01)
+    x = np.full(t.size, -3.0)
+    after = t >= 1.2
+    x[after] = synthetic.sdof_free(t[after] - 1.2, TRUTH, -3.0)[0]
+    y = np.round((104 + x + rng.normal(0, 0.05, t.size)) / 0.01) * 0.01
+    r = identify(t, y, mass_kg=6.6, unit="mm")
+    assert abs(r.window.release_s - 1.2) < 0.02  # two samples
+    assert abs(r.value("k") - TRUTH.k_N_m) < 4 * r.params["k"].stderr
+    assert abs(r.value("c") - TRUTH.c_Ns_m) < 4 * r.params["c"].stderr

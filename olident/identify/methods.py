@@ -100,16 +100,24 @@ def estimate_logdec(tau, y, f_hz, noise_sd) -> Estimate:
 def estimate_hilbert(tau, y, f_hz, offset, noise_sd) -> Estimate:
     """Envelope and instantaneous frequency of the analytic signal (uniform resample).
 
-    One period is trimmed at each end against the transform's edge effects, and only samples
-    whose envelope stands 3 noise sd above zero are regressed.
+    The textbook practice: band-pass 0.6–1.4·f0 first (zero-phase Butterworth; the band is
+    ~30× wider than the decay rate, so the envelope keeps its slope), trim one period at each
+    end against edge effects, and regress only where the envelope stands 3 band-noise sd above zero.
     """
     tu, yu, dt = spectral.uniform(tau, y - offset)
+    nyq = 0.5 / dt
+    lo, hi = 0.6 * f_hz, min(1.4 * f_hz, 0.95 * nyq)
+    band_sd = noise_sd
+    if lo < hi and yu.size > 30:
+        sos = sps.butter(2, [lo, hi], btype="bandpass", fs=1.0 / dt, output="sos")
+        yu = sps.sosfiltfilt(sos, yu, padtype="even")
+        band_sd = noise_sd * np.sqrt((hi - lo) / nyq)
     z = sps.hilbert(yu)
     env, ph = np.abs(z), np.unwrap(np.angle(z))
     per = int(round(1.0 / (f_hz * dt)))
     sel = np.zeros(tu.size, bool)
     sel[per:tu.size - per] = True
-    sel &= env > 3 * noise_sd
+    sel &= env > 3 * band_sd
     run = np.flatnonzero(~sel[per:])
     last = per + (int(run[0]) if run.size else sel.size - per)
     sel[last:] = False
@@ -117,7 +125,8 @@ def estimate_hilbert(tau, y, f_hz, offset, noise_sd) -> Estimate:
         raise NoOscillation("the envelope stands above the noise for less than two periods")
     (c0, c1), ca = _ols(tu[sel], np.log(env[sel]))
     (p0, p1), cp = _ols(tu[sel], ph[sel])
-    # Samples are correlated over about a period: inflate the OLS variances by samples per period.
+    # Band-passed samples are correlated over about a period: inflate the OLS variances by the
+    # samples per period. Still optimistic (benchmark coverage 65–90 %): a comparison method.
     infl = float(per)
     cov = np.diag([ca[1, 1] * infl, cp[1, 1] * infl])
     return _with_pole(tau, y, -c1, abs(p1), cov)

@@ -45,6 +45,8 @@ def fit_theta(tau: np.ndarray, y: np.ndarray, theta0: np.ndarray, fixed_offset: 
     if fixed_offset:
         params["offset"].vary = False
     free = np.array([par.vary for par in params.values()])
+    if tau.size <= free.sum():
+        raise ValueError(f"{tau.size} samples cannot fix {int(free.sum())} parameters")
 
     def resid(p):
         return decay.model(tau, _vector(p)) - y
