@@ -79,6 +79,9 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--plot", metavar="FILE.png", type=Path,
                    help="decay, fit, residuals and envelope; several inputs get -1, -2 … suffixes")
     fit.set_defaults(func=cmd_fit)
+
+    from .commands.simulate import add_parser as add_simulate
+    add_simulate(sub)
     return parser
 
 
@@ -143,7 +146,7 @@ def cmd_fit(args) -> int:
         masses = {d["mass_kg"] for d, _ in results}
         mass = masses.pop() if len(masses) == 1 else None
         agg = {"schema": FIT_SCHEMA, "kind": "aggregate", "olident_version": __version__,
-               "inputs": [d["input"] for d, _ in results], "n_runs": len(results),
+               "inputs": [d["input"] for d, _ in results], "n_runs": len(results), "mass_kg": mass,
                "params": aggregate([r for _, r in results], mass, args.mass_sd)}
     if args.json:
         out = docs[0] if len(args.inputs) == 1 else docs + ([agg] if agg else [])
@@ -229,9 +232,10 @@ def main(argv: list[str] | None = None) -> int:
     log.setLevel(logging.DEBUG if args.verbose else logging.WARNING)
     if args.command == "fit":
         _check_fit_args(args, parser)
+    from .commands.simulate import SimulateError
     try:
         return args.func(args)
-    except (InputError, IdentificationError) as exc:
+    except (InputError, IdentificationError, SimulateError) as exc:
         print(f"olident {args.command}: error: {exc}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:

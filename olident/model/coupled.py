@@ -113,7 +113,7 @@ def simulate(setup: Setup, plan: trajectory.Plan, line: Line | None = None) -> R
     y_eq = y0 + f[-1] / line.k   # where the base settles once the arm holds still
     e = (y_flex - yd)[moving]
     metrics = {
-        "f0_peak_N": float(np.max(np.abs(f)) if not impulses else max(np.max(np.abs(f)), 0.0)),
+        "f0_peak_N": float(np.max(np.abs(f))),
         "impulses_Ns": [round(I, 12) for _, I in impulses],
         "y0_min_mm": 1e3 * float(np.min(y_base)),
         "y0_final_mm": 1e3 * float(y_base[-1]),

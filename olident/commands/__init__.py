@@ -1,0 +1,1 @@
+"""One module per sub-command that outgrew cli.py: argument parsing, running, output."""
