@@ -49,8 +49,14 @@ def test_line_from_fit_json(run_cli, tmp_path):
 def test_out_writes_csv_plans_and_figures(run_cli, tmp_path):
     code, _, err = run_cli("simulate", "--strategy", "adjust1", "--out", tmp_path)
     assert code == 0, err
-    head = (tmp_path / "adjust1.csv").read_text().splitlines()[0]
-    assert head.startswith("t_s,theta2_deg,theta3_deg,f0_N,y0_mm")
+    lines = (tmp_path / "adjust1.csv").read_text().splitlines()
+    cols = lines[0].split(",")
+    assert cols[:3] == ["t_s", "theta2_deg", "theta3_deg"]  # what `olident record` takes as a plan
+    assert {"dtheta2_dps", "ddtheta2_dps2", "f0_N", "y0_mm", "y_flex_mm", "y_desired_mm"} <= set(cols)
+    first = dict(zip(cols, map(float, lines[1].split(","))))
+    # strategy 1 starts from the original start pose at constant rate; in the paper's forcing the
+    # base starts on the unloaded line (the weight comes on at t = 0)
+    assert first["theta3_deg"] == 90.0 and first["ddtheta2_dps2"] == 0.0 and first["y0_mm"] == 0.0
     for f in ("end_trajectories.png", "joints.png", "forcing.png", "line_response.png"):
         assert (tmp_path / f).read_bytes()[:4] == b"\x89PNG"
 

@@ -57,6 +57,8 @@ def add_parser(sub) -> None:
     p.add_argument("--forcing", choices=forcing.MODELS, default="paper",
                    help="paper: Eq. (10) as published; newton: the physically consistent reaction (MODEL.md §4)")
     p.add_argument("--duration", type=float, metavar="S", help="motion duration T (default 5 s)")
+    p.add_argument("--node", type=float, metavar="S",
+                   help="strategy 2's node time (default the paper's: 4.3 s on 2 m, 3.5 s on 10 m, scaled with T)")
     p.add_argument("--out", type=Path, metavar="DIR", help="write a CSV per strategy and PNG figures there")
     p.add_argument("--json", action="store_true", help=f"print JSON ({SCHEMA})")
     p.set_defaults(func=cmd_simulate)
@@ -141,7 +143,7 @@ def make_setup(args) -> tuple[coupled.Setup, dict]:
     T = _positive("--duration", args.duration if args.duration is not None else pl.get("duration_s", 5.0))
     start = tuple(math.radians(v) for v in pl.get("start_deg", (0.0, 90.0)))
     end = tuple(math.radians(v) for v in pl.get("end_deg", (18.0, 30.0)))
-    node = pl.get("node_s", NODE_S[args.span] * T / 5.0)
+    node = args.node if args.node is not None else pl.get("node_s", NODE_S[args.span] * T / 5.0)
     setup = coupled.Setup(arm=arm, line=bench, start=start, end=end, T=T, node_s=node, forcing=args.forcing,
                           span_m=float(args.span), support_to_robot_m=sp.get("support_to_robot_m"),
                           dH_max_m=sp.get("dH_max_m"), tail_s=sim.get("tail_s", 3.0), dt=sim.get("dt_s", 1e-3))
@@ -213,6 +215,8 @@ def write_outputs(out: Path, runs: dict, setup: coupled.Setup) -> None:
         s = slice(None, None, step)
         write_csv(out / f"{name}.csv", {
             "t_s": r.t[s], "theta2_deg": np.degrees(r.theta2[s]), "theta3_deg": np.degrees(r.theta3[s]),
+            "dtheta2_dps": np.degrees(r.rates[0][s]), "dtheta3_dps": np.degrees(r.rates[1][s]),
+            "ddtheta2_dps2": np.degrees(r.accels[0][s]), "ddtheta3_dps2": np.degrees(r.accels[1][s]),
             "f0_N": r.f0[s], "y0_mm": 1e3 * r.y_base[s], "x_rigid_mm": 1e3 * r.x_rigid[s],
             "y_rigid_mm": 1e3 * r.y_rigid[s], "x_flex_mm": 1e3 * r.x_rigid[s], "y_flex_mm": 1e3 * r.y_flex[s],
             "y_desired_mm": 1e3 * r.y_des[s]})
@@ -239,4 +243,15 @@ def write_outputs(out: Path, runs: dict, setup: coupled.Setup) -> None:
         ax.set_ylabel(ylabel)
         ax.legend(fontsize=8)
         fig.savefig(out / fname, dpi=110)
+        plt.close(fig)
+    if setup.span_m > 2:  # the static sag under the robot along the span (the paper's Figure 20)
+        from ..model import span as span_mod
+        a = np.linspace(0.02, 0.98, 97) * setup.span_m
+        EI = setup.line.k * (setup.span_m / 2) ** 2 * (setup.span_m / 2) ** 2 / (3 * setup.span_m)
+        fig, ax = plt.subplots(figsize=(8, 4), constrained_layout=True)
+        ax.plot(a, -1e3 * span_mod.under_load(a, setup.span_m, EI, setup.arm.m0 * setup.arm.g))
+        ax.set_xlabel("robot position along the span [m]")
+        ax.set_ylabel("static sag under the robot [mm]")
+        ax.set_title(f"{setup.span_m:g} m span, EI = {EI:.4g} N·m²", fontsize=10)
+        fig.savefig(out / "sag_profile.png", dpi=110)
         plt.close(fig)

@@ -84,6 +84,8 @@ class Run:
     t: np.ndarray
     theta2: np.ndarray
     theta3: np.ndarray
+    rates: tuple[np.ndarray, np.ndarray]     # θ̇2, θ̇3, rad/s
+    accels: tuple[np.ndarray, np.ndarray]    # θ̈2, θ̈3 inside segments, rad/s² (velocity steps are the impulses)
     f0: np.ndarray
     y_base: np.ndarray        # base position relative to the unloaded line, m
     x_rigid: np.ndarray
@@ -104,7 +106,7 @@ def simulate(setup: Setup, plan: trajectory.Plan, line: Line | None = None) -> R
     y0 = forcing.base_equilibrium(setup.forcing, arm, line.k)
     y_dyn = line_mod.response(t, f, line, impulses=impulses)
     y_base = y0 + y_dyn
-    th2, th3 = plan.theta2(t), plan.theta3(t)
+    th2, th3, w2, w3, a2, a3 = plan.state(t)
     xr, yr = kinematics.forward(th2, th3, arm.l2, arm.l3)
     xd, yd = desired(setup, t)
     y_flex = yr + y_base
@@ -123,7 +125,7 @@ def simulate(setup: Setup, plan: trajectory.Plan, line: Line | None = None) -> R
                       "rmse_mm": 1e3 * float(np.sqrt(np.mean(e ** 2)))},
         "duration_s": plan.duration,
     }
-    return Run(plan.name, t, th2, th3, f, y_base, xr, yr, y_flex, xd, yd, metrics)
+    return Run(plan.name, t, th2, th3, (w2, w3), (a2, a3), f, y_base, xr, yr, y_flex, xd, yd, metrics)
 
 
 def run_strategy(setup: Setup, name: str) -> Run:
