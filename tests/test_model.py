@@ -212,3 +212,24 @@ def test_metrics_are_consistent():
             e = m["end_error"]
             assert e["max_mm"] >= e["rmse_mm"] >= e["mean_mm"] >= 0
             assert m["residual_mm"] >= 0 and m["y0_p2p_mm"] >= 0
+
+
+# -- long spans ------------------------------------------------------------------------------------
+
+def test_span_deflection_formulas_agree_with_each_other():
+    from olident.model import span
+    L, EI, P = 10.0, 1200.0, 64.7
+    # mid-span: the textbook P·L³/(48·EI)
+    assert span.under_load(L / 2, L, EI, P) == pytest.approx(P * L ** 3 / (48 * EI), rel=1e-12)
+    for a in (1.0, 3.3, 7.5):
+        # the deflection curve passes through the under-load value, and is continuous there
+        assert span.deflection(a, a, L, EI, P) == pytest.approx(span.under_load(a, L, EI, P), rel=1e-12)
+        assert span.deflection(a - 1e-9, a, L, EI, P) == pytest.approx(span.deflection(a + 1e-9, a, L, EI, P), rel=1e-6)
+        # Maxwell–Betti reciprocity: deflection at x for the load at a equals that at a for the load at x
+        assert span.deflection(2.0, a, L, EI, P) == pytest.approx(span.deflection(a, 2.0, L, EI, P), rel=1e-12)
+        # stiffness is P over the deflection under the load; EI from a sag inverts it
+        assert span.stiffness_at(a, L, EI) == pytest.approx(P / span.under_load(a, L, EI, P), rel=1e-12)
+        assert span.ei_from_sag(span.under_load(a, L, EI, P), L, P, a) == pytest.approx(EI, rel=1e-12)
+    # self-weight alone: 5·q·L⁴/(384·EI) at mid-span
+    q = 3.0
+    assert span.deflection(L / 2, L / 2, L, EI, 0.0, q) == pytest.approx(5 * q * L ** 4 / (384 * EI), rel=1e-12)
