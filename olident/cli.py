@@ -81,7 +81,9 @@ def build_parser() -> argparse.ArgumentParser:
     fit.set_defaults(func=cmd_fit)
 
     from .commands.simulate import add_parser as add_simulate
+    from .commands.decode import add_parser as add_decode
     add_simulate(sub)
+    add_decode(sub)
     return parser
 
 
@@ -232,10 +234,11 @@ def main(argv: list[str] | None = None) -> int:
     log.setLevel(logging.DEBUG if args.verbose else logging.WARNING)
     if args.command == "fit":
         _check_fit_args(args, parser)
+    from .commands.decode import DecodeError
     from .commands.simulate import SimulateError
     try:
         return args.func(args)
-    except (InputError, IdentificationError, SimulateError) as exc:
+    except (InputError, IdentificationError, SimulateError, DecodeError) as exc:
         print(f"olident {args.command}: error: {exc}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:

@@ -20,6 +20,8 @@ log = logging.getLogger(__name__)
 SCHEMA = "olident.recording/1"
 RUN_JSON = "run.json"
 STREAMS = ("imu.csv", "laser_y.csv", "laser_x.csv", "joints.csv")
+IMU_COLUMNS = ("t_s", "device_time_s", "acc_x_g", "acc_y_g", "acc_z_g", "gyro_x_dps", "gyro_y_dps",
+               "gyro_z_dps", "roll_deg", "pitch_deg", "yaw_deg", "temp_c")
 # Signals tried, in order, when none is named: the IMU's vertical axis, then the lasers.
 DEFAULT_SIGNALS = ("acc_z_g", "distance_mm")
 MAX_MISSING_FRACTION = 0.02   # more empty/NaN rows than this is refused, not silently dropped

@@ -1,0 +1,290 @@
+"""WitMotion angle sensors: incremental stream parsers and command builders (HARDWARE.md §1).
+
+Three framings, each parsed as a byte stream that may start mid-frame, carry garbage, or be
+split anywhere between reads:
+
+* ``WT901WIFI`` — a fixed 54-byte frame with no checksum: a 12-byte ASCII device id (``WT55`` or
+  the older ``WT53`` and 8 digits), date and time, int16 LE data, and a ``0D 0A`` trailer. Sync on
+  the id, take exactly 54 bytes, check the trailer and the ranges; never split on ``\\r\\n``,
+  which payload bytes can contain.
+* wired ``WT901`` — 11-byte packets ``55 TT d0…d7 SS`` with SS the low byte of the sum of bytes
+  0–9; a byte is dropped unless it is 0x55 followed by a known type, and one byte on a bad sum.
+* ``BWT901BLE`` — 20-byte ``55 61`` frames: acc, rate, angle as nine int16 LE, no checksum.
+
+Parsers count what they reject (``rejected_bytes``) and never raise on bad input.
+"""
+from __future__ import annotations
+
+import struct
+from dataclasses import dataclass, field
+
+ACC_G = 16.0 / 32768.0
+GYRO_DPS = 2000.0 / 32768.0
+ANGLE_DEG = 180.0 / 32768.0
+MAG_UT = 100.0 / 1024.0
+
+WIFI_LEN = 54
+WIFI_PREFIXES = (b"WT55", b"WT53")
+
+
+@dataclass(frozen=True)
+class ImuSample:
+    """One IMU reading in the units of imu.csv (g, °/s, °, °C); device_time_s may be None."""
+    device_time_s: float | None
+    acc_g: tuple[float, float, float]
+    gyro_dps: tuple[float, float, float]
+    angle_deg: tuple[float, float, float]
+    temp_c: float | None = None
+    extra: dict = field(default_factory=dict)
+
+
+def _clock_seconds(hh, mm, ss, ms):
+    return hh * 3600 + mm * 60 + ss + ms / 1000.0
+
+
+class Wt901WifiParser:
+    """Incremental parser of the WT901WIFI 54-byte frame."""
+
+    def __init__(self) -> None:
+        self.buf = bytearray()
+        self.frames = 0
+        self.rejected_bytes = 0
+
+    def feed(self, data: bytes) -> list[ImuSample]:
+        self.buf += data
+        out = []
+        while True:
+            i = self._find_prefix()
+            if i < 0:
+                # keep a tail that could still begin a prefix
+                keep = 3
+                drop = max(0, len(self.buf) - keep)
+                self.rejected_bytes += drop
+                del self.buf[:drop]
+                return out
+            if i:
+                self.rejected_bytes += i
+                del self.buf[:i]
+            if len(self.buf) < WIFI_LEN:
+                return out
+            frame = bytes(self.buf[:WIFI_LEN])
+            sample = decode_wifi_frame(frame)
+            if sample is None:
+                self.rejected_bytes += 1
+                del self.buf[:1]
+                continue
+            del self.buf[:WIFI_LEN]
+            self.frames += 1
+            out.append(sample)
+
+    def _find_prefix(self) -> int:
+        hits = [self.buf.find(p) for p in WIFI_PREFIXES]
+        hits = [h for h in hits if h >= 0]
+        return min(hits) if hits else -1
+
+
+def decode_wifi_frame(frame: bytes) -> ImuSample | None:
+    """One 54-byte WT901WIFI frame, or None when its id, trailer or ranges are wrong."""
+    if len(frame) != WIFI_LEN or frame[:4] not in WIFI_PREFIXES or frame[52:54] != b"\r\n":
+        return None
+    if not frame[4:12].isdigit():
+        return None
+    yy, mo, dd, hh, mi, ss = frame[12:18]
+    (ms,) = struct.unpack_from("<H", frame, 18)
+    # the chip clock reads all zeros until it is set, so zero month/day are allowed
+    if mo > 12 or dd > 31 or hh > 23 or mi > 59 or ss > 59 or ms > 999:
+        return None
+    v = struct.unpack_from("<16h", frame, 20)
+    acc = tuple(x * ACC_G for x in v[0:3])
+    gyro = tuple(x * GYRO_DPS for x in v[3:6])
+    mag = tuple(x * MAG_UT for x in v[6:9])
+    angle = tuple(x * ANGLE_DEG for x in v[9:12])
+    return ImuSample(_clock_seconds(hh, mi, ss, ms), acc, gyro, angle, v[12] / 100.0,
+                     {"device_id": frame[:12].decode("ascii"), "date": (2000 + yy, mo, dd),
+                      "mag_uT": mag, "battery_V": v[13] / 100.0, "rssi": v[14], "version": v[15]})
+
+
+def encode_wifi_frame(device_id: str, clock: tuple[int, int, int, int, int, int, int], acc_g, gyro_dps,
+                      angle_deg, temp_c=25.0, mag_uT=(0.0, 0.0, 0.0), battery_V=3.9, rssi=-40, version=1) -> bytes:
+    """Build a WT901WIFI frame (for the simulated sensor and tests): clock = (yy, mo, dd, hh, mi, ss, ms)."""
+    if len(device_id) != 12 or not device_id.encode("ascii")[:4] in WIFI_PREFIXES:
+        raise ValueError("device_id must be 'WT55' (or 'WT53') followed by 8 digits")
+
+    def i16(x, scale):
+        return max(-32768, min(32767, int(round(x / scale))))
+
+    yy, mo, dd, hh, mi, ss, ms = clock
+    words = ([i16(a, ACC_G) for a in acc_g] + [i16(g, GYRO_DPS) for g in gyro_dps]
+             + [i16(m, MAG_UT) for m in mag_uT] + [i16(a, ANGLE_DEG) for a in angle_deg]
+             + [i16(temp_c, 0.01), i16(battery_V, 0.01), int(rssi), int(version)])
+    return (device_id.encode("ascii") + bytes([yy, mo, dd, hh, mi, ss]) + struct.pack("<H", ms)
+            + struct.pack("<16h", *words) + b"\r\n")
+
+
+# -- wired WT901: 11-byte 0x55 packets ----------------------------------------------------------
+
+WIRED_TYPES = {0x50: "time", 0x51: "acc", 0x52: "gyro", 0x53: "angle", 0x54: "mag", 0x59: "quat", 0x5F: "reg"}
+
+
+@dataclass(frozen=True)
+class Packet:
+    kind: str
+    values: tuple
+
+
+def decode_packet(p: bytes) -> Packet | None:
+    """One 11-byte packet in physical units, or None on a bad header or checksum."""
+    if len(p) != 11 or p[0] != 0x55 or p[1] not in WIRED_TYPES or (sum(p[:10]) & 0xFF) != p[10]:
+        return None
+    kind = WIRED_TYPES[p[1]]
+    w = struct.unpack_from("<4h", p, 2)
+    if kind == "time":
+        yy, mo, dd, hh, mi, ss = p[2:8]
+        (ms,) = struct.unpack_from("<H", p, 8)
+        return Packet(kind, (2000 + yy, mo, dd, hh, mi, ss, ms))
+    if kind == "acc":
+        return Packet(kind, (w[0] * ACC_G, w[1] * ACC_G, w[2] * ACC_G, w[3] / 100.0))
+    if kind == "gyro":
+        return Packet(kind, (w[0] * GYRO_DPS, w[1] * GYRO_DPS, w[2] * GYRO_DPS))
+    if kind == "angle":
+        return Packet(kind, (w[0] * ANGLE_DEG, w[1] * ANGLE_DEG, w[2] * ANGLE_DEG, w[3]))
+    if kind == "quat":
+        return Packet(kind, tuple(x / 32768.0 for x in w))
+    return Packet(kind, tuple(w))
+
+
+def encode_packet(kind: str, words: tuple[int, int, int, int] | bytes) -> bytes:
+    """Build an 11-byte packet from four raw int16 words (or 8 raw bytes), with its checksum."""
+    t = {v: k for k, v in WIRED_TYPES.items()}[kind]
+    body = words if isinstance(words, (bytes, bytearray)) else struct.pack("<4h", *words)
+    p = bytes([0x55, t]) + bytes(body)
+    return p + bytes([sum(p) & 0xFF])
+
+
+class Wt901Parser:
+    """Incremental parser of wired 0x55 packets; assembles an ImuSample at each angle packet."""
+
+    def __init__(self) -> None:
+        self.buf = bytearray()
+        self.packets = 0
+        self.rejected_bytes = 0
+        self._latest: dict[str, tuple] = {}
+
+    def feed_packets(self, data: bytes) -> list[Packet]:
+        self.buf += data
+        out = []
+        while len(self.buf) >= 2:
+            if self.buf[0] != 0x55 or self.buf[1] not in WIRED_TYPES:
+                self.rejected_bytes += 1
+                del self.buf[0]
+                continue
+            if len(self.buf) < 11:
+                break
+            pkt = decode_packet(bytes(self.buf[:11]))
+            if pkt is None:
+                self.rejected_bytes += 1
+                del self.buf[0]
+                continue
+            del self.buf[:11]
+            self.packets += 1
+            out.append(pkt)
+        return out
+
+    def feed(self, data: bytes) -> list[ImuSample]:
+        samples = []
+        for pkt in self.feed_packets(data):
+            self._latest[pkt.kind] = pkt.values
+            if pkt.kind == "angle":
+                acc = self._latest.get("acc", (float("nan"),) * 4)
+                gyro = self._latest.get("gyro", (float("nan"),) * 3)
+                tm = self._latest.get("time")
+                t = _clock_seconds(*tm[3:7]) if tm else None
+                samples.append(ImuSample(t, acc[:3], gyro, pkt.values[:3], acc[3]))
+        return samples
+
+
+# -- BWT901BLE: 20-byte 55 61 frames ------------------------------------------------------------
+
+class BleParser:
+    """Incremental parser of 20-byte ``55 61`` frames (no checksum: sync on the header only)."""
+
+    def __init__(self) -> None:
+        self.buf = bytearray()
+        self.frames = 0
+        self.rejected_bytes = 0
+
+    def feed(self, data: bytes) -> list[ImuSample]:
+        self.buf += data
+        out = []
+        while True:
+            i = self.buf.find(b"\x55\x61")
+            if i < 0:
+                drop = max(0, len(self.buf) - 1)
+                self.rejected_bytes += drop
+                del self.buf[:drop]
+                return out
+            if i:
+                self.rejected_bytes += i
+                del self.buf[:i]
+            if len(self.buf) < 20:
+                return out
+            v = struct.unpack_from("<9h", self.buf, 2)
+            del self.buf[:20]
+            self.frames += 1
+            out.append(ImuSample(None, tuple(x * ACC_G for x in v[0:3]), tuple(x * GYRO_DPS for x in v[3:6]),
+                                 tuple(x * ANGLE_DEG for x in v[6:9])))
+
+
+def encode_ble_frame(acc_g, gyro_dps, angle_deg) -> bytes:
+    def i16(x, s):
+        return max(-32768, min(32767, int(round(x / s))))
+    return b"\x55\x61" + struct.pack("<9h", *([i16(a, ACC_G) for a in acc_g] + [i16(g, GYRO_DPS) for g in gyro_dps]
+                                            + [i16(a, ANGLE_DEG) for a in angle_deg]))
+
+
+PARSERS = {"wt901wifi": Wt901WifiParser, "wt901": Wt901Parser, "bwt901ble": BleParser}
+
+
+# -- commands -----------------------------------------------------------------------------------
+
+def command(reg: int, value: int) -> bytes:
+    """A 5-byte register write ``FF AA reg lo hi`` (no checksum)."""
+    if not (0 <= reg <= 0xFF and 0 <= value <= 0xFFFF):
+        raise ValueError("register is one byte, value two")
+    return bytes([0xFF, 0xAA, reg, value & 0xFF, value >> 8])
+
+
+UNLOCK = bytes.fromhex("FFAA6988B5")     # before writes; expires after about 10 s
+SAVE = command(0x00, 0x0000)
+CALIBRATE_ACC_START = command(0x01, 0x0001)   # hold still ≥ 5 s, then stop and save
+CALIBRATE_ACC_STOP = command(0x01, 0x0000)
+WIRED_RATE_CODES = {10: 0x06, 100: 0x09, 200: 0x0B}
+
+
+def read_register(reg: int) -> bytes:
+    return bytes([0xFF, 0xAA, 0x27, reg, 0x00])
+
+
+def wired_rate(hz: int) -> bytes:
+    """Output rate of the wired WT901 (register 0x03)."""
+    if hz not in WIRED_RATE_CODES:
+        raise ValueError(f"the wired WT901 takes {sorted(WIRED_RATE_CODES)} Hz here, not {hz}")
+    return command(0x03, WIRED_RATE_CODES[hz])
+
+
+def wifi_rate(hz: float) -> bytes:
+    """Output rate of the WT901WIFI: register 0x68 holds the period in ms (200 Hz at most)."""
+    period = int(round(1000.0 / hz))
+    if not 5 <= period <= 1000:
+        raise ValueError(f"the WT901WIFI streams at 1–200 Hz, not {hz:g}")
+    return command(0x68, period)
+
+
+def wifi_set_time(y, mo, d, h, mi, s, ms) -> bytes:
+    """ASCII ``WTTIME:YYYYMMDDhhmmssmmm`` — sets the chip clock (all zeros until set)."""
+    return f"WTTIME:{y:04d}{mo:02d}{d:02d}{h:02d}{mi:02d}{s:02d}{ms:03d}\r\n".encode("ascii")
+
+
+def wifi_send_to(pc_ip: str) -> bytes:
+    """ASCII ``WIT<pc-ip>``: where the sensor sends its UDP stream (port 1399)."""
+    return f"WIT{pc_ip}\r\n".encode("ascii")

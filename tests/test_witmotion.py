@@ -1,0 +1,183 @@
+"""WitMotion framings decoded to HARDWARE.md §1's documented values; streams with garbage and
+arbitrary splits give back every valid frame; commands are the documented bytes."""
+import struct
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from olident.acquisition import witmotion as wm
+from olident.recording import read_signal
+
+
+def hand_wifi_frame(acc=(2048, -2048, 4096), gyro=(16384, 0, -16384), mag=(1024, 0, 0),
+                    angle=(16384, -8192, 0), temp=2512, batt=395, rssi=-40, ver=7,
+                    clock=(23, 7, 28, 12, 59, 59, 1)):
+    """Built byte by byte from the documented offsets, independently of the encoder."""
+    f = bytearray(54)
+    f[0:12] = b"WT5500001234"
+    f[12:18] = bytes(clock[:6])
+    struct.pack_into("<H", f, 18, clock[6])
+    for off, words in ((20, acc), (26, gyro), (32, mag), (38, angle)):
+        struct.pack_into("<3h", f, off, *words)
+    struct.pack_into("<4h", f, 44, temp, batt, rssi, ver)
+    f[52:54] = b"\r\n"
+    return bytes(f)
+
+
+def test_wifi_frame_decodes_to_documented_scales():
+    s = wm.decode_wifi_frame(hand_wifi_frame())
+    assert s.acc_g == (1.0, -1.0, 2.0)                       # raw/32768·16 g
+    assert s.gyro_dps == (1000.0, 0.0, -1000.0)              # raw/32768·2000 °/s
+    assert s.angle_deg == (90.0, -45.0, 0.0)                 # raw/32768·180 °
+    assert s.temp_c == pytest.approx(25.12) and s.extra["battery_V"] == pytest.approx(3.95)
+    assert s.extra["mag_uT"][0] == pytest.approx(100.0)      # raw·100/1024 µT
+    assert s.extra["device_id"] == "WT5500001234" and s.extra["date"] == (2023, 7, 28)
+    assert s.device_time_s == pytest.approx(12 * 3600 + 59 * 60 + 59.001)
+    assert wm.encode_wifi_frame("WT5500001234", (23, 7, 28, 12, 59, 59, 1), (1, -1, 2), (1000, 0, -1000),
+                                (90, -45, 0), 25.12, (100, 0, 0), 3.95, -40, 7) == hand_wifi_frame()
+
+
+def test_wifi_payload_may_contain_crlf():
+    # 0x0A0D as an acceleration word puts "\r\n" inside the payload: the parser must not split there
+    frame = hand_wifi_frame(acc=(0x0A0D, 0x0A0D, 0))
+    assert b"\r\n" in frame[20:52]
+    p = wm.Wt901WifiParser()
+    got = p.feed(frame + frame)
+    assert len(got) == 2 and got[0].acc_g[0] == pytest.approx(0x0A0D * 16 / 32768)
+
+
+def test_wifi_bad_trailer_or_clock_is_rejected():
+    bad = bytearray(hand_wifi_frame())
+    bad[53] = 0x00
+    assert wm.decode_wifi_frame(bytes(bad)) is None
+    assert wm.decode_wifi_frame(hand_wifi_frame(clock=(23, 13, 1, 0, 0, 0, 0))) is None  # month 13
+    assert wm.decode_wifi_frame(hand_wifi_frame(clock=(0, 0, 0, 0, 0, 0, 0))) is not None  # clock not set
+
+
+def test_wired_packets():
+    acc = bytes([0x55, 0x51, 0x00, 0x08, 0x00, 0xF8, 0x00, 0x10, 0xC4, 0x09])
+    acc += bytes([sum(acc) & 0xFF])
+    pkt = wm.decode_packet(acc)
+    assert pkt.kind == "acc" and pkt.values == (1.0, -1.0, 2.0, 25.0)  # 0x09C4 = 2500 → 25.00 °C
+    assert wm.encode_packet("acc", acc[2:10]) == acc
+    corrupt = acc[:10] + bytes([(acc[10] + 1) & 0xFF])
+    assert wm.decode_packet(corrupt) is None
+    p = wm.Wt901Parser()
+    angle = wm.encode_packet("angle", (16384, 0, -16384, 3))
+    got = p.feed(b"\x00\x12" + corrupt + acc + wm.encode_packet("gyro", (16384, 0, 0, 0)) + angle)
+    assert len(got) == 1 and got[0].acc_g == (1.0, -1.0, 2.0) and got[0].gyro_dps[0] == 1000.0
+    assert got[0].angle_deg == (90.0, 0.0, -90.0) and p.rejected_bytes > 0
+
+
+def test_ble_frame():
+    f = b"\x55\x61" + struct.pack("<9h", 2048, 0, -2048, 0, 16384, 0, 0, 0, 16384)
+    (s,) = wm.BleParser().feed(f)
+    assert s.acc_g == (1.0, 0.0, -1.0) and s.gyro_dps[1] == 1000.0 and s.angle_deg[2] == 90.0
+    assert wm.encode_ble_frame((1, 0, -1), (0, 1000, 0), (0, 0, 90)) == f
+
+
+def test_commands_are_the_documented_bytes():
+    assert wm.UNLOCK == bytes.fromhex("FFAA6988B5")
+    assert wm.SAVE == bytes.fromhex("FFAA000000")
+    assert wm.wifi_rate(200) == bytes.fromhex("FFAA680500")      # HARDWARE.md: FF AA 68 05 00 = 200 Hz
+    assert wm.wired_rate(200) == bytes.fromhex("FFAA030B00") and wm.wired_rate(10) == bytes.fromhex("FFAA030600")
+    assert wm.CALIBRATE_ACC_START == bytes.fromhex("FFAA010100")
+    assert wm.read_register(0x03) == bytes.fromhex("FFAA270300")
+    assert wm.wifi_set_time(2023, 7, 28, 12, 59, 59, 1) == b"WTTIME:20230728125959001\r\n"
+    assert wm.wifi_send_to("192.168.4.2") == b"WIT192.168.4.2\r\n"
+    with pytest.raises(ValueError):
+        wm.wifi_rate(500)
+
+
+# -- property tests: garbage and splits ------------------------------------------------------------
+
+words = st.integers(-32768, 32767)
+
+
+def no_header(header_byte):
+    # Garbage without the sync byte: a header inside garbage could fake a frame (with probability
+    # 1/256 for the checksummed wired packets, always for the unchecked BLE frame): a protocol limit.
+    return st.binary(max_size=40).map(lambda b: bytes(x for x in b if x != header_byte))
+
+
+def interleave_and_split(frames, garbage, cuts):
+    stream = b"".join(g + f for g, f in zip(garbage, frames)) + garbage[-1]
+    pts = sorted({min(c, len(stream)) for c in cuts})
+    return stream, [stream[a:b] for a, b in zip([0] + pts, pts + [len(stream)])]
+
+
+@settings(max_examples=80, deadline=None)
+@given(data=st.data())
+def test_wifi_stream_returns_every_frame(data):
+    n = data.draw(st.integers(1, 6))
+    frames = [hand_wifi_frame(acc=tuple(data.draw(st.lists(words, min_size=3, max_size=3))),
+                              angle=tuple(data.draw(st.lists(words, min_size=3, max_size=3)))) for _ in range(n)]
+    garbage = [data.draw(no_header(ord("W"))) for _ in range(n + 1)]
+    stream, chunks = interleave_and_split(frames, garbage, data.draw(st.lists(st.integers(0, 400), max_size=8)))
+    p = wm.Wt901WifiParser()
+    got = [s for c in chunks for s in p.feed(c)]
+    assert [s.acc_g for s in got] == [wm.decode_wifi_frame(f).acc_g for f in frames]
+    assert p.rejected_bytes + len(p.buf) == sum(map(len, garbage))
+
+
+@settings(max_examples=80, deadline=None)
+@given(data=st.data())
+def test_wired_stream_returns_every_packet(data):
+    n = data.draw(st.integers(1, 8))
+    kinds = data.draw(st.lists(st.sampled_from(["acc", "gyro", "angle", "time", "mag"]), min_size=n, max_size=n))
+    frames = [wm.encode_packet(k, tuple(data.draw(st.lists(words, min_size=4, max_size=4)))) for k in kinds]
+    garbage = [data.draw(no_header(0x55)) for _ in range(n + 1)]
+    stream, chunks = interleave_and_split(frames, garbage, data.draw(st.lists(st.integers(0, 200), max_size=8)))
+    p = wm.Wt901Parser()
+    got = [pk for c in chunks for pk in p.feed_packets(c)]
+    assert len(got) == n and p.packets == n
+    assert p.rejected_bytes + len(p.buf) == sum(map(len, garbage))
+
+
+@settings(max_examples=80, deadline=None)
+@given(data=st.data())
+def test_ble_stream_returns_every_frame(data):
+    n = data.draw(st.integers(1, 6))
+    frames = [b"\x55\x61" + struct.pack("<9h", *data.draw(st.lists(words, min_size=9, max_size=9))) for _ in range(n)]
+    garbage = [data.draw(no_header(0x55)) for _ in range(n + 1)]
+    stream, chunks = interleave_and_split(frames, garbage, data.draw(st.lists(st.integers(0, 200), max_size=8)))
+    p = wm.BleParser()
+    got = [s for c in chunks for s in p.feed(c)]
+    assert len(got) == n
+
+
+@settings(max_examples=150, deadline=None)
+@given(blob=st.binary(max_size=600), fmt=st.sampled_from(sorted(wm.PARSERS)))
+def test_random_bytes_never_raise(blob, fmt):
+    p = wm.PARSERS[fmt]()
+    p.feed(blob[: len(blob) // 2])
+    p.feed(blob[len(blob) // 2:])
+
+
+# -- olident decode ---------------------------------------------------------------------------------
+
+def test_decode_a_wifi_capture_into_imu_csv(run_cli, tmp_path):
+    frames = b"".join(hand_wifi_frame(acc=(0, 0, 2048 + i), clock=(23, 7, 28, 12, 0, 0, 5 * i)) for i in range(50))
+    raw = tmp_path / "capture.bin"
+    raw.write_bytes(b"junk" + frames + b"\x00\x01")
+    code, _, err = run_cli("decode", "--format", "wt901wifi", raw, "--out", tmp_path / "imu.csv")
+    assert code == 0, err
+    assert "50 samples" in err and "rejected" in err
+    sig = read_signal(tmp_path / "imu.csv")  # the imu.csv schema: acc_z_g is found by default
+    assert sig.signal_column == "acc_z_g"
+    np.testing.assert_allclose(sig.t, np.arange(50) * 0.005, atol=1e-9)
+    np.testing.assert_allclose(sig.y, (2048 + np.arange(50)) * 16 / 32768, atol=1e-6)
+
+
+def test_decode_refuses_what_it_cannot_time_or_find(run_cli, tmp_path):
+    raw = tmp_path / "w.bin"
+    raw.write_bytes(b"".join(wm.encode_packet("acc", (0, 0, 2048, 0)) + wm.encode_packet("angle", (0, 0, 0, 0))
+                             for _ in range(10)))
+    code, _, err = run_cli("decode", "--format", "wt901", raw, "--out", tmp_path / "o.csv")
+    assert code == 1 and "--rate" in err
+    code, _, err = run_cli("decode", "--format", "wt901", raw, "--rate", 100, "--out", tmp_path / "o.csv")
+    assert code == 0
+    code, _, err = run_cli("decode", "--format", "bwt901ble", raw, "--out", tmp_path / "o.csv")
+    assert code == 1 and "no bwt901ble frame" in err
