@@ -1,0 +1,143 @@
+"""Drivers over real transports against simulated devices that emit the real bytes:
+Modbus RTU over pseudo-terminals, RMD over python-can's virtual bus, WT901WIFI over UDP on 127.0.0.1."""
+import threading
+import time
+import uuid
+
+import can
+import numpy as np
+import pytest
+
+from olident.acquisition import can_joints, witmotion
+from olident.acquisition.laser import LaserProfile, LaserSensor, decode_registers, encode_distance
+from olident.acquisition.sim.devices import ModbusLaser, RmdMotors, Wt901WifiSender
+from olident.acquisition.transports import TcpListener, UdpListener
+
+
+# -- laser: Modbus RTU ------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("count,signed,hi_first,mm", [(2, True, True, -12.34), (2, True, False, 79.99),
+                                                       (1, True, True, -3.21), (2, False, True, 150.0)])
+def test_register_codec(count, signed, hi_first, mm):
+    p = LaserProfile("x", count=count, signed=signed, high_word_first=hi_first, sentinel=None)
+    assert decode_registers(encode_distance(mm, p), p) == pytest.approx(mm, abs=0.005)
+
+
+def test_laser_reads_over_a_pseudo_terminal():
+    value = {"mm": 12.34}
+    profile = LaserProfile(port="", baudrate=115200)
+    dev = ModbusLaser(profile, lambda: value["mm"])
+    try:
+        sensor = LaserSensor(LaserProfile(port=dev.port, baudrate=115200))
+        t_req, t_resp, mm = sensor.read()
+        assert mm == pytest.approx(12.34, abs=1e-9) and 0 <= t_resp - t_req < 0.5
+        value["mm"] = -56.78
+        assert sensor.read()[2] == pytest.approx(-56.78, abs=1e-9)
+        value["mm"] = None  # out of range: the sentinel comes back as None, not a number
+        assert sensor.read()[2] is None
+        sensor.close()
+    finally:
+        dev.stop()
+
+
+def test_laser_timeout_is_counted_and_a_vanished_port_raises():
+    profile = LaserProfile(port="", baudrate=115200)
+    dev = ModbusLaser(profile, lambda: 1.0)
+    sensor = LaserSensor(LaserProfile(port=dev.port, baudrate=115200, slave=7, timeout_s=0.05))
+    try:
+        assert sensor.read() is None and sensor.rejected == 1  # nobody answers as slave 7
+    finally:
+        dev.link.cut()
+    with pytest.raises(OSError):
+        for _ in range(5):
+            sensor.read()
+    dev.stop()
+
+
+# -- joints: RMD over CAN ---------------------------------------------------------------------------
+
+def test_rmd_vendor_examples_decode_to_documented_values():
+    s = can_joints.decode_reply(0x241, bytes.fromhex("9C3264 00F4012D00".replace(" ", "")))
+    assert (s.motor_id, s.temperature_c, s.current_a, s.speed_dps, s.angle_deg) == (1, 50, 1.0, 500.0, 45.0)
+    assert can_joints.decode_reply(0x241, bytes.fromhex("92000000A08C0000")) == (1, 360.0)
+    assert can_joints.encode_status_reply(1, 50, 1.0, 500.0, 45.0) == (0x241, bytes.fromhex("9C326400F4012D00"))
+    # older firmware: a 14-bit encoder count in 0x9C
+    s = can_joints.decode_reply(0x241, bytes([0x9C, 30, 0, 0, 0, 0, 0x00, 0x20]), version=2)
+    assert s.angle_deg == pytest.approx(180.0)
+    assert can_joints.decode_reply(0x341, bytes(8)) is None
+    assert can_joints.decode_canopen_position((2048).to_bytes(4, "little", signed=True)) == pytest.approx(180.0)
+
+
+def test_rmd_motors_answer_on_the_virtual_bus():
+    channel = f"olident-{uuid.uuid4().hex}"
+    motors = RmdMotors(channel, {1: lambda: 40.0, 2: lambda: -30.0})
+    bus = can.Bus(interface="virtual", channel=channel)
+    try:
+        got = {}
+        for mid in (1, 2):
+            arb, data = can_joints.request(mid, can_joints.CMD_STATUS2)
+            bus.send(can.Message(arbitration_id=arb, data=data, is_extended_id=False))
+            deadline = time.monotonic() + 1.0
+            while time.monotonic() < deadline and mid not in got:
+                msg = bus.recv(0.1)
+                if msg is not None:
+                    r = can_joints.decode_reply(msg.arbitration_id, bytes(msg.data))
+                    if isinstance(r, can_joints.RmdStatus):
+                        got[r.motor_id] = r.angle_deg
+        assert got == {1: 40.0, 2: -30.0}
+    finally:
+        bus.shutdown()
+        motors.stop()
+
+
+# -- IMU: WT901WIFI over UDP ------------------------------------------------------------------------
+
+def test_wt901wifi_udp_stream_with_lost_datagrams():
+    listener = UdpListener("127.0.0.1", 0)
+    sender = Wt901WifiSender(listener.port, lambda t: ((0.0, 0.0, 1.0 + 0.1 * np.sin(31.3 * t)), (0, 0, 0), (0, 2.0, 0)),
+                             rate_hz=200.0, drop_every=25, duration_s=0.52)
+    parser = witmotion.Wt901WifiParser()
+    samples, host = [], []
+    deadline = time.monotonic() + 3.0
+    while time.monotonic() < deadline:
+        got = listener.recv()
+        if got is None:
+            if not sender._thread.is_alive():
+                break
+            continue
+        t, data = got
+        for s in parser.feed(data):
+            samples.append(s)
+            host.append(t)
+    sender.stop()
+    listener.close()
+    assert len(samples) == sender.sent and sender.dropped == 4  # 104 frames, every 25th lost
+    dev = np.array([s.device_time_s for s in samples])
+    assert np.all(np.diff(dev) > 0) and np.all(np.diff(host) >= 0)
+    # the device clock shows the gaps the lost datagrams left: 10 ms steps where 5 ms is normal
+    assert np.sum(np.isclose(np.diff(dev), 0.010, atol=1e-6)) == 4
+    assert samples[0].angle_deg[1] == pytest.approx(2.0, abs=0.01) and parser.rejected_bytes == 0
+
+
+def test_tcp_listener_receives_the_stream():
+    import socket
+    listener = TcpListener("127.0.0.1", 0)
+    frame = witmotion.encode_wifi_frame("WT5500000002", (26, 1, 1, 0, 0, 0, 5), (0, 0, 1), (0, 0, 0), (0, 0, 0))
+    done = threading.Event()
+
+    def client():
+        c = socket.create_connection(("127.0.0.1", listener.port))
+        c.sendall(frame * 3)
+        c.close()
+        done.set()
+
+    threading.Thread(target=client, daemon=True).start()
+    parser = witmotion.Wt901WifiParser()
+    got = []
+    deadline = time.monotonic() + 2.0
+    while time.monotonic() < deadline and len(got) < 3:
+        r = listener.recv()
+        if r:
+            got += parser.feed(r[1])
+    listener.close()
+    assert len(got) == 3 and got[0].acc_g[2] == pytest.approx(1.0, abs=1e-3)
