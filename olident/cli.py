@@ -82,7 +82,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     from .commands.simulate import add_parser as add_simulate
     from .commands.decode import add_parser as add_decode
+    from .commands.record import add_parser as add_record
     add_simulate(sub)
+    add_record(sub)
     add_decode(sub)
     return parser
 
@@ -235,10 +237,11 @@ def main(argv: list[str] | None = None) -> int:
     if args.command == "fit":
         _check_fit_args(args, parser)
     from .commands.decode import DecodeError
+    from .commands.record import RecordError
     from .commands.simulate import SimulateError
     try:
         return args.func(args)
-    except (InputError, IdentificationError, SimulateError, DecodeError) as exc:
+    except (InputError, IdentificationError, SimulateError, DecodeError, RecordError) as exc:
         print(f"olident {args.command}: error: {exc}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import logging
+import os
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -102,7 +103,20 @@ def recording_meta(run: dict) -> dict:
         meta["sag_m"] = float(exp["sag_m"])
     if run.get("status"):
         meta["status"] = run["status"]
+        if run["status"] == "recording" and run.get("pid") and not _alive(int(run["pid"])):
+            # the recorder was killed before it could close the run: say so, keep the samples
+            meta["status"] = "recording, but its recorder is gone (killed or crashed)"
     return meta
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
 
 
 def _read_recording(folder: Path, label: str, time, signal) -> Signal:

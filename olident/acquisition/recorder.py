@@ -1,0 +1,266 @@
+"""The recorder: one thread per device, one clock, appending CSV writers, and run.json telling how
+the run went (ARCHITECTURE §3). Samples are flushed as they arrive and fsynced about once a
+second, so a crash loses at most the last second; a device that vanishes is reported while the
+others go on."""
+from __future__ import annotations
+
+import json
+import logging
+import os
+import sys
+import threading
+import time
+from dataclasses import dataclass, field
+from datetime import datetime, timezone
+from pathlib import Path
+from typing import Callable
+
+import can
+
+from .. import __version__
+from . import can_joints, witmotion
+from .laser import LaserProfile, LaserSensor
+from .transports import UdpListener
+
+log = logging.getLogger(__name__)
+SCHEMA = "olident.recording/1"
+IMU_COLUMNS = ("t_s", "device_time_s", "acc_x_g", "acc_y_g", "acc_z_g", "gyro_x_dps", "gyro_y_dps",
+               "gyro_z_dps", "roll_deg", "pitch_deg", "yaw_deg", "temp_c")
+
+
+def utc_now() -> str:
+    return datetime.now(timezone.utc).isoformat(timespec="milliseconds")
+
+
+class StreamWriter:
+    """Appends rows to one CSV: flushed per row, fsynced at most once a second, thread-safe."""
+
+    def __init__(self, path: Path, columns: tuple[str, ...]):
+        self.path = path
+        self.columns = columns
+        self.fh = open(path, "w", buffering=1, encoding="utf-8")
+        self.fh.write(",".join(columns) + "\n")
+        self.rows = 0
+        self._last_sync = time.monotonic()
+        self._lock = threading.Lock()
+
+    def write(self, row) -> None:
+        line = ",".join("" if v is None else (f"{v:.6f}" if isinstance(v, float) else str(v)) for v in row)
+        with self._lock:
+            self.fh.write(line + "\n")
+            self.rows += 1
+            now = time.monotonic()
+            if now - self._last_sync >= 1.0:
+                self.fh.flush()
+                os.fsync(self.fh.fileno())
+                self._last_sync = now
+
+    def close(self) -> None:
+        with self._lock:
+            self.fh.flush()
+            os.fsync(self.fh.fileno())
+            self.fh.close()
+
+
+@dataclass
+class DeviceState:
+    name: str
+    status: str = "starting"
+    reason: str | None = None
+    rejected: int = 0
+    last: str = ""
+
+
+class Device:
+    """A device thread: ``loop`` runs until ``stop`` is set, calling ``emit(row)`` per sample."""
+    stream: str
+    columns: tuple[str, ...]
+
+    def __init__(self, name: str):
+        self.state = DeviceState(name)
+
+    def loop(self, stop: threading.Event, clock: Callable[[float], float], emit) -> None:
+        raise NotImplementedError
+
+    def close(self) -> None:
+        pass
+
+
+class ImuUdp(Device):
+    stream, columns = "imu.csv", IMU_COLUMNS
+
+    def __init__(self, name, host, port):
+        super().__init__(name)
+        self.listener = UdpListener(host, port)
+        self.parser = witmotion.Wt901WifiParser()
+
+    def loop(self, stop, clock, emit):
+        while not stop.is_set():
+            got = self.listener.recv()
+            if got is None:
+                continue
+            t, data = got
+            for s in self.parser.feed(data):
+                emit((clock(t), s.device_time_s, *s.acc_g, *s.gyro_dps, *s.angle_deg, s.temp_c))
+                self.state.last = f"acc_z {s.acc_g[2]:.3f} g"
+            self.state.rejected = self.parser.rejected_bytes
+
+    def close(self):
+        self.listener.close()
+
+
+class LaserPoll(Device):
+    columns = ("t_s", "distance_mm")
+
+    def __init__(self, name, profile: LaserProfile):
+        super().__init__(name)
+        self.stream = f"{name}.csv"
+        self.profile = profile
+        self.sensor = LaserSensor(profile)
+
+    def loop(self, stop, clock, emit):
+        period = 1.0 / self.profile.rate_hz
+        nxt = time.monotonic()
+        while not stop.is_set():
+            got = self.sensor.read()  # OSError when the port vanishes: the recorder reports it
+            if got is not None:
+                t_req, t_resp, mm = got
+                emit((clock(t_resp), mm))
+                self.state.last = "out of range" if mm is None else f"{mm:.2f} mm"
+            self.state.rejected = self.sensor.rejected
+            nxt += period
+            delay = nxt - time.monotonic()
+            if delay > 0:
+                stop.wait(delay)
+            else:
+                nxt = time.monotonic()
+
+    def close(self):
+        self.sensor.close()
+
+
+class JointsCan(Device):
+    stream, columns = "joints.csv", ("t_s", "theta2_deg", "theta3_deg")
+
+    def __init__(self, name, interface, channel, motors: dict[str, int], rate_hz: float, folder: Path,
+                 version: int = 4):
+        super().__init__(name)
+        self.bus = can.Bus(interface=interface, channel=channel)
+        self.motors = motors
+        self.rate = rate_hz
+        self.version = version
+        self.latest: dict[int, float] = {}
+        self._lock = threading.Lock()
+        self.logger = can.Logger(str(folder / "can.csv"))
+        self.notifier = can.Notifier(self.bus, [self.logger, self._on_frame])
+
+    def _on_frame(self, msg):
+        r = can_joints.decode_reply(msg.arbitration_id, bytes(msg.data), self.version)
+        if isinstance(r, can_joints.RmdStatus):
+            with self._lock:
+                self.latest[r.motor_id] = (msg.timestamp, r.angle_deg)
+
+    def loop(self, stop, clock, emit):
+        ids = [self.motors["theta2"], self.motors["theta3"]]
+        period = 1.0 / self.rate
+        while not stop.is_set():
+            t_req = time.monotonic()
+            for mid in ids:
+                arb, data = can_joints.request(mid, can_joints.CMD_STATUS2)
+                self.bus.send(can.Message(arbitration_id=arb, data=data, is_extended_id=False))
+            stop.wait(period)
+            with self._lock:
+                vals = [self.latest.pop(mid, None) for mid in ids]
+            if all(v is not None for v in vals):
+                emit((clock(t_req + period / 2), vals[0][1], vals[1][1]))
+                self.state.last = f"θ2 {vals[0][1]:.1f}° θ3 {vals[1][1]:.1f}°"
+            else:
+                self.state.rejected += 1
+
+    def close(self):
+        self.notifier.stop()
+        self.logger.stop()
+        self.bus.shutdown()
+
+
+@dataclass
+class Recorder:
+    folder: Path
+    devices: list[Device]
+    run_info: dict = field(default_factory=dict)
+
+    def _write_run(self, status: str, **extra) -> None:
+        doc = {"schema": SCHEMA, "status": status, "olident_version": __version__, "pid": os.getpid(),
+               "start_utc": self._start_utc, "updated_utc": utc_now(), **self.run_info,
+               "streams": {d.stream: {"rows": self.writers[d.stream].rows, "device": d.state.name,
+                                      "status": d.state.status, "reason": d.state.reason,
+                                      "rejected": d.state.rejected} for d in self.devices if d.stream in self.writers},
+               **extra}
+        tmp = self.folder / "run.json.tmp"
+        tmp.write_text(json.dumps(doc, indent=2, ensure_ascii=False))
+        os.replace(tmp, self.folder / "run.json")
+
+    def run(self, duration_s: float | None, status_line: bool | None = None) -> str:
+        """Record until ``duration_s`` passes or Ctrl-C; returns the final status."""
+        self.folder.mkdir(parents=True, exist_ok=True)
+        self._start_utc = utc_now()
+        self.writers = {d.stream: StreamWriter(self.folder / d.stream, d.columns) for d in self.devices}
+        t0 = time.monotonic()
+        clock = lambda t: t - t0  # noqa: E731 - one clock and one t0 for all streams
+        stop = threading.Event()
+        threads = []
+        self._write_run("recording")
+
+        def runner(dev: Device):
+            dev.state.status = "recording"
+            try:
+                dev.loop(stop, clock, self.writers[dev.stream].write)
+                dev.state.status = "stopped"
+            except Exception as exc:  # noqa: BLE001 - a device failing must not stop the others
+                dev.state.status = "lost"
+                dev.state.reason = f"{type(exc).__name__}: {exc}"
+                print(f"\nolident record: {dev.state.name} lost at {clock(time.monotonic()):.1f} s: {exc}; "
+                      "the other devices keep recording", file=sys.stderr)
+
+        for d in self.devices:
+            th = threading.Thread(target=runner, args=(d,), name=d.state.name, daemon=True)
+            th.start()
+            threads.append(th)
+        tty = sys.stderr.isatty() if status_line is None else status_line
+        status, reason = "complete", None
+        try:
+            last_beat = 0.0
+            while True:
+                el = time.monotonic() - t0
+                if duration_s is not None and el >= duration_s:
+                    break
+                time.sleep(0.1)
+                if el - last_beat >= 1.0:
+                    self._write_run("recording")  # a heartbeat: rows so far, updated_utc
+                    last_beat = el
+                    if tty:
+                        parts = [f"{d.state.name} {self.writers[d.stream].rows} ({d.state.last}"
+                                 f"{', rejected ' + str(d.state.rejected) if d.state.rejected else ''})"
+                                 for d in self.devices]
+                        rem = f" / {duration_s:.0f} s" if duration_s else ""
+                        print(f"\r{el:5.1f}{rem} s  " + "  ".join(parts) + "   ", end="", file=sys.stderr)
+        except KeyboardInterrupt:
+            status, reason = "interrupted", "Ctrl-C"
+        except Exception as exc:  # noqa: BLE001
+            status, reason = "failed", f"{type(exc).__name__}: {exc}"
+        finally:
+            stop.set()
+            for th in threads:
+                th.join(2.0)
+            for d in self.devices:
+                try:
+                    d.close()
+                except Exception:  # noqa: BLE001 - closing a dead device may fail; the data is safe
+                    pass
+            for w in self.writers.values():
+                w.close()
+            self._write_run(status, end_utc=utc_now(), reason=reason,
+                            duration_s=round(time.monotonic() - t0, 3))
+            if tty:
+                print(file=sys.stderr)
+        return status

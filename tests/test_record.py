@@ -1,0 +1,109 @@
+"""`olident record` from the simulated rig over real transports (UDP on 127.0.0.1, pseudo-terminals,
+the virtual CAN bus), and the faults: a vanished device, SIGINT, SIGKILL."""
+import json
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+
+import pytest
+
+from olident.recording import read_signal
+
+from .conftest import ROOT
+
+RIG = ROOT / "acquisition" / "sim.toml"
+
+
+def test_record_then_fit_recovers_the_simulated_line(run_cli, tmp_path):
+    out = tmp_path / "run1"
+    code, _, err = run_cli("record", "--rig", RIG, "--duration", 3.5, "--out", out)
+    assert code == 0, err
+    run = json.loads((out / "run.json").read_text())
+    assert run["status"] == "complete" and run["experiment"]["load_kg"] == 6.6
+    rows = {k: v["rows"] for k, v in run["streams"].items()}
+    # 3.5 s at 200 Hz (IMU, one datagram in 150 lost) and 100 Hz (lasers, joints), with slack for
+    # start-up and the shared machine
+    assert rows["imu.csv"] > 550 and rows["laser_x.csv"] > 250 and rows["laser_y.csv"] > 250
+    assert rows["joints.csv"] > 250 and (out / "can.csv").stat().st_size > 0
+    for stream, n in rows.items():  # what run.json counts is what the files hold
+        assert len((out / stream).read_text().splitlines()) == n + 1
+    code, out_txt, err = run_cli("fit", out, "--json")
+    assert code == 0, err
+    p = json.loads(out_txt)["params"]
+    assert abs(p["k"]["value"] - 6468.0) < 4 * p["k"]["stderr"]
+    assert abs(p["c"]["value"] - 12.54) < 4 * p["c"]["stderr"]
+    joints = read_signal(out / "joints.csv", signal="theta2_deg")
+    assert set(joints.y) == {40.0}
+
+
+def test_record_refuses_a_non_empty_folder(run_cli, tmp_path):
+    (tmp_path / "x").write_text("keep me")
+    code, _, err = run_cli("record", "--rig", RIG, "--duration", 1, "--out", tmp_path)
+    assert code == 1 and "not empty" in err and (tmp_path / "x").read_text() == "keep me"
+
+
+def test_a_vanished_laser_is_reported_and_the_others_keep_recording(tmp_path):
+    from olident.commands.record import build_devices, load_profile
+    from olident.acquisition.recorder import Recorder
+
+    cfg = load_profile(RIG)
+    devices, sim = build_devices(cfg, tmp_path)
+    threading.Timer(1.0, sim.lasers["laser_x"].link.cut).start()  # the adapter is pulled out
+    try:
+        status = Recorder(tmp_path, devices, {}).run(3.0, status_line=False)
+    finally:
+        sim.stop()
+    run = json.loads((tmp_path / "run.json").read_text())
+    assert status == "complete"
+    lx, imu = run["streams"]["laser_x.csv"], run["streams"]["imu.csv"]
+    assert lx["status"] == "lost" and "gone" in lx["reason"]
+    assert 50 < lx["rows"] < 150  # about one second of samples kept
+    t_imu = read_signal(tmp_path / "imu.csv").t
+    assert t_imu[-1] > 2.5  # the IMU went on to the end
+    assert len((tmp_path / "laser_x.csv").read_text().splitlines()) == lx["rows"] + 1
+
+
+def start_recorder(out):
+    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    return subprocess.Popen([sys.executable, "-m", "olident", "record", "--rig", str(RIG), "--duration", "30",
+                             "--out", str(out)], cwd=ROOT, env=env, stderr=subprocess.PIPE, text=True)
+
+
+def wait_for_rows(out, n=50, timeout=15.0):
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        f = out / "imu.csv"
+        if f.exists() and len(f.read_text().splitlines()) > n:
+            return
+        time.sleep(0.1)
+    pytest.fail("the recorder wrote nothing")
+
+
+def test_sigint_ends_the_run_cleanly(tmp_path):
+    out = tmp_path / "r"
+    proc = start_recorder(out)
+    wait_for_rows(out)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=15)
+    assert proc.returncode == 130, err
+    run = json.loads((out / "run.json").read_text())
+    assert run["status"] == "interrupted" and run["reason"] == "Ctrl-C"
+    for stream, s in run["streams"].items():
+        assert len((out / stream).read_text().splitlines()) == s["rows"] + 1
+    assert read_signal(out).t.size == run["streams"]["imu.csv"]["rows"]
+
+
+def test_sigkill_leaves_readable_files_and_a_truthful_run_json(tmp_path):
+    out = tmp_path / "r"
+    proc = start_recorder(out)
+    wait_for_rows(out, n=300)
+    proc.kill()
+    proc.wait(timeout=10)
+    run = json.loads((out / "run.json").read_text())
+    assert run["status"] == "recording"  # it never got to close the run…
+    sig = read_signal(out)               # …and every reader says so, keeping the samples
+    assert any("recorder is gone" in w for w in sig.warnings)
+    assert sig.t.size >= 250  # fsynced about once a second: at most the last second is at risk
