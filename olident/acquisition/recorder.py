@@ -163,12 +163,14 @@ class JointsCan(Device):
     def loop(self, stop, clock, emit):
         ids = [self.motors["theta2"], self.motors["theta3"]]
         period = 1.0 / self.rate
+        nxt = time.monotonic()
         while not stop.is_set():
             t_req = time.monotonic()
             for mid in ids:
                 arb, data = can_joints.request(mid, can_joints.CMD_STATUS2)
                 self.bus.send(can.Message(arbitration_id=arb, data=data, is_extended_id=False))
-            stop.wait(period)
+            nxt += period  # on a deadline, so the poll rate does not sag by the loop's own time
+            stop.wait(max(nxt - time.monotonic(), 0.0005))
             with self._lock:
                 vals = [self.latest.pop(mid, None) for mid in ids]
             if all(v is not None for v in vals):

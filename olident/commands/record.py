@@ -98,5 +98,15 @@ def cmd_record(args) -> int:
     finally:
         if sim:
             sim.stop()
+    if sim:  # what the fakes delivered, so a reader can check that nothing delivered was lost
+        import json
+        import os
+        run_json = args.out / "run.json"
+        doc = json.loads(run_json.read_text())
+        doc["simulated_devices"] = {"imu_frames_sent": sim.imu.sent, "imu_frames_dropped": sim.imu.dropped,
+                                    "motor_replies": sim.motors.answered}
+        tmp = args.out / "run.json.tmp"
+        tmp.write_text(json.dumps(doc, indent=2, ensure_ascii=False))
+        os.replace(tmp, run_json)
     print(f"olident record: {status}; recording in {args.out}", file=sys.stderr)
     return {"complete": 0, "interrupted": 130}.get(status, 1)

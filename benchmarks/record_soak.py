@@ -1,0 +1,129 @@
+"""Soak test of the recorder on the simulated rig at full rates, and parser throughput.
+
+Run by hand:  python benchmarks/record_soak.py [--minutes 10]
+
+Starts `olident record` on a copy of acquisition/sim.toml with IMU 200 Hz, lasers 100 Hz, two
+motors polled at 200 Hz and no simulated datagram loss, samples the recorder process's CPU time
+and resident memory from /proc every 5 s, then compares what was written with what the
+simulated devices delivered. Note: the simulated devices run inside the recorder's process (the
+rig is its embedded default), so the CPU share is an upper bound for the recorder alone.
+Then it times the WT901WIFI parser against a floor: struct-unpacking pre-aligned frames.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import struct
+import subprocess
+import sys
+import tempfile
+import time
+import tomllib
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+from olident.acquisition import witmotion  # noqa: E402
+
+
+def proc_cpu_s(pid: int) -> float:
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def proc_rss_mb(pid: int) -> float:
+    for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+        if line.startswith("VmRSS:"):
+            return int(line.split()[1]) / 1024
+    return float("nan")
+
+
+def toml_dump(d: dict, prefix="") -> str:
+    out, tables = [], []
+    for k, v in d.items():
+        if isinstance(v, dict) and not all(not isinstance(x, dict) for x in v.values()) or (isinstance(v, dict) and k != "motors"):
+            tables.append((k, v))
+        elif isinstance(v, dict):
+            out.append(f"{k} = {{ " + ", ".join(f"{a} = {json.dumps(b)}" for a, b in v.items()) + " }")
+        else:
+            out.append(f"{k} = {json.dumps(v)}")
+    text = ("\n".join(out) + "\n") if out else ""
+    for k, v in tables:
+        name = f"{prefix}{k}"
+        text += f"\n[{name}]\n" + toml_dump(v, name + ".")
+    return text
+
+
+def soak(minutes: float) -> None:
+    cfg = tomllib.loads((ROOT / "acquisition" / "sim.toml").read_text())
+    cfg["joints"]["rate_hz"] = 200
+    cfg["noise"]["udp_drop_every"] = 0
+    work = Path(tempfile.mkdtemp(prefix="olident-soak-"))
+    rig = work / "soak.toml"
+    rig.write_text(toml_dump(cfg))
+    out = work / "run"
+    dur = minutes * 60
+    proc = subprocess.Popen([sys.executable, "-m", "olident", "record", "--rig", str(rig), "--duration", str(dur),
+                             "--out", str(out)], cwd=ROOT, stderr=subprocess.DEVNULL)
+    samples = []
+    t0 = time.monotonic()
+    while proc.poll() is None:
+        try:
+            samples.append((time.monotonic() - t0, proc_cpu_s(proc.pid), proc_rss_mb(proc.pid)))
+        except (FileNotFoundError, ProcessLookupError):
+            break
+        time.sleep(5)
+    proc.wait()
+    run = json.loads((out / "run.json").read_text())
+    rows = {k: v["rows"] for k, v in run["streams"].items()}
+    sent = run["simulated_devices"]["imu_frames_sent"]
+    wall = samples[-1][0] - samples[0][0]
+    cpu = (samples[-1][1] - samples[0][1]) / wall
+    samples = [s for s in samples if s[2] > 0][1:]  # drop the start-up sample
+    rss = [s[2] for s in samples]
+    half = len(rss) // 2
+    print("RSS MB every 5 s: " + " ".join(f"{r:.0f}" for r in rss), file=sys.stderr)
+    print(f"# recorder soak: {minutes:g} min on the simulated rig (status {run['status']})\n")
+    print("| stream | rate Hz | expected | written | rejected |")
+    print("|---|---|---|---|---|")
+    rates = {"imu.csv": 200, "laser_x.csv": 100, "laser_y.csv": 100, "joints.csv": 200}
+    for stream, n in rows.items():
+        exp = f"{sent} sent" if stream == "imu.csv" else f"{rates[stream] * run['duration_s']:.0f} polls"
+        print(f"| {stream} | {rates[stream]} | {exp} | {n} | {run['streams'][stream]['rejected']} |")
+    import numpy as np
+    dev = np.loadtxt(out / "imu.csv", delimiter=",", skiprows=1, usecols=1)
+    gaps = np.diff(dev)
+    lost = int(np.sum(np.round(gaps[gaps > 0.0075] / 0.005) - 1))
+    print(f"\nIMU frames lost while recording (gaps in the device clock): {lost} of {rows['imu.csv'] + lost}; "
+          f"the sensor sent {sent} in all, {sent - rows['imu.csv'] - lost} of them before the recorder "
+          f"listened or after it closed")
+    print(f"CPU: {100 * cpu:.1f} % of one core (recorder and simulated devices in one process)")
+    print(f"resident memory: first half mean {sum(rss[:half]) / max(half, 1):.1f} MB, second half mean "
+          f"{sum(rss[half:]) / max(len(rss) - half, 1):.1f} MB, peak {max(rss):.1f} MB")
+
+
+def throughput(n=100_000) -> None:
+    frame = witmotion.encode_wifi_frame("WT5500000001", (26, 1, 1, 0, 0, 0, 5), (0, 0, 1), (0, 0, 0), (0, 0, 0))
+    blob = frame * n
+    t = time.perf_counter()
+    p = witmotion.Wt901WifiParser()
+    got = 0
+    for i in range(0, len(blob), 1500):  # datagram-sized chunks
+        got += len(p.feed(blob[i:i + 1500]))
+    parse = time.perf_counter() - t
+    t = time.perf_counter()
+    for i in range(n):  # the floor: frames already aligned, unpack only
+        struct.unpack_from("<16h", blob, i * 54 + 20)
+    floor = time.perf_counter() - t
+    print(f"\nWT901WIFI parser: {n / parse:,.0f} frames/s ({got} of {n}); floor (aligned unpack only) "
+          f"{n / floor:,.0f} frames/s; ratio {parse / floor:.1f}× the floor's time; "
+          f"needed: 200 frames/s")
+
+
+if __name__ == "__main__":
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--minutes", type=float, default=10.0)
+    a = ap.parse_args()
+    throughput()
+    soak(a.minutes)
