@@ -42,45 +42,52 @@ def _clock_seconds(hh, mm, ss, ms):
     return hh * 3600 + mm * 60 + ss + ms / 1000.0
 
 
-class Wt901WifiParser:
-    """Incremental parser of the WT901WIFI 54-byte frame."""
+class _FixedFrameParser:
+    """Sync on a header, take exactly ``frame_len`` bytes, decode or drop one byte and search again."""
+    frame_len = 0
+    headers: tuple[bytes, ...] = ()
 
     def __init__(self) -> None:
         self.buf = bytearray()
         self.frames = 0
         self.rejected_bytes = 0
 
+    def decode(self, frame: bytes) -> ImuSample | None:
+        raise NotImplementedError
+
     def feed(self, data: bytes) -> list[ImuSample]:
         self.buf += data
         out = []
+        keep = max(len(h) for h in self.headers) - 1  # a tail that could still begin a header
         while True:
-            i = self._find_prefix()
-            if i < 0:
-                # keep a tail that could still begin a prefix
-                keep = 3
+            hits = [h for h in (self.buf.find(x) for x in self.headers) if h >= 0]
+            if not hits:
                 drop = max(0, len(self.buf) - keep)
                 self.rejected_bytes += drop
                 del self.buf[:drop]
                 return out
+            i = min(hits)
             if i:
                 self.rejected_bytes += i
                 del self.buf[:i]
-            if len(self.buf) < WIFI_LEN:
+            if len(self.buf) < self.frame_len:
                 return out
-            frame = bytes(self.buf[:WIFI_LEN])
-            sample = decode_wifi_frame(frame)
+            sample = self.decode(bytes(self.buf[:self.frame_len]))
             if sample is None:
                 self.rejected_bytes += 1
                 del self.buf[:1]
                 continue
-            del self.buf[:WIFI_LEN]
+            del self.buf[:self.frame_len]
             self.frames += 1
             out.append(sample)
 
-    def _find_prefix(self) -> int:
-        hits = [self.buf.find(p) for p in WIFI_PREFIXES]
-        hits = [h for h in hits if h >= 0]
-        return min(hits) if hits else -1
+
+class Wt901WifiParser(_FixedFrameParser):
+    """Incremental parser of the WT901WIFI 54-byte frame."""
+    frame_len, headers = WIFI_LEN, WIFI_PREFIXES
+
+    def decode(self, frame: bytes) -> ImuSample | None:
+        return decode_wifi_frame(frame)
 
 
 def decode_wifi_frame(frame: bytes) -> ImuSample | None:
@@ -205,34 +212,14 @@ class Wt901Parser:
 
 # -- BWT901BLE: 20-byte 55 61 frames ------------------------------------------------------------
 
-class BleParser:
+class BleParser(_FixedFrameParser):
     """Incremental parser of 20-byte ``55 61`` frames (no checksum: sync on the header only)."""
+    frame_len, headers = 20, (b"\x55\x61",)
 
-    def __init__(self) -> None:
-        self.buf = bytearray()
-        self.frames = 0
-        self.rejected_bytes = 0
-
-    def feed(self, data: bytes) -> list[ImuSample]:
-        self.buf += data
-        out = []
-        while True:
-            i = self.buf.find(b"\x55\x61")
-            if i < 0:
-                drop = max(0, len(self.buf) - 1)
-                self.rejected_bytes += drop
-                del self.buf[:drop]
-                return out
-            if i:
-                self.rejected_bytes += i
-                del self.buf[:i]
-            if len(self.buf) < 20:
-                return out
-            v = struct.unpack_from("<9h", self.buf, 2)
-            del self.buf[:20]
-            self.frames += 1
-            out.append(ImuSample(None, tuple(x * ACC_G for x in v[0:3]), tuple(x * GYRO_DPS for x in v[3:6]),
-                                 tuple(x * ANGLE_DEG for x in v[6:9])))
+    def decode(self, frame: bytes) -> ImuSample:
+        v = struct.unpack_from("<9h", frame, 2)
+        return ImuSample(None, tuple(x * ACC_G for x in v[0:3]), tuple(x * GYRO_DPS for x in v[3:6]),
+                         tuple(x * ANGLE_DEG for x in v[6:9]))
 
 
 def encode_ble_frame(acc_g, gyro_dps, angle_deg) -> bytes:

@@ -3,8 +3,9 @@ from __future__ import annotations
 
 import argparse
 import sys
-import tomllib
 from pathlib import Path
+
+from .common import load_toml
 
 EXAMPLES = """\
 examples:
@@ -36,12 +37,7 @@ def add_parser(sub) -> None:
 
 
 def load_profile(path: Path) -> dict:
-    try:
-        return tomllib.loads(path.read_text())
-    except FileNotFoundError:
-        raise RecordError(f"{path}: no such rig profile") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise RecordError(f"{path}: not valid TOML ({exc})") from None
+    return load_toml(path, RecordError, "rig profile")
 
 
 def build_devices(cfg: dict, folder: Path):

@@ -5,7 +5,6 @@ import argparse
 import json
 import math
 import sys
-import tomllib
 from dataclasses import replace
 from pathlib import Path
 
@@ -14,6 +13,7 @@ import numpy as np
 from .. import __version__
 from ..model import coupled, forcing, kinematics, span as span_mod
 from ..model.params import Arm, Line
+from .common import load_toml
 
 SCHEMA = "olident.simulate/1"
 NODE_S = {2: 4.3, 10: 3.5}   # the paper's node times (§4.1, §4.2)
@@ -95,12 +95,7 @@ def line_from_fit(path: Path) -> dict:
 
 
 def load_config(path: Path) -> dict:
-    try:
-        return tomllib.loads(path.read_text())
-    except FileNotFoundError:
-        raise SimulateError(f"{path}: no such file") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise SimulateError(f"{path}: not valid TOML ({exc})") from None
+    return load_toml(path, SimulateError)
 
 
 def make_setup(args) -> tuple[coupled.Setup, dict]:
