@@ -141,3 +141,47 @@ def test_tcp_listener_receives_the_stream():
             got += parser.feed(r[1])
     listener.close()
     assert len(got) == 3 and got[0].acc_g[2] == pytest.approx(1.0, abs=1e-3)
+
+
+def test_recorder_imu_over_tcp_and_a_serial_pty(tmp_path):
+    import os
+    import pty
+    import socket
+    import tty
+
+    from olident.acquisition.recorder import ImuStream
+
+    frame = witmotion.encode_wifi_frame("WT5500000003", (26, 1, 1, 0, 0, 0, 5), (0, 0, 1), (0, 0, 0), (0, 0, 0))
+    # TCP: the sensor connects to us and streams
+    dev = ImuStream("imu", "tcp", host="127.0.0.1", port=0)
+    rows, stop = [], threading.Event()
+    th = threading.Thread(target=dev.loop, args=(stop, lambda t: t, rows.append), daemon=True)
+    th.start()
+    c = socket.create_connection(("127.0.0.1", dev.source.port))
+    c.sendall(frame * 5)
+    deadline = time.monotonic() + 2
+    while len(rows) < 5 and time.monotonic() < deadline:
+        time.sleep(0.02)
+    stop.set()
+    th.join(1)
+    c.close()
+    dev.close()
+    assert len(rows) == 5 and rows[0][4] == pytest.approx(1.0, abs=1e-3)
+    # serial: wired 0x55 packets on a pseudo-terminal
+    m, s = pty.openpty()
+    tty.setraw(m)
+    tty.setraw(s)
+    dev = ImuStream("imu", "serial", fmt="wt901", device=os.ttyname(s), baudrate=115200)
+    rows, stop = [], threading.Event()
+    th = threading.Thread(target=dev.loop, args=(stop, lambda t: t, rows.append), daemon=True)
+    th.start()
+    os.write(m, (wm_pkt := witmotion.encode_packet("acc", (0, 0, 2048, 2500))) + witmotion.encode_packet("angle", (0, 0, 0, 0)))
+    deadline = time.monotonic() + 2
+    while not rows and time.monotonic() < deadline:
+        time.sleep(0.02)
+    stop.set()
+    th.join(1)
+    dev.close()
+    os.close(m)
+    os.close(s)
+    assert len(rows) == 1 and rows[0][4] == pytest.approx(1.0) and wm_pkt[0] == 0x55

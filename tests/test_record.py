@@ -107,3 +107,46 @@ def test_sigkill_leaves_readable_files_and_a_truthful_run_json(tmp_path):
     sig = read_signal(out)               # …and every reader says so, keeping the samples
     assert any("recorder is gone" in w for w in sig.warnings)
     assert sig.t.size >= 250  # fsynced about once a second: at most the last second is at risk
+
+
+def test_trajectory_trial_from_the_simulated_rig(run_cli, tmp_path):
+    import numpy as np
+
+    sim = tmp_path / "sim"
+    code, _, err = run_cli("simulate", "--duration", 2, "--forcing", "newton", "--strategy", "adjust2", "--out", sim)
+    assert code == 0, err
+    code, _, err = run_cli("simulate", "--duration", 2, "--strategy", "original", "--out", sim)
+    out = tmp_path / "trial"
+    code, _, err = run_cli("record", "--rig", RIG, "--experiment", "trajectory", "--plan", sim / "adjust2.csv",
+                           "--plan-start", 1.0, "--duration", 4.0, "--out", out)
+    assert code == 0, err
+    run = json.loads((out / "run.json").read_text())
+    exp = run["experiment"]
+    assert exp == {**exp, "kind": "trajectory", "strategy": "adjust2", "plan": "plan.csv", "desired": "desired.csv",
+                   "plan_start_s": 1.0}
+    assert exp["desired_source"].endswith("original.csv")
+    plan = read_signal(out / "plan.csv", signal="theta2_deg")
+    j2 = read_signal(out / "joints.csv", signal="theta2_deg")
+    # the motors follow the plan on the recording's clock (0.01° from 0x92; within one poll period)
+    late = j2.t > 1.0 + plan.t[-1] + 0.1
+    assert np.allclose(j2.y[late], plan.y[-1], atol=0.011)
+    early = j2.t < 0.9
+    assert np.allclose(j2.y[early], plan.y[0], atol=0.011)
+    # desired.csv is the rigid path of the original plan (MODEL.md §9) with l1 = 0.1 m from the profile
+    des = read_signal(out / "desired.csv", signal="y_mm")
+    assert des.y[0] == pytest.approx(200.0, abs=1e-6)  # l2·sin 0 + l3·sin 90°
+    # Y2 rebuilt from θ2, θ3 and the pitch β1 (MODEL.md §9) against the laser, before the motion:
+    # the base has not moved, so they agree to the laser's noise
+    g = run["rig"]["geometry"]
+    j3 = read_signal(out / "joints.csv", signal="theta3_deg")
+    ly = read_signal(out / "laser_y.csv")
+    beta = read_signal(out / "imu.csv", signal="pitch_deg")
+    still = ly.t < 0.9
+    t = ly.t[still]
+    b1 = np.radians(np.interp(t, beta.t, beta.y))
+    a2 = np.radians(np.interp(t, j2.t, j2.y))
+    a3 = np.radians(np.interp(t, j3.t, j3.y))
+    ey = g["l1_m"] * np.sin(b1) + g["l2_m"] * np.sin(b1 + a2) + g["l3_m"] * np.sin(b1 + a2 + a3)
+    s2y = ey + g["l4_m"] * np.sin(b1 + a2 + a3 + np.radians(g["theta4p_deg"]))
+    y2_rebuilt = 1e3 * (g["L2_m"] - s2y)
+    assert np.median(np.abs(y2_rebuilt - ly.y[still])) < 0.1  # laser noise 0.02 mm, angle quantum 0.01°

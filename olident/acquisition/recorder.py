@@ -109,6 +109,45 @@ class ImuUdp(Device):
         self.listener.close()
 
 
+class ImuStream(Device):
+    """An IMU on a byte stream other than UDP: the WT901WIFI over TCP (``TCPIP:ip,port`` mode) or a
+    wired WT901 / the WIFI unit's 9600-baud USB port over a serial port."""
+    stream, columns = "imu.csv", IMU_COLUMNS
+
+    def __init__(self, name, transport: str, fmt: str = "wt901wifi", host="0.0.0.0", port=1399,
+                 device: str | None = None, baudrate: int = 115200):
+        super().__init__(name)
+        self.parser = witmotion.PARSERS[fmt]()
+        if transport == "tcp":
+            from .transports import TcpListener
+            self.source = TcpListener(host, port)
+            self._read = self.source.recv
+        elif transport == "serial":
+            import serial
+            self.source = serial.Serial(device, baudrate, timeout=0.1, exclusive=True)
+
+            def read():
+                data = self.source.read(max(1, self.source.in_waiting))
+                return (time.monotonic(), data) if data else None
+            self._read = read
+        else:
+            raise ValueError(f"unknown IMU transport {transport!r}: udp, tcp or serial")
+
+    def loop(self, stop, clock, emit):
+        while not stop.is_set():
+            got = self._read()
+            if got is None:
+                continue
+            t, data = got
+            for s in self.parser.feed(data):
+                emit((clock(t), s.device_time_s, *s.acc_g, *s.gyro_dps, *s.angle_deg, s.temp_c))
+                self.state.last = f"acc_z {s.acc_g[2]:.3f} g"
+            self.state.rejected = self.parser.rejected_bytes
+
+    def close(self):
+        self.source.close()
+
+
 class LaserPoll(Device):
     columns = ("t_s", "distance_mm")
 
@@ -143,8 +182,9 @@ class JointsCan(Device):
     stream, columns = "joints.csv", ("t_s", "theta2_deg", "theta3_deg")
 
     def __init__(self, name, interface, channel, motors: dict[str, int], rate_hz: float, folder: Path,
-                 version: int = 4):
+                 version: int = 4, command: int = can_joints.CMD_MULTITURN):
         super().__init__(name)
+        self.command = command  # 0x92 (0.01°, the default) or 0x9C (whole degrees, with current and speed)
         self.bus = can.Bus(interface=interface, channel=channel)
         self.motors = motors
         self.rate = rate_hz
@@ -157,8 +197,13 @@ class JointsCan(Device):
     def _on_frame(self, msg):
         r = can_joints.decode_reply(msg.arbitration_id, bytes(msg.data), self.version)
         if isinstance(r, can_joints.RmdStatus):
-            with self._lock:
-                self.latest[r.motor_id] = (msg.timestamp, r.angle_deg)
+            mid, angle = r.motor_id, r.angle_deg
+        elif isinstance(r, tuple):  # 0x92: multi-turn angle, 0.01°
+            mid, angle = r
+        else:
+            return
+        with self._lock:
+            self.latest[mid] = (msg.timestamp, angle)
 
     def loop(self, stop, clock, emit):
         ids = [self.motors["theta2"], self.motors["theta3"]]
@@ -167,7 +212,7 @@ class JointsCan(Device):
         while not stop.is_set():
             t_req = time.monotonic()
             for mid in ids:
-                arb, data = can_joints.request(mid, can_joints.CMD_STATUS2)
+                arb, data = can_joints.request(mid, self.command)
                 self.bus.send(can.Message(arbitration_id=arb, data=data, is_extended_id=False))
             nxt += period  # on a deadline, so the poll rate does not sag by the loop's own time
             stop.wait(max(nxt - time.monotonic(), 0.0005))
@@ -202,12 +247,16 @@ class Recorder:
         tmp.write_text(json.dumps(doc, indent=2, ensure_ascii=False))
         os.replace(tmp, self.folder / "run.json")
 
-    def run(self, duration_s: float | None, status_line: bool | None = None) -> str:
-        """Record until ``duration_s`` passes or Ctrl-C; returns the final status."""
+    def run(self, duration_s: float | None, status_line: bool | None = None, t0: float | None = None) -> str:
+        """Record until ``duration_s`` passes or Ctrl-C; returns the final status.
+
+        ``t0``: the time.monotonic() origin of ``t_s`` (a simulated rig passes its own, so that its
+        release and plan start land on the recording's clock); default: now.
+        """
         self.folder.mkdir(parents=True, exist_ok=True)
         self._start_utc = utc_now()
         self.writers = {d.stream: StreamWriter(self.folder / d.stream, d.columns) for d in self.devices}
-        t0 = time.monotonic()
+        t0 = time.monotonic() if t0 is None else t0
         clock = lambda t: t - t0  # noqa: E731 - one clock and one t0 for all streams
         stop = threading.Event()
         threads = []

@@ -26,8 +26,15 @@ def add_parser(sub) -> None:
                        "one CSV per stream on one clock, run.json saying how the run went. Ctrl-C ends cleanly.",
                        formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--rig", type=Path, default=DEFAULT_RIG, help=f"rig profile (default {DEFAULT_RIG}, the simulated rig)")
-    p.add_argument("--experiment", choices=("free-vibration",), default="free-vibration",
-                   help="free-vibration (trajectory trials follow with issue 5)")
+    p.add_argument("--experiment", choices=("free-vibration", "trajectory"), default="free-vibration")
+    p.add_argument("--plan", type=Path, metavar="PLAN.csv",
+                   help="trajectory: the commanded plan (t_s, theta2_deg, theta3_deg), e.g. from `olident simulate --out`")
+    p.add_argument("--desired-from", type=Path, metavar="ORIGINAL.csv",
+                   help="trajectory: the original plan whose rigid path is the desired one (default: original.csv "
+                        "beside --plan, else the plan itself)")
+    p.add_argument("--strategy", help="trajectory: the strategy's name (default: the plan file's stem)")
+    p.add_argument("--plan-start", type=float, default=1.0, metavar="S",
+                   help="trajectory: when the plan starts on the recording's clock (default 1 s)")
     p.add_argument("--duration", type=float, metavar="S", help="stop after S seconds (default: until Ctrl-C)")
     p.add_argument("--out", type=Path, required=True, metavar="DIR", help="the Recording folder to create")
     p.add_argument("--load-kg", type=float, help="test weight (default the rig's m0)")
@@ -40,21 +47,71 @@ def load_profile(path: Path) -> dict:
     return load_toml(path, RecordError, "rig profile")
 
 
-def build_devices(cfg: dict, folder: Path):
-    """Devices of the profile, with the simulated rig started when the profile says so."""
+def read_plan(path: Path):
+    from ..recording import read_signal
+    from ..recording import InputError
+    try:
+        a = read_signal(path, time="t_s", signal="theta2_deg")
+        b = read_signal(path, time="t_s", signal="theta3_deg")
+    except InputError as exc:
+        raise RecordError(f"plan: {exc}") from None
+    return a.t, a.y, b.y
+
+
+def trajectory_files(args, cfg: dict) -> tuple[dict, tuple]:
+    """plan.csv and desired.csv into the Recording (ARCHITECTURE §3), and the plan itself."""
+    import numpy as np
+
+    from ..recording import write_csv
+
+    if args.plan is None:
+        raise RecordError("--experiment trajectory needs --plan PLAN.csv (e.g. from `olident simulate --out`)")
+    t, th2, th3 = read_plan(args.plan)
+    src = args.desired_from or (args.plan.parent / "original.csv")
+    if not src.exists():
+        src = args.plan
+    dt_, d2, d3 = read_plan(src)
+    geo = cfg.get("rig", {}).get("geometry", {})
+    l1, l2, l3 = geo.get("l1_m", 0.1), geo.get("l2_m", 0.2), geo.get("l3_m", 0.2)
+    r2, r3 = np.radians(d2), np.radians(d3)
+    # MODEL.md §9: the ideal rigid path of the original plan with a level, unmoving base
+    x = l1 + l2 * np.cos(r2) + l3 * np.cos(r2 + r3)
+    y = l2 * np.sin(r2) + l3 * np.sin(r2 + r3)
+    write_csv(args.out / "plan.csv", {"t_s": t, "theta2_deg": th2, "theta3_deg": th3})
+    write_csv(args.out / "desired.csv", {"t_s": dt_, "x_mm": 1e3 * x, "y_mm": 1e3 * y})
+    exp = {"kind": "trajectory", "strategy": args.strategy or args.plan.stem, "plan": "plan.csv",
+           "desired": "desired.csv", "plan_start_s": args.plan_start, "plan_source": str(args.plan),
+           "desired_source": str(src)}
+    return exp, (t, th2, th3)
+
+
+def build_devices(cfg: dict, folder: Path, trajectory=None):
+    """Devices of the profile, with the simulated rig started when the profile says so.
+
+    ``trajectory``: (plan_t, θ2°, θ3°, start_s) for a simulated trajectory trial.
+    """
     from ..acquisition.laser import LaserProfile
-    from ..acquisition.recorder import ImuUdp, JointsCan, LaserPoll
+    from ..acquisition.recorder import ImuStream, ImuUdp, JointsCan, LaserPoll
 
     sim = None
     devices = []
     imu = cfg.get("imu")
     if imu:
-        if imu.get("transport", "udp") != "udp":
-            raise RecordError("only the UDP transport of the WT901WIFI is wired into the recorder yet")
-        devices.append(ImuUdp("imu", imu.get("host", "0.0.0.0"), int(imu.get("port", 1399))))
+        transport = imu.get("transport", "udp")
+        if transport == "udp":
+            devices.append(ImuUdp("imu", imu.get("host", "0.0.0.0"), int(imu.get("port", 1399))))
+        else:
+            try:
+                devices.append(ImuStream("imu", transport, imu.get("format", "wt901wifi"), imu.get("host", "0.0.0.0"),
+                                         int(imu.get("port", 1399)), imu.get("device"), int(imu.get("baudrate", 115200))))
+            except (ValueError, OSError) as exc:
+                raise RecordError(f"imu: {exc}") from None
+        if transport != "udp" and cfg.get("rig", {}).get("simulated"):
+            raise RecordError("the simulated WT901WIFI sends UDP: set [imu] transport = \"udp\"")
     if cfg.get("rig", {}).get("simulated"):
-        from ..acquisition.sim.rig import SimRig
-        sim = SimRig(cfg, imu_port=devices[0].listener.port if imu else 9)
+        from ..acquisition.sim.rig import SimRig, TrajectoryMotion
+        motion = TrajectoryMotion(cfg, *trajectory) if trajectory is not None else None
+        sim = SimRig(cfg, imu_port=devices[0].listener.port if imu else 9, trajectory=motion)
     for axis in ("laser_x", "laser_y"):
         lc = cfg.get(axis)
         if not lc:
@@ -80,17 +137,22 @@ def cmd_record(args) -> int:
     if args.out.exists() and any(args.out.iterdir()) and not args.force:
         raise RecordError(f"{args.out} is not empty; choose a new folder (or --force)")
     args.out.mkdir(parents=True, exist_ok=True)
-    devices, sim = build_devices(cfg, args.out)
     rig = cfg.get("rig", {})
     masses = rig.get("masses", {})
+    motion = None
+    if args.experiment == "trajectory":
+        experiment, plan = trajectory_files(args, cfg)
+        motion = (*plan, args.plan_start)
+    else:
+        experiment = {"kind": "free-vibration", "load_kg": args.load_kg or masses.get("m0_kg"), "sag_m": args.sag_m}
+    devices, sim = build_devices(cfg, args.out, motion)
     info = {"rig": {"profile": str(args.rig), **rig,
                     "devices": {k: cfg[k] for k in ("imu", "laser_x", "laser_y", "joints") if k in cfg}},
-            "experiment": {"kind": args.experiment, "load_kg": args.load_kg or masses.get("m0_kg"),
-                           "sag_m": args.sag_m}}
+            "experiment": experiment}
     if sim:
         info["simulation"] = {k: cfg.get(k) for k in ("line", "free_vibration", "noise")}
     try:
-        status = Recorder(args.out, devices, info).run(args.duration)
+        status = Recorder(args.out, devices, info).run(args.duration, t0=sim.t0 if sim else None)
     finally:
         if sim:
             sim.stop()
