@@ -185,3 +185,24 @@ def test_recorder_imu_over_tcp_and_a_serial_pty(tmp_path):
     os.close(m)
     os.close(s)
     assert len(rows) == 1 and rows[0][4] == pytest.approx(1.0) and wm_pkt[0] == 0x55
+
+
+def test_canopen_tpdo_positions_through_the_recorder_device(tmp_path):
+    from olident.acquisition.recorder import JointsCan
+
+    channel = f"olident-{uuid.uuid4().hex}"
+    dev = JointsCan("joints", "virtual", channel, {"theta2": 5, "theta3": 6}, 100.0, tmp_path, protocol="canopen")
+    drive = can.Bus(interface="virtual", channel=channel)
+    rows, stop = [], threading.Event()
+    th = threading.Thread(target=dev.loop, args=(stop, lambda t: t, rows.append), daemon=True)
+    th.start()
+    for _ in range(20):  # two CiA-402 drives sending TPDO1 with 0x6064 (counts, 4096 per turn)
+        drive.send(can.Message(arbitration_id=0x185, data=(1024).to_bytes(4, "little", signed=True), is_extended_id=False))
+        drive.send(can.Message(arbitration_id=0x186, data=(-512).to_bytes(4, "little", signed=True), is_extended_id=False))
+        time.sleep(0.01)
+    stop.set()
+    th.join(1)
+    drive.shutdown()
+    dev.close()
+    assert rows and all(r[1:] == (90.0, -45.0) for r in rows)
+    assert (tmp_path / "can.csv").read_text().count("\n") > 30  # raw frames logged beside

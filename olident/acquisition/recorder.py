@@ -69,6 +69,7 @@ class DeviceState:
     reason: str | None = None
     rejected: int = 0
     last: str = ""
+    stats: dict = field(default_factory=dict)
 
 
 class Device:
@@ -165,6 +166,11 @@ class LaserPoll(Device):
             if got is not None:
                 t_req, t_resp, mm = got
                 emit((clock(t_resp), mm))
+                lat = 1e3 * (t_resp - t_req)
+                self.state.stats["latency_ms_max"] = max(self.state.stats.get("latency_ms_max", 0.0), lat)
+                n = self.state.stats["reads"] = self.state.stats.get("reads", 0) + 1
+                m = self.state.stats.get("latency_ms_mean", 0.0)
+                self.state.stats["latency_ms_mean"] = m + (lat - m) / n
                 self.state.last = "out of range" if mm is None else f"{mm:.2f} mm"
             self.state.rejected = self.sensor.rejected
             nxt += period
@@ -182,8 +188,11 @@ class JointsCan(Device):
     stream, columns = "joints.csv", ("t_s", "theta2_deg", "theta3_deg")
 
     def __init__(self, name, interface, channel, motors: dict[str, int], rate_hz: float, folder: Path,
-                 version: int = 4, command: int = can_joints.CMD_MULTITURN):
+                 version: int = 4, command: int = can_joints.CMD_MULTITURN, protocol: str = "rmd",
+                 counts_per_rev: int = 4096):
         super().__init__(name)
+        self.protocol = protocol        # "rmd": polled; "canopen": the drives send TPDOs by themselves
+        self.counts_per_rev = counts_per_rev
         self.command = command  # 0x92 (0.01°, the default) or 0x9C (whole degrees, with current and speed)
         self.bus = can.Bus(interface=interface, channel=channel)
         self.motors = motors
@@ -195,6 +204,13 @@ class JointsCan(Device):
         self.notifier = can.Notifier(self.bus, [self.logger, self._on_frame])
 
     def _on_frame(self, msg):
+        if self.protocol == "canopen":  # TPDO1 of node n: COB-ID 0x180 + n, 0x6064 at offset 0
+            node = msg.arbitration_id - 0x180
+            if node in self.motors.values() and len(msg.data) >= 4:
+                with self._lock:
+                    self.latest[node] = (msg.timestamp, can_joints.decode_canopen_position(
+                        bytes(msg.data), 0, self.counts_per_rev))
+            return
         r = can_joints.decode_reply(msg.arbitration_id, bytes(msg.data), self.version)
         if isinstance(r, can_joints.RmdStatus):
             mid, angle = r.motor_id, r.angle_deg
@@ -211,9 +227,10 @@ class JointsCan(Device):
         nxt = time.monotonic()
         while not stop.is_set():
             t_req = time.monotonic()
-            for mid in ids:
-                arb, data = can_joints.request(mid, self.command)
-                self.bus.send(can.Message(arbitration_id=arb, data=data, is_extended_id=False))
+            if self.protocol == "rmd":
+                for mid in ids:
+                    arb, data = can_joints.request(mid, self.command)
+                    self.bus.send(can.Message(arbitration_id=arb, data=data, is_extended_id=False))
             nxt += period  # on a deadline, so the poll rate does not sag by the loop's own time
             stop.wait(max(nxt - time.monotonic(), 0.0005))
             with self._lock:
@@ -241,7 +258,8 @@ class Recorder:
                "start_utc": self._start_utc, "updated_utc": utc_now(), **self.run_info,
                "streams": {d.stream: {"rows": self.writers[d.stream].rows, "device": d.state.name,
                                       "status": d.state.status, "reason": d.state.reason,
-                                      "rejected": d.state.rejected} for d in self.devices if d.stream in self.writers},
+                                      "rejected": d.state.rejected, **{k: round(v, 3) for k, v in d.state.stats.items()}}
+                           for d in self.devices if d.stream in self.writers},
                **extra}
         tmp = self.folder / "run.json.tmp"
         tmp.write_text(json.dumps(doc, indent=2, ensure_ascii=False))

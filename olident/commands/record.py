@@ -126,7 +126,8 @@ def build_devices(cfg: dict, folder: Path, trajectory=None):
     if jc:
         channel = sim.can_channel if sim and jc.get("channel") == "sim" else jc["channel"]
         devices.append(JointsCan("joints", jc.get("interface", "socketcan"), channel, dict(jc["motors"]),
-                                 float(jc.get("rate_hz", 100)), folder, int(jc.get("protocol_version", 4))))
+                                 float(jc.get("rate_hz", 100)), folder, int(jc.get("protocol_version", 4)),
+                                 protocol=jc.get("protocol", "rmd"), counts_per_rev=int(jc.get("counts_per_rev", 4096))))
     return devices, sim
 
 
