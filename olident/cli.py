@@ -83,8 +83,10 @@ def build_parser() -> argparse.ArgumentParser:
     from .commands.simulate import add_parser as add_simulate
     from .commands.decode import add_parser as add_decode
     from .commands.record import add_parser as add_record
+    from .commands.analyze import add_parser as add_analyze
     add_simulate(sub)
     add_record(sub)
+    add_analyze(sub)
     add_decode(sub)
     return parser
 
@@ -237,11 +239,12 @@ def main(argv: list[str] | None = None) -> int:
     if args.command == "fit":
         _check_fit_args(args, parser)
     from .commands.decode import DecodeError
+    from .analysis.trial import AnalysisError
     from .commands.record import RecordError
     from .commands.simulate import SimulateError
     try:
         return args.func(args)
-    except (InputError, IdentificationError, SimulateError, DecodeError, RecordError) as exc:
+    except (InputError, IdentificationError, SimulateError, DecodeError, RecordError, AnalysisError) as exc:
         print(f"olident {args.command}: error: {exc}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:

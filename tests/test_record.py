@@ -135,8 +135,7 @@ def test_trajectory_trial_from_the_simulated_rig(run_cli, tmp_path):
     # desired.csv is the rigid path of the original plan (MODEL.md §9) with l1 = 0.1 m from the profile
     des = read_signal(out / "desired.csv", signal="y_mm")
     assert des.y[0] == pytest.approx(200.0, abs=1e-6)  # l2·sin 0 + l3·sin 90°
-    # Y2 rebuilt from θ2, θ3 and the pitch β1 (MODEL.md §9) against the laser, before the motion:
-    # the base has not moved, so they agree to the laser's noise
+    # Y2 rebuilt from θ2, θ3 and the pitch β1 (MODEL.md §9) against the laser, before the motion
     g = run["rig"]["geometry"]
     j3 = read_signal(out / "joints.csv", signal="theta3_deg")
     ly = read_signal(out / "laser_y.csv")
@@ -149,4 +148,6 @@ def test_trajectory_trial_from_the_simulated_rig(run_cli, tmp_path):
     ey = g["l1_m"] * np.sin(b1) + g["l2_m"] * np.sin(b1 + a2) + g["l3_m"] * np.sin(b1 + a2 + a3)
     s2y = ey + g["l4_m"] * np.sin(b1 + a2 + a3 + np.radians(g["theta4p_deg"]))
     y2_rebuilt = 1e3 * (g["L2_m"] - s2y)
-    assert np.median(np.abs(y2_rebuilt - ly.y[still])) < 0.1  # laser noise 0.02 mm, angle quantum 0.01°
+    # rebuilt − measured is the base: the static sag m0·g/k = 10.0 mm before the motion, to the
+    # laser's noise (0.02 mm) and the angle quantum (0.01°)
+    assert np.median(y2_rebuilt - ly.y[still]) == pytest.approx(-6.6 * 9.80665 / 6468 * 1e3, abs=0.1)

@@ -48,7 +48,10 @@ class TrajectoryMotion:
         y3 = y2 + l3 * np.sin(th2 + th3)
         acc = lambda y: np.gradient(np.gradient(y, 1e-3), 1e-3)  # noqa: E731
         f = -(self.m2 * acc(y2) + self.m3 * acc(y3))
-        self.base = line_mod.response(self.grid, f, line)       # about the static sag, m
+        # relative to the ground-fixed frame of the lasers, whose desired path assumes an unloaded,
+        # rigid line: the robot sits at the static sag −m0·g/k and moves about it
+        sag = masses.get("m0_kg", 6.6) * 9.80665 / line.k
+        self.base = -sag + line_mod.response(self.grid, f, line)
         x_com = self.m2 * l2 * np.cos(th2) + self.m3 * (l2 * np.cos(th2) + l3 * np.cos(th2 + th3))
         self.beta = self.pitch_gain * (x_com - x_com[0])
 

@@ -1,0 +1,74 @@
+"""One trial against the desired path and against the coupled model (Tables 3 and 4), with an
+error budget: how much of the mean error the joints, the pitch β1, the static sag and the
+vibration of the line each explain."""
+from __future__ import annotations
+
+import numpy as np
+
+from ..model import forcing as forcing_mod
+from ..model import line as line_mod
+from ..model import trajectory
+from ..model.params import Arm, Line
+from . import geometry as gm
+from .metrics import error_metrics
+from .trial import Trial
+
+
+def desired_y(trial: Trial):
+    return np.interp(trial.tau, trial.desired_t, trial.desired_y)
+
+
+def model_prediction(trial: Trial, line: Line, forcing: str = "newton", dt: float = 1e-3) -> dict:
+    """The commanded plan through the rigid kinematics plus the line's response y0(t).
+
+    The plan's samples are joined linearly, so every sample is a small velocity step: its impulse
+    is treated exactly (the first-order-hold view of a sampled plan). y0 is the base relative to the
+    unloaded line, as in olident.model.coupled: the static sag −m0·g/k plus the motion about it
+    (newton), or the paper's step response.
+    """
+    geo = trial.geometry
+    m = trial.masses
+    arm = Arm(m0=m.get("m0_kg", 6.6), m2=m.get("m2_kg", 0.7), m3=m.get("m3_kg", 0.7), l2=geo.l2, l3=geo.l3)
+    plan = trajectory.Plan("commanded", trajectory.JointPath(trajectory.linear_path(trial.plan_t, trial.plan_th2)),
+                           trajectory.JointPath(trajectory.linear_path(trial.plan_t, trial.plan_th3)),
+                           float(trial.plan_t[-1]))
+    grid = np.arange(0.0, plan.duration + 1.0, dt)
+    f, impulses = forcing_mod.force(forcing, plan, arm, grid)
+    y0 = forcing_mod.base_equilibrium(forcing, arm, line.k) + line_mod.response(grid, f, line, impulses=impulses)
+    tau = trial.tau
+    th2, th3 = plan.theta2(tau), plan.theta3(tau)
+    _, ey_rigid = gm.forearm_end(geo, 0.0, th2, th3)
+    y0_t = np.interp(tau, grid, y0)
+    return {"y_end": ey_rigid + y0_t, "y0": y0_t, "forcing": forcing}
+
+
+def analyze_trial(trial: Trial, line: Line, forcing: str = "newton") -> dict:
+    geo = trial.geometry
+    b1, t2, t3 = trial.beta1, trial.theta2, trial.theta3
+    _, ey = gm.measured_end(geo, b1, t2, t3, trial.x2, trial.y2)
+    yd = desired_y(trial)
+    e = ey - yd
+    _, yb = gm.base_motion(geo, b1, t2, t3, trial.x2, trial.y2)
+    model = model_prediction(trial, line, forcing)
+    e_model = model["y_end"] - yd
+    # error budget: e = (joints) + (pitch) + (static sag) + (vibration), exactly
+    _, ey_joints = gm.forearm_end(geo, 0.0, t2, t3)
+    _, ey_pitched = gm.forearm_end(geo, b1, t2, t3)
+    parts = {"joints": ey_joints - yd, "pitch": ey_pitched - ey_joints, "static_sag": np.full_like(e, yb.mean()),
+             "vibration": yb - yb.mean()}
+    resid = e - sum(parts.values())
+    budget = {k: 1e3 * float(np.mean(np.abs(v))) for k, v in parts.items()}
+    budget["closure_mm"] = 1e3 * float(np.max(np.abs(resid)))  # the four parts add up to e
+    return {
+        "recording": trial.recording, "strategy": trial.strategy,
+        "error": error_metrics(trial.t, e),
+        "model_error": {**error_metrics(trial.t, e_model), "forcing": forcing},
+        "base_motion": {"measured_mean_mm": 1e3 * float(yb.mean()), "measured_p2p_mm": 1e3 * float(np.ptp(yb)),
+                        "model_mean_mm": 1e3 * float(model["y0"].mean()), "model_p2p_mm": 1e3 * float(np.ptp(model["y0"])),
+                        "rms_difference_mm": 1e3 * float(np.sqrt(np.mean((yb - model["y0"]) ** 2)))},
+        "budget_mean_abs_mm": budget,
+        "alignment": trial.alignment,
+        "series": {"t_s": trial.t, "tau_s": trial.tau, "y_measured_mm": 1e3 * ey, "y_desired_mm": 1e3 * yd,
+                   "y_model_mm": 1e3 * model["y_end"], "base_measured_mm": 1e3 * yb, "base_model_mm": 1e3 * model["y0"],
+                   "beta1_deg": np.degrees(b1), "theta2_deg": np.degrees(t2), "theta3_deg": np.degrees(t3)},
+    }

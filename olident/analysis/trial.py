@@ -1,0 +1,126 @@
+"""A trajectory trial read from its Recording and aligned on one time base (MODEL.md §9).
+
+The base is the Y laser's own samples inside the planned motion. Every other stream is linearly
+interpolated onto it, never across a gap (two samples further apart than 3× the stream's median
+interval): base times that fall in a gap of any stream are dropped, and the counts are reported.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..recording import InputError, read_run_json, read_signal
+from .geometry import Geometry
+
+GAP_FACTOR = 3.0
+MIN_COVERAGE = 0.9   # share of the planned motion the aligned samples must span
+
+
+class AnalysisError(ValueError):
+    """A trial that cannot be analysed; the message says why."""
+
+
+@dataclass(frozen=True)
+class Trial:
+    recording: str
+    strategy: str
+    geometry: Geometry
+    masses: dict
+    plan_start_s: float
+    plan_t: np.ndarray          # plan.csv, s from the plan's start
+    plan_th2: np.ndarray        # rad
+    plan_th3: np.ndarray
+    desired_t: np.ndarray       # desired.csv
+    desired_y: np.ndarray       # m
+    t: np.ndarray               # aligned base, s on the recording's clock
+    beta1: np.ndarray           # rad
+    theta2: np.ndarray
+    theta3: np.ndarray
+    x2: np.ndarray              # m
+    y2: np.ndarray
+    alignment: dict = field(default_factory=dict)
+
+    @property
+    def tau(self) -> np.ndarray:
+        """Time since the plan started."""
+        return self.t - self.plan_start_s
+
+
+def _valid(base_t, t):
+    """Base times whose neighbours in ``t`` are not separated by a gap."""
+    dt = np.diff(t)
+    limit = GAP_FACTOR * np.median(dt)
+    i = np.searchsorted(t, base_t)
+    ok = (i > 0) & (i < t.size)
+    j = np.clip(i, 1, t.size - 1)
+    ok &= (t[j] - t[j - 1]) <= limit
+    exact = np.isclose(t[np.clip(i, 0, t.size - 1)], base_t, atol=1e-9, rtol=0)
+    return ok | exact
+
+
+def _stream(folder: Path, name: str, column: str, label: str):
+    path = folder / name
+    if not path.exists():
+        raise AnalysisError(f"{label}: no {name} in the recording")
+    try:
+        return read_signal(path, time="t_s", signal=column)
+    except InputError as exc:
+        raise AnalysisError(f"{label}: {exc}") from None
+
+
+def load_trial(folder: str | Path, pitch_column: str = "pitch_deg") -> Trial:
+    folder = Path(folder)
+    label = str(folder)
+    if not folder.is_dir():
+        raise AnalysisError(f"{label}: not a Recording folder")
+    try:
+        run = read_run_json(folder)
+    except InputError as exc:
+        raise AnalysisError(str(exc)) from None
+    exp = run.get("experiment") or {}
+    if exp.get("kind") != "trajectory":
+        raise AnalysisError(f"{label}: not a trajectory trial (run.json experiment kind is {exp.get('kind')!r})")
+    try:
+        geo = Geometry.from_run(run["rig"]["geometry"])
+    except KeyError as exc:
+        raise AnalysisError(f"{label}: run.json lacks rig geometry {exc}") from None
+    plan2 = _stream(folder, exp.get("plan", "plan.csv"), "theta2_deg", label)
+    plan3 = _stream(folder, exp.get("plan", "plan.csv"), "theta3_deg", label)
+    desired = _stream(folder, exp.get("desired", "desired.csv"), "y_mm", label)
+    j2 = _stream(folder, "joints.csv", "theta2_deg", label)
+    j3 = _stream(folder, "joints.csv", "theta3_deg", label)
+    imu = _stream(folder, "imu.csv", pitch_column, label)
+    lx = _stream(folder, "laser_x.csv", "distance_mm", label)
+    ly = _stream(folder, "laser_y.csv", "distance_mm", label)
+    start = float(exp.get("plan_start_s", 0.0))
+    # the planned motion ends where the plan stops changing (plans from `simulate --out` hold after it)
+    moving = np.flatnonzero((np.abs(np.diff(plan2.y)) > 1e-9) | (np.abs(np.diff(plan3.y)) > 1e-9))
+    end = start + float(plan2.t[moving[-1] + 1] if moving.size else plan2.t[-1])
+    inside = (ly.t >= start) & (ly.t <= end)
+    base = ly.t[inside]
+    if base.size < 10:
+        raise AnalysisError(f"{label}: the Y laser has {base.size} samples inside the planned motion "
+                            f"{start:.3f}…{end:.3f} s; the streams do not overlap it")
+    keep = np.ones(base.size, bool)
+    report = {}
+    for name, s in (("joints", j2), ("imu", imu), ("laser_x", lx)):
+        ok = _valid(base, s.t)
+        report[name] = {"interpolated": int(np.sum(~np.isclose(s.t[np.clip(np.searchsorted(s.t, base), 0, s.t.size - 1)],
+                                                              base, atol=1e-9, rtol=0))),
+                        "dropped_in_gaps": int(np.sum(~ok & keep))}
+        keep &= ok
+    t = base[keep]
+    span = (t[-1] - t[0]) if t.size > 1 else 0.0
+    if span < MIN_COVERAGE * (end - start):
+        raise AnalysisError(f"{label}: the aligned streams cover {span:.2f} s of the {end - start:.2f} s planned "
+                            f"motion (gaps or streams that stop early); at least {MIN_COVERAGE:.0%} is needed")
+    ly_in = ly.y[inside][keep]
+    if np.any(~np.isfinite(ly_in)):
+        raise AnalysisError(f"{label}: the Y laser was out of range during the motion")
+    report.update({"samples": int(t.size), "base": "laser_y", "dropped": int((~keep).sum())})
+    return Trial(label, exp.get("strategy", "?"), geo, (run.get("rig") or {}).get("masses", {}), start,
+                 plan2.t, np.radians(plan2.y), np.radians(plan3.y), desired.t, desired.y / 1e3,
+                 t, np.radians(np.interp(t, imu.t, imu.y)), np.radians(np.interp(t, j2.t, j2.y)),
+                 np.radians(np.interp(t, j3.t, j3.y)), np.interp(t, lx.t, lx.y) / 1e3, ly_in / 1e3, report)
