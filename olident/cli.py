@@ -40,7 +40,8 @@ def _sig(x, n=2):
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="olident",
-        description="Identify overhead-line stiffness and damping from free-vibration tests.",
+        description="Record, identify, simulate and analyze overhead-line robot experiments: the line's "
+                    "stiffness and damping from free-vibration tests, the rigid–flexible coupled model, the end error.",
         epilog="example:\n  olident fit data/free-vibration/*.csv --mass 6.6\n\n"
                "Run 'olident COMMAND --help' for a command's options.",
         formatter_class=argparse.RawDescriptionHelpFormatter)

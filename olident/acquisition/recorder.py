@@ -87,39 +87,19 @@ class Device:
         pass
 
 
-class ImuUdp(Device):
-    stream, columns = "imu.csv", IMU_COLUMNS
-
-    def __init__(self, name, host, port):
-        super().__init__(name)
-        self.listener = UdpListener(host, port)
-        self.parser = witmotion.Wt901WifiParser()
-
-    def loop(self, stop, clock, emit):
-        while not stop.is_set():
-            got = self.listener.recv()
-            if got is None:
-                continue
-            t, data = got
-            for s in self.parser.feed(data):
-                emit((clock(t), s.device_time_s, *s.acc_g, *s.gyro_dps, *s.angle_deg, s.temp_c))
-                self.state.last = f"acc_z {s.acc_g[2]:.3f} g"
-            self.state.rejected = self.parser.rejected_bytes
-
-    def close(self):
-        self.listener.close()
-
-
 class ImuStream(Device):
-    """An IMU on a byte stream other than UDP: the WT901WIFI over TCP (``TCPIP:ip,port`` mode) or a
-    wired WT901 / the WIFI unit's 9600-baud USB port over a serial port."""
+    """A WitMotion IMU: the WT901WIFI's UDP stream (the default), the same over TCP (``TCPIP:ip,port``
+    mode), or a wired WT901 / the WIFI unit's 9600-baud USB port over a serial port."""
     stream, columns = "imu.csv", IMU_COLUMNS
 
-    def __init__(self, name, transport: str, fmt: str = "wt901wifi", host="0.0.0.0", port=1399,
+    def __init__(self, name, transport: str = "udp", fmt: str = "wt901wifi", host="0.0.0.0", port=1399,
                  device: str | None = None, baudrate: int = 115200):
         super().__init__(name)
         self.parser = witmotion.PARSERS[fmt]()
-        if transport == "tcp":
+        if transport == "udp":
+            self.source = UdpListener(host, port)
+            self._read = self.source.recv
+        elif transport == "tcp":
             from .transports import TcpListener
             self.source = TcpListener(host, port)
             self._read = self.source.recv

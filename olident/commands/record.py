@@ -91,27 +91,24 @@ def build_devices(cfg: dict, folder: Path, trajectory=None):
     ``trajectory``: (plan_t, θ2°, θ3°, start_s) for a simulated trajectory trial.
     """
     from ..acquisition.laser import LaserProfile
-    from ..acquisition.recorder import ImuStream, ImuUdp, JointsCan, LaserPoll
+    from ..acquisition.recorder import ImuStream, JointsCan, LaserPoll
 
     sim = None
     devices = []
     imu = cfg.get("imu")
     if imu:
         transport = imu.get("transport", "udp")
-        if transport == "udp":
-            devices.append(ImuUdp("imu", imu.get("host", "0.0.0.0"), int(imu.get("port", 1399))))
-        else:
-            try:
-                devices.append(ImuStream("imu", transport, imu.get("format", "wt901wifi"), imu.get("host", "0.0.0.0"),
-                                         int(imu.get("port", 1399)), imu.get("device"), int(imu.get("baudrate", 115200))))
-            except (ValueError, OSError) as exc:
-                raise RecordError(f"imu: {exc}") from None
+        try:
+            devices.append(ImuStream("imu", transport, imu.get("format", "wt901wifi"), imu.get("host", "0.0.0.0"),
+                                     int(imu.get("port", 1399)), imu.get("device"), int(imu.get("baudrate", 115200))))
+        except (ValueError, OSError) as exc:
+            raise RecordError(f"imu: {exc}") from None
         if transport != "udp" and cfg.get("rig", {}).get("simulated"):
             raise RecordError("the simulated WT901WIFI sends UDP: set [imu] transport = \"udp\"")
     if cfg.get("rig", {}).get("simulated"):
         from ..acquisition.sim.rig import SimRig, TrajectoryMotion
         motion = TrajectoryMotion(cfg, *trajectory) if trajectory is not None else None
-        sim = SimRig(cfg, imu_port=devices[0].listener.port if imu else 9, trajectory=motion)
+        sim = SimRig(cfg, imu_port=devices[0].source.port if imu else 9, trajectory=motion)
     for axis in ("laser_x", "laser_y"):
         lc = cfg.get(axis)
         if not lc:
