@@ -85,9 +85,11 @@ def build_parser() -> argparse.ArgumentParser:
     from .commands.decode import add_parser as add_decode
     from .commands.record import add_parser as add_record
     from .commands.analyze import add_parser as add_analyze
+    from .commands.report import add_parsers as add_report
     add_simulate(sub)
     add_record(sub)
     add_analyze(sub)
+    add_report(sub)
     add_decode(sub)
     return parser
 
@@ -242,10 +244,12 @@ def main(argv: list[str] | None = None) -> int:
     from .commands.decode import DecodeError
     from .analysis.trial import AnalysisError
     from .commands.record import RecordError
+    from .report.build import ReportError
     from .commands.simulate import SimulateError
     try:
         return args.func(args)
-    except (InputError, IdentificationError, SimulateError, DecodeError, RecordError, AnalysisError) as exc:
+    except (InputError, IdentificationError, SimulateError, DecodeError, RecordError, AnalysisError,
+            ReportError) as exc:
         print(f"olident {args.command}: error: {exc}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:

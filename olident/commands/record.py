@@ -160,7 +160,7 @@ def cmd_record(args) -> int:
         run_json = args.out / "run.json"
         doc = json.loads(run_json.read_text())
         doc["simulated_devices"] = {"imu_frames_sent": sim.imu.sent, "imu_frames_dropped": sim.imu.dropped,
-                                    "motor_replies": sim.motors.answered}
+                                    "motor_replies": sim.motors.answered, "noise_seed": sim.seed}
         tmp = args.out / "run.json.tmp"
         tmp.write_text(json.dumps(doc, indent=2, ensure_ascii=False))
         os.replace(tmp, run_json)

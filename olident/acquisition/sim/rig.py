@@ -77,15 +77,23 @@ class TrajectoryMotion:
 
 
 class SimRig:
-    def __init__(self, cfg: dict, imu_port: int, seed: int = 0, trajectory: TrajectoryMotion | None = None):
+    def __init__(self, cfg: dict, imu_port: int, seed: int | None = None, trajectory: TrajectoryMotion | None = None):
         self.trajectory = trajectory
+        # a fresh noise realisation per run unless the profile pins one ([noise] seed): repeated
+        # runs must be independent repeats
+        if seed is None:
+            seed = cfg.get("noise", {}).get("seed")
+        if seed is None:
+            import secrets
+            seed = secrets.randbits(32)
+        self.seed = int(seed)
         line = cfg.get("line", {})
         test = cfg.get("free_vibration", {})
         self.truth = Truth(line.get("mass_kg", 6.6), line.get("k_N_m", 6468.0), line.get("c_Ns_m", 12.54))
         self.release_s = test.get("release_s", 1.0)
         self.x0 = test.get("x0_m", 0.003)
         self.t0 = time.monotonic()
-        self._rngs = {k: np.random.default_rng(seed + i) for i, k in enumerate(("imu", "lx", "ly"))}
+        self._rngs = {k: np.random.default_rng([self.seed, i]) for i, k in enumerate(("imu", "lx", "ly"))}
         self._lock = threading.Lock()
         noise = cfg.get("noise", {})
         self.acc_sd = noise.get("acc_g", 0.008)
