@@ -20,7 +20,8 @@ def test_report_of_the_bundled_data(run_cli, tmp_path):
     assert code == 0, err
     text = text_of(out)
     for title in ("olident report", "1. Identification of the line", "2. The rigid–flexible coupled model",
-                  "3. The experiment", "Table 3", "Table 4", "Appendix: configuration", "ωn", "ζ"):
+                  "3. The experiment", "Table 3", "Table 4", "Appendix: configuration", "ωn", "ζ",
+                  "Rig: simulated 2 m bench", "Recorded: 2026", "ζ and ωn against amplitude", "rigid vs flexible"):
         assert title in text, title
     # the numbers are those of the stages' own JSON
     code, fit_json, _ = run_cli("fit", *SAMPLES, "--mass", 6.6, "--json")

@@ -52,14 +52,18 @@ def gather(inputs: list[Path], forcing_models=("paper", "newton")) -> dict:
     for p in inputs:
         if not p.exists():
             raise ReportError(f"{p}: no such file or folder")
-        listing.append({"input": str(p), "sha256_16": _sha(p)})
+        entry = {"input": str(p), "sha256_16": _sha(p)}
+        listing.append(entry)
         if p.is_dir() or p.suffix.lower() in (".csv", ".txt", ".tsv"):
             kind = None
             if p.is_dir():
                 try:
-                    kind = (read_run_json(p).get("experiment") or {}).get("kind")
+                    run = read_run_json(p)
                 except InputError as exc:
                     raise ReportError(str(exc)) from None
+                kind = (run.get("experiment") or {}).get("kind")
+                entry.update({"rig": (run.get("rig") or {}).get("name"), "start_utc": run.get("start_utc"),
+                              "status": run.get("status"), "kind": kind})
             if kind == "trajectory":
                 trials.append(p)
                 continue
@@ -166,6 +170,10 @@ def write_pdf(data: dict, out: Path) -> dict:
                  f"scipy {scipy.__version__}, lmfit {lmfit.__version__}, matplotlib {matplotlib.__version__}", "",
                  "Inputs (sha256, first 16 hex digits):"]
         lines += [f"  {i['sha256_16']}  {i['input']}" for i in data["inputs"]]
+        rigs = sorted({i["rig"] for i in data["inputs"] if i.get("rig")})
+        dates = sorted(i["start_utc"] for i in data["inputs"] if i.get("start_utc"))
+        lines += ["", "Rig: " + (", ".join(rigs) if rigs else "not stated by the inputs (plain CSV or JSON)"),
+                  "Recorded: " + (f"{dates[0]} … {dates[-1]} (UTC)" if dates else "no Recording among the inputs")]
         _text_page(pdf, "olident report: overhead-line robot experiment", lines, plt)
         sections.append("title")
 
@@ -210,6 +218,24 @@ def write_pdf(data: dict, out: Path) -> dict:
             pdf.savefig(fig)
             plt.close(fig)
 
+        amp = [(Path(d["input"]).name, d.get("amplitude_dependence") or {}) for d in fits]
+        amp = [(n, a) for n, a in amp if len(a.get("windows", [])) >= 2]
+        if amp:
+            fig, ax = plt.subplots(2, 1, figsize=(8.27, 8), constrained_layout=True)
+            for i, (name, a) in enumerate(amp):
+                w = a["windows"]
+                A = [x["amplitude"] for x in w]
+                ax[0].errorbar(A, [x["zeta"] for x in w], [x["zeta_stderr"] for x in w], fmt="o-", ms=3, color=f"C{i}",
+                               label=name)
+                ax[1].errorbar(A, [x["omega_n"] for x in w], [x["omega_n_stderr"] for x in w], fmt="o-", ms=3,
+                               color=f"C{i}")
+            ax[0].set_ylabel("ζ")
+            ax[1].set_ylabel("ωn [rad/s]")
+            ax[1].set_xlabel(f"envelope amplitude [{amp[0][1].get('unit', '')}]")
+            ax[0].set_title("ζ and ωn against amplitude (sliding windows): a linear line is flat", fontsize=10)
+            ax[0].legend(fontsize=7)
+            pdf.savefig(fig)
+            plt.close(fig)
         # model
         lines = []
         for model, doc in data["simulations"].items():
@@ -224,6 +250,21 @@ def write_pdf(data: dict, out: Path) -> dict:
             lines.append("")
         _text_page(pdf, "2. The rigid–flexible coupled model", lines, plt)
         sections.append("model")
+        from ..model import coupled
+        fig, ax = plt.subplots(len(data["simulations"]), 1, figsize=(8.27, 10), constrained_layout=True, squeeze=False)
+        for row, model in enumerate(data["simulations"]):
+            setup = coupled.Setup(line=data["line"], forcing=model)
+            for i, name in enumerate(("original", "adjust1", "adjust2", "zv")):
+                r = coupled.simulate(setup, coupled.build(setup, name))
+                if i == 0:
+                    ax[row, 0].plot(r.t, 1e3 * r.y_rigid, "k:", lw=1.2, label="original, rigid line (desired)")
+                ax[row, 0].plot(r.t, 1e3 * r.y_flex, color=f"C{i}", lw=1, label=f"{name}, flexible line")
+            ax[row, 0].set_title(f"end effector Y, rigid vs flexible ({model} forcing)", fontsize=10)
+            ax[row, 0].set_ylabel("y [mm]")
+            ax[row, 0].legend(fontsize=7)
+        ax[-1, 0].set_xlabel("time [s]")
+        pdf.savefig(fig)
+        plt.close(fig)
 
         # experiment
         an = data["analysis"]
