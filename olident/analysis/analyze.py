@@ -10,7 +10,7 @@ from ..model import line as line_mod
 from ..model import trajectory
 from ..model.params import Arm, Line
 from . import geometry as gm
-from .metrics import error_metrics
+from .metrics import across_trials, error_metrics, improvement
 from .trial import Trial
 
 
@@ -72,3 +72,22 @@ def analyze_trial(trial: Trial, line: Line, forcing: str = "newton") -> dict:
                    "y_model_mm": 1e3 * model["y_end"], "base_measured_mm": 1e3 * yb, "base_model_mm": 1e3 * model["y0"],
                    "beta1_deg": np.degrees(b1), "theta2_deg": np.degrees(t2), "theta3_deg": np.degrees(t3)},
     }
+
+
+def summarize(results: list[dict]) -> tuple[dict, dict]:
+    """Per strategy: the metrics over its repeated trials (mean ± sd), measured and modelled; and
+    each strategy's improvement over the original, as the paper quotes it."""
+    by: dict[str, list[dict]] = {}
+    for r in results:
+        by.setdefault(r["strategy"], []).append(r)
+    strategies = {s: {"error": across_trials([r["error"] for r in rs]),
+                      "model_error": across_trials([{k: v for k, v in r["model_error"].items() if k != "forcing"}
+                                                    for r in rs]),
+                      "trials": len(rs)} for s, rs in by.items()}
+    improvements = {}
+    if "original" in strategies:
+        improvements = {s: {src: improvement(strategies["original"][src]["mean_mm"]["mean"],
+                                             strategies[s][src]["mean_mm"]["mean"])
+                            for src in ("error", "model_error")}
+                        for s in strategies if s != "original"}
+    return strategies, improvements

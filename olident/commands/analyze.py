@@ -9,8 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import __version__
-from ..analysis.analyze import analyze_trial
-from ..analysis.metrics import across_trials, improvement
+from ..analysis.analyze import analyze_trial, summarize
 from ..analysis.trial import AnalysisError, load_trial
 from ..identify.result import plain
 from ..model.params import Line
@@ -58,20 +57,7 @@ def cmd_analyze(args) -> int:
     results = []
     for rec in args.recordings:
         results.append(analyze_trial(load_trial(rec), L, args.forcing))
-    by = {}
-    for r in results:
-        by.setdefault(r["strategy"], []).append(r)
-    strategies = {s: {"error": across_trials([r["error"] for r in rs]),
-                      "model_error": across_trials([{k: v for k, v in r["model_error"].items() if k != "forcing"}
-                                                    for r in rs]), "trials": len(rs)} for s, rs in by.items()}
-    improvements = {}
-    if "original" in strategies:
-        for s in strategies:
-            if s == "original":
-                continue
-            improvements[s] = {src: improvement(strategies["original"][src]["mean_mm"]["mean"],
-                                                strategies[s][src]["mean_mm"]["mean"])
-                               for src in ("error", "model_error")}
+    strategies, improvements = summarize(results)
     doc = {"schema": SCHEMA, "olident_version": __version__, "line": line, "forcing": args.forcing,
            "trials": [{k: v for k, v in r.items() if k != "series"} for r in results],
            "strategies": strategies, "improvement": improvements}

@@ -39,11 +39,8 @@ def add_parsers(sub) -> None:
 
 
 def cmd_report(args) -> int:
-    from ..report.build import ReportError, gather, write_pdf
-    try:
-        info = write_pdf(gather(list(args.inputs)), args.out)
-    except ReportError:
-        raise
+    from ..report.build import gather, write_pdf
+    info = write_pdf(gather(list(args.inputs)), args.out)
     print(f"olident report: {', '.join(info['sections'])} written to {args.out}", file=sys.stderr)
     print(args.out)
     return 0

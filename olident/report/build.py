@@ -41,14 +41,13 @@ def gather(inputs: list[Path], forcing_models=("paper", "newton")) -> dict:
     from ..cli import fit_one
     from ..commands import simulate as sim_cmd
     from ..identify import aggregate
-    from ..analysis.analyze import analyze_trial
-    from ..analysis.metrics import across_trials, improvement
+    from ..analysis.analyze import analyze_trial, summarize
     from ..analysis.trial import AnalysisError, load_trial
     from ..model import coupled
     from ..model.params import Line
     from ..recording import InputError, read_run_json
 
-    fits, fit_results, trials, sims, analyses, listing = [], [], [], {}, None, []
+    fits, fit_results, trials, sims, sim_runs, analyses, listing = [], [], [], {}, {}, None, []
     for p in inputs:
         if not p.exists():
             raise ReportError(f"{p}: no such file or folder")
@@ -111,26 +110,20 @@ def gather(inputs: list[Path], forcing_models=("paper", "newton")) -> dict:
     for model in forcing_models:
         if model not in sims:
             setup = coupled.Setup(line=line, forcing=model)
+            sim_runs[model] = {n: coupled.run_strategy(setup, n) for n in coupled.STRATEGIES}
             sims[model] = {"schema": "olident.simulate/1", "forcing": model,
                            "line": {"k": line.k, "c": line.c, "mass": line.mass, "omega_n": line.omega_n, "zeta": line.zeta},
-                           "strategies": {n: coupled.run_strategy(setup, n).metrics for n in coupled.STRATEGIES}}
+                           "strategies": {n: r.metrics for n, r in sim_runs[model].items()}}
     if trials and analyses is None:
         try:
             results = [analyze_trial(load_trial(t), line) for t in trials]
         except AnalysisError as exc:
             raise ReportError(str(exc)) from None
-        by = {}
-        for r in results:
-            by.setdefault(r["strategy"], []).append(r)
-        strategies = {s: {"error": across_trials([r["error"] for r in rs]),
-                          "model_error": across_trials([{k: v for k, v in r["model_error"].items() if k != "forcing"}
-                                                        for r in rs]), "trials": len(rs)} for s, rs in by.items()}
-        imp = {s: {src: improvement(strategies["original"][src]["mean_mm"]["mean"], strategies[s][src]["mean_mm"]["mean"])
-                   for src in ("error", "model_error")} for s in strategies if s != "original" and "original" in strategies}
+        strategies, imp = summarize(results)
         analyses = {"schema": "olident.analyze/1", "trials": [{k: v for k, v in r.items() if k != "series"} for r in results],
                     "strategies": strategies, "improvement": imp, "_series": results}
     return {"inputs": listing, "fits": runs, "aggregate": agg, "fit_results": fit_results, "line": line,
-            "simulations": sims, "analysis": analyses}
+            "simulations": sims, "simulation_runs": sim_runs, "analysis": analyses}
 
 
 def _creation_date() -> datetime:
@@ -254,8 +247,9 @@ def write_pdf(data: dict, out: Path) -> dict:
         fig, ax = plt.subplots(len(data["simulations"]), 1, figsize=(8.27, 10), constrained_layout=True, squeeze=False)
         for row, model in enumerate(data["simulations"]):
             setup = coupled.Setup(line=data["line"], forcing=model)
+            computed = data["simulation_runs"].get(model, {})  # stages given as JSON carry no series
             for i, name in enumerate(("original", "adjust1", "adjust2", "zv")):
-                r = coupled.simulate(setup, coupled.build(setup, name))
+                r = computed.get(name) or coupled.simulate(setup, coupled.build(setup, name))
                 if i == 0:
                     ax[row, 0].plot(r.t, 1e3 * r.y_rigid, "k:", lw=1.2, label="original, rigid line (desired)")
                 ax[row, 0].plot(r.t, 1e3 * r.y_flex, color=f"C{i}", lw=1, label=f"{name}, flexible line")
