@@ -22,7 +22,7 @@ def plot_fit(result: FitResult, title: str, out: Path) -> Path:
     unit = f" [{result.unit}]" if result.unit else ""
     th = result.theta
     offset = th[-1]
-    alpha = result.params["alpha"].value
+    alpha = float(th[2])  # the fitted decay rate, also when ζ is not determined
     amp = float(np.hypot(th[0], th[1]))
     fig, ax = plt.subplots(3, 1, figsize=(9, 8), sharex=True, constrained_layout=True)
     ax[0].plot(t, y, ".", ms=2, color="0.6", label="measured")

@@ -150,6 +150,319 @@ def sample_runs(n: int = SAMPLE_RUNS) -> list[dict]:
     return runs
 
 
+# --------------------------------------------------------------------------------------------------
+# DAQ records: the free-vibration files real labs write (a quiet lead, a release, hum, drift, an ADC)
+# --------------------------------------------------------------------------------------------------
+
+DAQ_RELEASES = ("step", "ramp", "tap")
+DAQ_QUANTITIES = ("displacement", "acceleration")
+DAQ_DRIFTS = ("exp", "linear", "quadratic")
+
+
+@dataclass(frozen=True)
+class DaqTruth:
+    """The line's modal truth: fn = ωn/2π (undamped), ζ, α = ζωn, ωd = ωn√(1 − ζ²)."""
+    f_n: float
+    omega_n: float
+    zeta: float
+    alpha: float
+    omega_d: float
+
+    @property
+    def f_d(self) -> float:
+        return self.omega_d / (2 * np.pi)
+
+
+@dataclass(frozen=True, eq=False)
+class DaqRecord:
+    """One simulated DAQ record of a free-vibration test (see :func:`daq_record`).
+
+    ``t`` are the true sampling instants (s, strictly increasing, jittered when asked), ``y`` what
+    the DAQ wrote there. ``theta`` = [a, b, α, ωd, d] is the olident decay model referred to
+    τ = t − ``free_s``: ``clean`` = e^(−ατ)(a cos ωdτ + b sin ωdτ) + d for τ ≥ 0, d = offset.
+    """
+    t: np.ndarray
+    y: np.ndarray
+    noise_sd: float
+    truth: DaqTruth
+    release_s: float          # the excitation starts (record clock; < 0 when before the record)
+    free_s: float             # the free decay starts: end of the ramp or tap, = release_s for a step
+    amplitude: float          # initial envelope of the measured quantity at free_s
+    hum: list                 # [(f_hz, rms), …] of the hum harmonics actually added
+    drift: np.ndarray         # the drift added at each sample (same unit as y)
+    theta: np.ndarray         # [a, b, alpha, omega_d, offset] referred to τ = t − free_s
+    conditions: dict          # the arguments of daq_record
+    clean: np.ndarray         # the noiseless signal + offset at t (no noise, hum, drift or ADC)
+    quantity: str             # "displacement" or "acceleration"
+    lsb: float | None         # ADC step (None without quantisation)
+    full_scale: float | None  # ADC range ±full_scale (None without quantisation)
+
+
+def _free_state(tau, x0, v0, alpha, wd, wn):
+    """Displacement and velocity of the free SDOF (m = 1, c = 2α, k = ωn²) from (x0, v0) at τ = 0."""
+    e = np.exp(-alpha * tau)
+    c, s = np.cos(wd * tau), np.sin(wd * tau)
+    x = e * (x0 * c + (v0 + alpha * x0) / wd * s)
+    v = e * (v0 * c - (wn ** 2 * x0 + alpha * v0) / wd * s)
+    return x, v
+
+
+def _forced_state(s, release, T, alpha, wd, wn):
+    """(x, v, F) during the excitation, 0 ≤ s ≤ T, for the unit load (m = 1, k = ωn², c = 2α).
+
+    Closed forms, particular + homogeneous solution:
+    ramp  F = k(1 − s/T) from the static rest at x = 1:  x_p = 1 − s/T + c/(kT), ẋ_p = −1/T;
+    tap   F = k·sin(πs/T) from rest at 0:  x_p = Im(k·H·e^(iΩs)), H = 1/(k − Ω² + icΩ), Ω = π/T.
+    """
+    k, c = wn ** 2, 2 * alpha
+    if release == "ramp":
+        xp, vp = 1.0 - s / T + c / (k * T), np.full_like(s, -1.0 / T)
+        xh, vh = _free_state(s, -c / (k * T), 1.0 / T, alpha, wd, wn)
+        F = k * (1.0 - s / T)
+    else:  # tap
+        W = np.pi / T
+        H = k / (k - W ** 2 + 1j * c * W)
+        ph = H * np.exp(1j * W * s)
+        xp, vp = ph.imag, (1j * W * ph).imag
+        xh, vh = _free_state(s, -H.imag, -W * H.real, alpha, wd, wn)
+        F = k * np.sin(W * s)
+    return xp + xh, vp + vh, F
+
+
+def _unit_response(t_rel, release, T, alpha, wd, wn):
+    """x, ẋ, ẍ of the unit load at t_rel = t − release (any, unsorted), and the state at the free start."""
+    k, c = wn ** 2, 2 * alpha
+    x = np.full(t_rel.shape, 0.0 if release == "tap" else 1.0)  # before: at rest (static sag or 0)
+    v = np.zeros(t_rel.shape)
+    F = np.full(t_rel.shape, 0.0 if release == "tap" else k)
+    if release == "step":
+        xT, vT = 1.0, 0.0
+    else:
+        xT, vT, _ = _forced_state(np.array([T]), release, T, alpha, wd, wn)
+        xT, vT = float(xT[0]), float(vT[0])
+        during = (t_rel >= 0) & (t_rel < T)
+        if during.any():
+            x[during], v[during], F[during] = _forced_state(t_rel[during], release, T, alpha, wd, wn)
+    after = t_rel >= T
+    if after.any():
+        x[after], v[after] = _free_state(t_rel[after] - T, xT, vT, alpha, wd, wn)
+        F[after] = 0.0
+    acc = F - c * v - k * x
+    return x, v, acc, (xT, vT)
+
+
+def daq_record(*, fs_hz=1000.0, duration_s=10.0, f_hz=5.0, zeta=0.02, lead_s=1.0,
+               release="step", ramp_s=None, tap_s=None, quantity="displacement",
+               amplitude=1.0, snr_db=40.0, hum_hz=None, hum_rel=1.0, hum_harmonics=(1.0,),
+               drift_rel=0.0, drift_kind="exp", bits=None, full_scale=None, offset=0.0,
+               jitter_s=0.0, seed=0) -> DaqRecord:
+    """A free-vibration record as a lab DAQ writes it: quiet lead, release, free decay, imperfections.
+
+    The line is the SDOF m·ẍ + c·ẋ + k·x = F(t) with undamped natural frequency ``f_hz`` and damping
+    ratio ``zeta`` (0 < ζ < 1), solved in closed form at the true sampling instants (exact, also
+    with jitter, vectorised: 10⁶ samples take a fraction of a second). The record's clock starts at
+    0 with samples every 1/fs_hz; the excitation starts at ``release_s = lead_s`` (negative: the
+    record starts −lead_s after it, mid-decay):
+
+    - ``"step"``: a static load held, then removed at once: the line starts from rest at its static
+      sag from the new equilibrium (ẍ jumps there);
+    - ``"ramp"``: the load removed linearly over ``ramp_s`` (default a quarter of 1/f_hz);
+    - ``"tap"``: a half-sine hammer pulse of ``tap_s`` (default a tenth of 1/f_hz) from rest at 0.
+
+    The free decay starts at ``free_s`` (the end of the ramp or tap). Everything is scaled so that
+    the initial envelope of the measured ``quantity`` (``"displacement"`` x or ``"acceleration"``
+    ẍ, same unit as ``amplitude``) at ``free_s`` equals ``amplitude``: for a step in displacement
+    the line starts at ``amplitude·ωd/ωn`` (the envelope of x0(cos ωdτ + α/ωd sin ωdτ) is x0·ωn/ωd).
+
+    Imperfections, each from its own random stream of ``seed`` (toggling one leaves the others):
+    white noise of sd σ with SNR = 10·log10(A²/2σ²) (``snr_db`` None or inf: none); mains hum
+    Σ h_k·hum_rel·σ·√2·cos(2πk·hum_hz·t + φ_k), h_k = hum_harmonics[k−1], random φ_k, harmonics at
+    or above Nyquist left out (the DAQ's anti-alias filter); a drift changing by drift_rel·A over
+    the record (``"exp"`` thermal D(1 − e^(−t/τ)), τ = span/3; ``"linear"``; ``"quadratic"``);
+    ``offset``; ``bits``-bit quantisation of ±``full_scale`` (LSB = 2·full_scale/2^bits, codes
+    −2^(bits−1) … 2^(bits−1)−1; default full_scale = 4·(peak + |drift| + |offset|)); Gaussian
+    jitter of sd ``jitter_s`` on the sampling instants (``t`` are the true, sorted instants).
+    """
+    conditions = dict(fs_hz=fs_hz, duration_s=duration_s, f_hz=f_hz, zeta=zeta, lead_s=lead_s,
+                      release=release, ramp_s=ramp_s, tap_s=tap_s, quantity=quantity,
+                      amplitude=amplitude, snr_db=snr_db, hum_hz=hum_hz, hum_rel=hum_rel,
+                      hum_harmonics=tuple(hum_harmonics), drift_rel=drift_rel, drift_kind=drift_kind,
+                      bits=bits, full_scale=full_scale, offset=offset, jitter_s=jitter_s, seed=seed)
+    if not (fs_hz > 0 and duration_s > 0 and f_hz > 0):
+        raise ValueError("fs_hz, duration_s and f_hz must be positive")
+    if not 0 < zeta < 1:
+        raise ValueError(f"zeta must be in (0, 1) for a decaying oscillation, got {zeta}")
+    if release not in DAQ_RELEASES:
+        raise ValueError(f"release must be one of {DAQ_RELEASES}, got {release!r}")
+    if quantity not in DAQ_QUANTITIES:
+        raise ValueError(f"quantity must be one of {DAQ_QUANTITIES}, got {quantity!r}")
+    if drift_kind not in DAQ_DRIFTS:
+        raise ValueError(f"drift_kind must be one of {DAQ_DRIFTS}, got {drift_kind!r}")
+    if not amplitude > 0:
+        raise ValueError("amplitude must be positive")
+    if bits is not None and not 2 <= int(bits) <= 32:
+        raise ValueError("bits must be None or 2…32")
+    n = int(round(duration_s * fs_hz))
+    if n < 2:
+        raise ValueError("the record needs at least two samples")
+
+    wn = 2 * np.pi * f_hz
+    alpha = zeta * wn
+    wd = wn * np.sqrt(1 - zeta ** 2)
+    truth = DaqTruth(f_n=float(f_hz), omega_n=float(wn), zeta=float(zeta), alpha=float(alpha), omega_d=float(wd))
+    if release == "step":
+        T = 0.0
+    elif release == "ramp":
+        T = 0.25 / f_hz if ramp_s is None else float(ramp_s)
+    else:
+        T = 0.1 / f_hz if tap_s is None else float(tap_s)
+    if release != "step" and not T > 0:
+        raise ValueError("ramp_s / tap_s must be positive")
+    release_s = float(lead_s)
+    free_s = release_s + T
+
+    r_jit, r_noise, r_hum = (np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(3))
+    t_nom = np.arange(n) / fs_hz
+    t = t_nom
+    if jitter_s and jitter_s > 0:
+        t = np.sort(t_nom + r_jit.normal(0.0, jitter_s, n))
+        d = np.diff(t)
+        if np.any(d <= 0):  # exact ties (practically never): nudge by the float spacing
+            t = t[0] + np.concatenate(([0.0], np.cumsum(np.maximum(d, np.spacing(np.abs(t[1:])) * 4))))
+
+    # the unit-load response, its free-decay parameters, the scale that makes the envelope = amplitude
+    x, v, acc, (xT, vT) = _unit_response(t - release_s, release, T, alpha, wd, wn)
+    if quantity == "displacement":
+        q, q0, dq0 = x, xT, vT
+    else:
+        accT = -2 * alpha * vT - wn ** 2 * xT
+        q, q0, dq0 = acc, accT, -2 * alpha * accT - wn ** 2 * vT
+    a_u, b_u = q0, (dq0 + alpha * q0) / wd
+    scale = amplitude / np.hypot(a_u, b_u)
+    theta = np.array([scale * a_u, scale * b_u, alpha, wd, float(offset)])
+    clean = offset + scale * q
+
+    sd = 0.0 if snr_db is None or np.isinf(snr_db) else float(noise_for_snr(amplitude, snr_db))
+    y = clean + (r_noise.normal(0.0, sd, n) if sd > 0 else 0.0)
+
+    hum = []
+    if hum_hz is not None:
+        phases = r_hum.uniform(0.0, 2 * np.pi, len(hum_harmonics))
+        for k, (h, ph) in enumerate(zip(hum_harmonics, phases), 1):
+            fk = k * hum_hz
+            if fk >= fs_hz / 2:
+                continue
+            rms = h * hum_rel * sd
+            hum.append((float(fk), float(rms)))
+            if rms:
+                y = y + rms * np.sqrt(2.0) * np.cos(2 * np.pi * fk * t + ph)
+
+    span = t_nom[-1]
+    u = (t - t[0]) / span
+    if drift_kind == "exp":
+        shape = (1 - np.exp(-3.0 * u)) / (1 - np.exp(-3.0))  # τ = span/3, scaled to change by 1
+    elif drift_kind == "linear":
+        shape = u
+    else:
+        shape = u ** 2
+    drift = drift_rel * amplitude * shape
+    y = y + drift
+
+    lsb = fsr = None
+    if bits is not None:
+        if full_scale is None:
+            peak = max(amplitude, float(np.max(np.abs(clean - offset))))
+            full_scale = 4.0 * (peak + abs(drift_rel) * amplitude + abs(offset))
+        fsr = float(full_scale)
+        lsb = 2 * fsr / 2 ** int(bits)
+        half = 2 ** (int(bits) - 1)
+        y = np.clip(np.round(y / lsb), -half, half - 1) * lsb
+
+    for arr in (t, y, clean, drift, theta):
+        arr.flags.writeable = False
+    return DaqRecord(t=t, y=y, noise_sd=sd, truth=truth, release_s=release_s, free_s=free_s,
+                     amplitude=float(amplitude), hum=hum, drift=drift, theta=theta,
+                     conditions=conditions, clean=clean, quantity=quantity, lsb=lsb, full_scale=fsr)
+
+
+# name → daq_record kwargs: the range of rigs, lines and DAQs a benchmark must cover. Every cell holds
+# ≥ 3 cycles after the release at 20–40 dB; all stay ≤ 300k samples except the two "long_" cells.
+DAQ_CONDITIONS: dict[str, dict] = {
+    # the defaults: 1 kHz, 10 s, 5 Hz, ζ 0.02, 1 s quiet lead, step release, 40 dB
+    "baseline": dict(),
+    # 100 Hz DAQ (20 samples a cycle), 30 s, 5 Hz line, ζ 0.003, 0.5 s lead, step, 30 dB
+    "rate_100hz": dict(fs_hz=100.0, duration_s=30.0, f_hz=5.0, zeta=0.003, lead_s=0.5, snr_db=30.0),
+    # 200 Hz DAQ, 20 s, 5 Hz line, ζ 0.01, 0.5 s lead, ramp release, 35 dB
+    "rate_200hz": dict(fs_hz=200.0, duration_s=20.0, f_hz=5.0, zeta=0.01, lead_s=0.5, release="ramp", snr_db=35.0),
+    # 500 Hz DAQ, 60 s, 0.5 Hz line (30 cycles), ζ 0.003, 0.5 s lead, ramp, 30 dB
+    "rate_500hz": dict(fs_hz=500.0, duration_s=60.0, f_hz=0.5, zeta=0.003, lead_s=0.5, release="ramp", snr_db=30.0),
+    # 2 kHz DAQ, 10 s, 50 Hz line (40 samples a cycle), ζ 0.003, 0.5 s lead, hammer tap, 40 dB
+    "rate_2khz": dict(fs_hz=2000.0, duration_s=10.0, f_hz=50.0, zeta=0.003, lead_s=0.5, release="tap"),
+    # 10 kHz DAQ, 5 s, 50 Hz line, ζ 0.03, 0.5 s lead, tap, 40 dB
+    "rate_10khz": dict(fs_hz=10000.0, duration_s=5.0, f_hz=50.0, zeta=0.03, lead_s=0.5, release="tap"),
+    # ζ 5e-4 (τ = 64 s): 200 Hz, 10 min, 5 Hz, no lead (release at the first sample), step, 40 dB
+    "zeta_5e-4": dict(fs_hz=200.0, duration_s=600.0, f_hz=5.0, zeta=5e-4, lead_s=0.0),
+    # ζ 0.003 (τ = 10.6 s): 500 Hz, 60 s, 5 Hz, 0.5 s lead, step, 35 dB
+    "zeta_0.003": dict(fs_hz=500.0, duration_s=60.0, f_hz=5.0, zeta=0.003, lead_s=0.5, snr_db=35.0),
+    # ζ 0.03 (τ = 1.06 s): 1 kHz, 10 s, 5 Hz, 0.5 s lead, step, 40 dB
+    "zeta_0.03": dict(fs_hz=1000.0, duration_s=10.0, f_hz=5.0, zeta=0.03, lead_s=0.5),
+    # ζ 0.1: 1 kHz, 5 s, 5 Hz, 0.5 s lead, ramp, 40 dB (over in ~2 s)
+    "zeta_0.1": dict(fs_hz=1000.0, duration_s=5.0, f_hz=5.0, zeta=0.1, lead_s=0.5, release="ramp"),
+    # ζ 0.3: 1 kHz, 5 s, 5 Hz, 0.5 s lead, tap, 40 dB (the envelope falls ×7 a cycle)
+    "zeta_0.3": dict(fs_hz=1000.0, duration_s=5.0, f_hz=5.0, zeta=0.3, lead_s=0.5, release="tap"),
+    # 0.5 Hz line: 200 Hz, 120 s (60 cycles), ζ 0.01, 0.5 s lead, step, 35 dB
+    "line_0.5hz": dict(fs_hz=200.0, duration_s=120.0, f_hz=0.5, zeta=0.01, lead_s=0.5, snr_db=35.0),
+    # 50 Hz line on a 500 Hz DAQ (10 samples a cycle), 10 s, ζ 0.01, 0.5 s lead, tap, 30 dB
+    "line_50hz": dict(fs_hz=500.0, duration_s=10.0, f_hz=50.0, zeta=0.01, lead_s=0.5, release="tap", snr_db=30.0),
+    # no quiet lead: the record starts 0.3 s into the decay (lead −0.3 s), 1 kHz, 10 s, 5 Hz, ζ 0.02
+    "lead_none": dict(lead_s=-0.3),
+    # a ramp that began 0.02 s before the record: starts mid-ramp, the free decay 0.03 s in, 1 kHz, 10 s
+    "lead_mid_ramp": dict(lead_s=-0.02, release="ramp", zeta=0.01),
+    # lead 0: released at the first sample, 1 kHz, 10 s, 5 Hz, ζ 0.02, ramp
+    "lead_zero": dict(lead_s=0.0, release="ramp"),
+    # 60 s quiet lead before the release, 200 Hz, 90 s, 5 Hz, ζ 0.01, step, 35 dB
+    "lead_60s": dict(fs_hz=200.0, duration_s=90.0, f_hz=5.0, zeta=0.01, lead_s=60.0, snr_db=35.0),
+    # ramp release over a quarter period, 1 kHz, 10 s, 5 Hz, ζ 0.02, 1 s lead
+    "release_ramp": dict(release="ramp"),
+    # hammer tap of a tenth of a period, 1 kHz, 10 s, 5 Hz, ζ 0.02, 1 s lead
+    "release_tap": dict(release="tap"),
+    # decay over within a tenth of the record: 10 Hz, ζ 0.037 (envelope ×0.1 in 1 s), 1 kHz, 10 s, 40 dB, 1 s lead
+    "fast_decay": dict(fs_hz=1000.0, duration_s=10.0, f_hz=10.0, zeta=0.037, lead_s=1.0, snr_db=40.0),
+    # 50 Hz mains hum, fundamental + 2 harmonics each at the noise level, 1 kHz, 10 s, 5 Hz, 30 dB
+    "hum_50hz": dict(hum_hz=50.0, hum_harmonics=(1.0, 1.0, 1.0), snr_db=30.0),
+    # 60 Hz mains hum + 2 harmonics at the noise level, 500 Hz, 20 s, 5 Hz, ζ 0.01, 30 dB
+    "hum_60hz": dict(fs_hz=500.0, duration_s=20.0, zeta=0.01, hum_hz=60.0, hum_harmonics=(1.0, 1.0, 1.0),
+                     snr_db=30.0),
+    # thermal (exponential) drift of 20 % of A, 1 kHz, 20 s, 5 Hz, ζ 0.01, 0.5 s lead, 35 dB
+    "drift_exp": dict(duration_s=20.0, zeta=0.01, lead_s=0.5, drift_rel=0.2, drift_kind="exp", snr_db=35.0),
+    # linear drift of 20 % of A, 200 Hz, 60 s, 0.5 Hz line, ζ 0.01, 0.5 s lead, ramp, 35 dB
+    "drift_linear": dict(fs_hz=200.0, duration_s=60.0, f_hz=0.5, zeta=0.01, lead_s=0.5, release="ramp",
+                         drift_rel=0.2, drift_kind="linear", snr_db=35.0),
+    # quadratic drift of 20 % of A, 500 Hz, 30 s, 5 Hz, ζ 0.003, 0.5 s lead, step, 35 dB
+    "drift_quadratic": dict(fs_hz=500.0, duration_s=30.0, zeta=0.003, lead_s=0.5, drift_rel=0.2,
+                            drift_kind="quadratic", snr_db=35.0),
+    # 16-bit ADC of ±10 (V) reading a 0.1 V decay: LSB ≈ σ/2.3 at 40 dB, 1 kHz, 10 s, 5 Hz
+    "adc_16bit": dict(amplitude=0.1, bits=16, full_scale=10.0),
+    # 24-bit ADC of ±2.5 V, 1 mV decay on a 0.5 V offset, 1 kHz, 10 s, 5 Hz, 40 dB
+    "adc_24bit": dict(amplitude=0.001, offset=0.5, bits=24, full_scale=2.5),
+    # the paper's IMU: 200 Hz, 6 s, 4.98 Hz, ζ 0.0303, 1 s lead, step, 0.3 g in acceleration on 1 g,
+    # int16 of ±16 g, 0.2 ms jitter, 28 dB
+    "imu_like": dict(fs_hz=200.0, duration_s=6.0, f_hz=4.98, zeta=0.0303, lead_s=1.0, quantity="acceleration",
+                     amplitude=0.3, snr_db=28.0, offset=1.0, bits=16, full_scale=16.0, jitter_s=2e-4),
+    # accelerometer and hammer: tap, acceleration, 2 kHz, 10 s, 5 Hz, ζ 0.01, 0.5 s lead, 50 Hz hum, 35 dB
+    "accel_tap": dict(fs_hz=2000.0, duration_s=10.0, zeta=0.01, lead_s=0.5, release="tap",
+                      quantity="acceleration", hum_hz=50.0, snr_db=35.0),
+    # jittered clock (20 µs on 2 kHz), 10 s, 5 Hz, ζ 0.02, 1 s lead, step, 40 dB
+    "jitter_2khz": dict(fs_hz=2000.0, jitter_s=2e-5),
+    # long: 10 kHz, 60 s (600k samples), 50 Hz line, ζ 5e-4 (τ = 6.4 s), 0.5 s lead, tap, 40 dB
+    "long_10khz_60s": dict(fs_hz=10000.0, duration_s=60.0, f_hz=50.0, zeta=5e-4, lead_s=0.5, release="tap"),
+    # long: 2 kHz, 10 min (1.2M samples), 0.5 Hz line, ζ 5e-4 (τ = 637 s), 60 s lead, step, 30 dB, exp drift
+    "long_2khz_10min": dict(fs_hz=2000.0, duration_s=600.0, f_hz=0.5, zeta=5e-4, lead_s=60.0, snr_db=30.0,
+                            drift_rel=0.2),
+}
+DAQ_LONG = frozenset(name for name in DAQ_CONDITIONS if name.startswith("long_"))
+
+
 def main(argv: list[str] | None = None) -> int:
     """Regenerate ``data/free-vibration/run{1..5}.csv``: ``python -m olident.synthetic [FOLDER]``."""
     import sys

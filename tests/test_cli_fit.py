@@ -163,11 +163,21 @@ def test_pure_noise_has_no_oscillation(run_cli, tmp_path):
     bad(run_cli, csv(tmp_path, "noise.csv", t, 1 + rng.normal(0, 0.01, t.size)), match="no oscillation found")
 
 
-def test_undamped_sine_has_no_decay(run_cli, tmp_path):
+def test_undamped_sine_gives_omega_n_but_not_zeta(run_cli, tmp_path):
+    # No decay within the record: ωn is still measured, ζ and c are reported as not determined
+    # with a 95 % upper limit, never as a number the record cannot back.
     rng = np.random.default_rng(1)
     t = np.arange(1200) / 200
     y = np.cos(2 * np.pi * 5 * t) + rng.normal(0, 0.01, t.size)
-    bad(run_cli, csv(tmp_path, "sine.csv", t, y), match="no decay")
+    code, out, err = run_cli("fit", csv(tmp_path, "sine.csv", t, y), "--json", "--mass", "2")
+    assert code == 0, err
+    doc = json.loads(out)
+    # 6 s of a 5 Hz sine at 37 dB: ωn to a few 1e-5 (6 sd of its stderr is far below 0.1 %)
+    assert abs(doc["params"]["omega_n"]["value"] - 2 * np.pi * 5) < 1e-3 * 2 * np.pi * 5
+    assert doc["params"]["zeta"]["value"] is None and doc["params"]["zeta"]["determined"] is False
+    assert doc["params"]["c"]["value"] is None and doc["params"]["k"]["value"] > 0
+    assert 0 < doc["undetermined"]["zeta_upper_95"] < 1e-3
+    assert any("ζ and c are not" in w for w in doc["warnings"])
 
 
 def test_overdamped_record_reports_its_estimate(run_cli, tmp_path):

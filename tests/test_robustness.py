@@ -46,6 +46,10 @@ def test_identify_never_crashes(rec):
         assert str(exc)  # every refusal says why
         return
     assert np.isfinite(r.value("omega_n")) and r.value("omega_n") > 0
-    assert 0 <= r.value("zeta") < 1
+    if r.params["zeta"].determined:
+        assert 0 <= r.value("zeta") < 1
+    else:  # a decay far longer than the window: ζ and c withheld, with the reason and the bound
+        assert not r.params["c"].determined and r.undetermined["zeta_upper_95"] > 0
+        assert any("not determined" in w or "ζ and c are not" in w for w in r.warnings)
     assert r.window.start_s < r.window.end_s
     r.to_dict()  # and the result is serialisable

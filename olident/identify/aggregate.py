@@ -15,10 +15,16 @@ def aggregate(results: list[FitResult], mass_kg: float | None = None, mass_sd_kg
     With one run the interval falls back to that run's own ±1.96 stderr.
     """
     names = [n for n in results[0].params if all(n in r.params for r in results)]
-    n = len(results)
     out = {}
     for name in names:
-        v = np.array([r.params[name].value for r in results])
+        # runs that could not determine a quantity (ζ, c of a too-short decay) do not count for it
+        runs = [r for r in results if r.params[name].determined]
+        n = len(runs)
+        if n == 0:
+            out[name] = {"value": None, "stderr": None, "sd": None, "ci95": [None, None], "n": 0,
+                         "unit": results[0].params[name].unit}
+            continue
+        v = np.array([r.params[name].value for r in runs])
         mean = float(v.mean())
         if n > 1:
             sd = float(v.std(ddof=1))
@@ -26,7 +32,7 @@ def aggregate(results: list[FitResult], mass_kg: float | None = None, mass_sd_kg
             se = sd / np.sqrt(n)
         else:
             sd = float("nan")
-            se = float(results[0].params[name].stderr)
+            se = float(runs[0].params[name].stderr)
             half = 1.96 * se
         if name in ("k", "c") and mass_kg and mass_sd_kg and n > 1:
             sys_ = abs(mean) * mass_sd_kg / mass_kg

@@ -47,29 +47,63 @@ def jacobian(tau: np.ndarray, theta: np.ndarray) -> np.ndarray:
     return J
 
 
-def linear_amplitudes(tau: np.ndarray, y: np.ndarray, poles: list[tuple[float, float]]) -> np.ndarray:
-    """Least-squares (a, b) per mode and offset d for fixed poles [(alpha, omega), …]."""
+def poly_columns(tau: np.ndarray, degree: int, span: float) -> np.ndarray:
+    """Legendre polynomials P1…P_degree of u = 2τ/span − 1, shape (len(tau), degree).
+
+    The slow part of the offset (drift) beyond the constant d; Legendre rather than powers of τ
+    so that the columns stay well conditioned against each other and the constant.
+    """
+    u = 2.0 * tau / span - 1.0
+    return np.polynomial.legendre.legvander(u, degree)[:, 1:] if degree > 0 else np.empty((tau.size, 0))
+
+
+def linear_amplitudes(tau: np.ndarray, y: np.ndarray, poles: list[tuple[float, float]],
+                      degree: int = 0, span: float | None = None, weights: np.ndarray | None = None,
+                      full: bool = False):
+    """Least-squares (a, b) per mode and offset d for fixed poles [(alpha, omega), …].
+
+    With ``degree`` > 0 the offset is a polynomial (see :func:`poly_columns`); ``full`` returns
+    ``(theta, poly, rss)`` instead of ``theta``. ``weights`` are per-sample weights (counts of a
+    binned record).
+    """
     cols = []
     for alpha, w in poles:
         e = np.exp(-alpha * tau)
         cols += [e * np.cos(w * tau), e * np.sin(w * tau)]
     cols.append(np.ones_like(tau))
     X = np.column_stack(cols)
-    coef, *_ = np.linalg.lstsq(X, y, rcond=None)
+    if degree > 0:
+        X = np.column_stack([X, poly_columns(tau, degree, span or float(tau[-1]) or 1.0)])
+    sw = np.sqrt(weights) if weights is not None else None
+    coef, *_ = np.linalg.lstsq(X * sw[:, None] if sw is not None else X,
+                               y * sw if sw is not None else y, rcond=None)
     theta = []
     for m, (alpha, w) in enumerate(poles):
         theta += [coef[2 * m], coef[2 * m + 1], alpha, w]
-    theta.append(coef[-1])
-    return np.asarray(theta)
+    k = 2 * len(poles)
+    theta.append(coef[k])
+    if not full:
+        return np.asarray(theta)
+    r = y - X @ coef
+    rss = float(np.sum(r ** 2 * (weights if weights is not None else 1.0)))
+    return np.asarray(theta), np.asarray(coef[k + 1:]), rss
 
 
-def fisher_covariance(tau: np.ndarray, theta: np.ndarray, sigma: float) -> np.ndarray:
-    """Inverse Fisher information F⁻¹ = σ²(JᵀJ)⁻¹ for white Gaussian noise of sd ``sigma``."""
+def fisher_covariance(tau: np.ndarray, theta: np.ndarray, sigma: float, degree: int = 0,
+                      span: float | None = None) -> np.ndarray:
+    """Inverse Fisher information F⁻¹ = σ²(JᵀJ)⁻¹ for white Gaussian noise of sd ``sigma``.
+
+    With ``degree`` > 0 the polynomial offset's coefficients are nuisance parameters of the
+    bound too (their block is dropped from the returned matrix). O(N·p²) time, O(N·p) memory.
+    """
     J = jacobian(tau, theta)
+    if degree > 0:
+        J = np.column_stack([J, poly_columns(tau, degree, span or float(tau[-1]) or 1.0)])
     try:
-        return sigma ** 2 * np.linalg.inv(J.T @ J)
+        cov = sigma ** 2 * np.linalg.inv(J.T @ J)
     except np.linalg.LinAlgError:  # a parameter the data cannot see: no finite bound
         return np.full((theta.size, theta.size), np.nan)
+    return cov[:theta.size, :theta.size]
 
 
 def modal_quantities(alpha: float, omega_d: float, cov: np.ndarray | None = None) -> dict:
@@ -93,7 +127,8 @@ def modal_quantities(alpha: float, omega_d: float, cov: np.ndarray | None = None
     return out
 
 
-def crlb(tau: np.ndarray, theta: np.ndarray, sigma: float, mode: int = 0) -> dict[str, float]:
+def crlb(tau: np.ndarray, theta: np.ndarray, sigma: float, mode: int = 0, degree: int = 0,
+         span: float | None = None) -> dict[str, float]:
     """Cramér–Rao bound (standard deviation) of the modal quantities of one mode.
 
     Parameters
@@ -102,8 +137,9 @@ def crlb(tau: np.ndarray, theta: np.ndarray, sigma: float, mode: int = 0) -> dic
     theta : model parameters (see module docstring) at which the bound is evaluated.
     sigma : white-noise standard deviation in the signal's unit.
     mode : which mode's quantities to bound.
+    degree, span : a polynomial offset of this degree over ``span`` seconds (nuisance).
     """
-    cov = fisher_covariance(tau, theta, sigma)
+    cov = fisher_covariance(tau, theta, sigma, degree, span)
     i = N_PER_MODE * mode + 2
     sub = cov[i:i + 2, i:i + 2]
     alpha, w = theta[i], theta[i + 1]
@@ -113,3 +149,27 @@ def crlb(tau: np.ndarray, theta: np.ndarray, sigma: float, mode: int = 0) -> dic
 def amplitude(theta: np.ndarray, mode: int = 0) -> float:
     a, b = theta[N_PER_MODE * mode:N_PER_MODE * mode + 2]
     return float(np.hypot(a, b))
+
+
+def block_gain(alpha: float, omega: float, width: float, q: float) -> complex:
+    """Complex gain of averaging e^(sτ), s = −α + iω, over a block of ``q`` samples ``width`` wide.
+
+    A block mean of a damped cosine is the same damped cosine (same pole) at the block's centre,
+    its complex amplitude multiplied by G = sinh(s·W/2) / (q·sinh(s·W/(2q))) with W = q·dt the
+    block width. Dividing by G gives back the amplitude of the samples themselves.
+    """
+    if q <= 1:
+        return 1.0 + 0j
+    s = complex(-alpha, omega)
+    dt = width / q
+    return complex(np.sinh(s * width / 2) / (q * np.sinh(s * dt / 2)))
+
+
+def ungain(theta: np.ndarray, width: float, q: float) -> np.ndarray:
+    """Model parameters of the raw samples from those fitted to their block means."""
+    th = np.array(theta, float)
+    for m in range(n_modes(th)):
+        a, b, alpha, w = th[N_PER_MODE * m:N_PER_MODE * m + 4]
+        c = complex(a, -b) / block_gain(alpha, w, width, q)   # a·cos + b·sin = Re((a − ib)·e^(iωτ))
+        th[N_PER_MODE * m], th[N_PER_MODE * m + 1] = c.real, -c.imag
+    return th

@@ -9,6 +9,7 @@ from dataclasses import dataclass, field
 
 import lmfit
 import numpy as np
+from scipy import fft as sp_fft
 from scipy import signal as sps
 from scipy.integrate import solve_ivp
 
@@ -112,7 +113,7 @@ def estimate_hilbert(tau, y, f_hz, offset, noise_sd) -> Estimate:
         sos = sps.butter(2, [lo, hi], btype="bandpass", fs=1.0 / dt, output="sos")
         yu = sps.sosfiltfilt(sos, yu, padtype="even")
         band_sd = noise_sd * np.sqrt((hi - lo) / nyq)
-    z = sps.hilbert(yu)
+    z = sps.hilbert(yu, sp_fft.next_fast_len(yu.size))[:yu.size]
     env, ph = np.abs(z), np.unwrap(np.angle(z))
     per = int(round(1.0 / (f_hz * dt)))
     sel = np.zeros(tu.size, bool)
@@ -132,7 +133,7 @@ def estimate_hilbert(tau, y, f_hz, offset, noise_sd) -> Estimate:
     return _with_pole(tau, y, -c1, abs(p1), cov)
 
 
-def estimate_ode(tau, y, start: Estimate) -> Estimate:
+def estimate_ode(tau, y, start: Estimate, weights=None) -> Estimate:
     """The paper's route: simulate ÿ + K1·ẏ + K2·y = 0 numerically and tune K1 = c/M, K2 = k/M
     (with the initial state and the offset) until it matches the signal.
 
@@ -156,7 +157,8 @@ def estimate_ode(tau, y, start: Estimate) -> Estimate:
                         rtol=1e-9, atol=1e-10 * scale)
         return sol.y[0] + pv["offset"].value
 
-    out = lmfit.minimize(lambda pv: simulate(pv) - y, p, method="leastsq")
+    sw = np.sqrt(weights) if weights is not None else 1.0  # block means weigh by their counts
+    out = lmfit.minimize(lambda pv: (simulate(pv) - y) * sw, p, method="leastsq")
     K1, K2 = out.params["K1"].value, out.params["K2"].value
     alpha = K1 / 2
     w = float(np.sqrt(max(K2 - alpha ** 2, 0.0)))

@@ -1,29 +1,52 @@
 """Nonlinear least squares of the damped-cosine model with lmfit, and its robust start.
 
-The start comes from the matrix pencil on a block-averaged uniform copy of the window and from the
-periodogram peak; when they disagree both are fitted and the lower cost wins, which guards
-against the local minima that the cost has every 2π/T in frequency.
+The start comes from the matrix pencil on a block-averaged uniform copy of the window's first
+stretch and from the periodogram peak; when they disagree both are fitted and the lower cost
+wins, which guards against the local minima that the cost has every 2π/T in frequency. A window
+of very many cycles is fitted by continuation: a short first stretch, then ever longer ones from
+the previous optimum, so that the frequency is always known well enough for the next length.
+
+The offset may be a polynomial (drift), and samples may carry weights (block means of a binned
+record: the weight is the number of samples averaged, so ``sigma`` stays per raw sample).
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import lmfit
 import numpy as np
 
 from . import decay, spectral
 
+MAX_PENCIL = 600         # samples given to the matrix pencil (its SVD is cubic in this)
+CONTINUATION_CYCLES = 40  # first stretch of a long window, then ×4 per step
+
 
 @dataclass(frozen=True)
 class NLSFit:
     theta: np.ndarray        # decay.model parameters at the optimum
     cov: np.ndarray          # their covariance, scaled by the reduced chi-square
-    sigma: float             # residual sd (dof-corrected), in the signal's unit
+    sigma: float             # residual sd (dof-corrected) per raw sample, in the signal's unit
     success: bool
     nfev: int
+    poly: np.ndarray = field(default_factory=lambda: np.zeros(0))  # Legendre P1… coefficients
+    span: float = 1.0        # the polynomial's time span (s)
+
+    @property
+    def degree(self) -> int:
+        return int(self.poly.size)
+
+    def offset_curve(self, tau: np.ndarray) -> np.ndarray:
+        """The slow part of the offset beyond the constant (zero without drift terms)."""
+        if self.poly.size == 0:
+            return np.zeros_like(tau, dtype=float)
+        return decay.poly_columns(tau, self.degree, self.span) @ self.poly
+
+    def predict(self, tau: np.ndarray) -> np.ndarray:
+        return decay.model(tau, self.theta) + self.offset_curve(tau)
 
 
-def _params(theta: np.ndarray) -> lmfit.Parameters:
+def _params(theta: np.ndarray, poly: np.ndarray) -> lmfit.Parameters:
     p = lmfit.Parameters()
     for m in range(decay.n_modes(theta)):
         a, b, alpha, w = theta[4 * m:4 * m + 4]
@@ -32,40 +55,62 @@ def _params(theta: np.ndarray) -> lmfit.Parameters:
         p.add(f"alpha{m}", value=alpha)
         p.add(f"omega{m}", value=w, min=0.0)
     p.add("offset", value=theta[-1])
+    for j, c in enumerate(poly):
+        p.add(f"p{j + 1}", value=c)
     return p
 
 
-def _vector(p: lmfit.Parameters) -> np.ndarray:
-    return np.array([par.value for par in p.values()])
+def fit_theta(tau: np.ndarray, y: np.ndarray, theta0: np.ndarray, fixed_offset: bool = False,
+              poly0: np.ndarray | None = None, span: float | None = None,
+              weights: np.ndarray | None = None) -> NLSFit:
+    """Levenberg–Marquardt (MINPACK through lmfit) from ``theta0`` with the analytic Jacobian.
 
-
-def fit_theta(tau: np.ndarray, y: np.ndarray, theta0: np.ndarray, fixed_offset: bool = False) -> NLSFit:
-    """Levenberg–Marquardt (MINPACK through lmfit) from ``theta0`` with the analytic Jacobian."""
-    params = _params(theta0)
+    ``poly0`` starts the drift coefficients (their number is the polynomial's degree) over
+    ``span`` seconds (default the window); ``weights`` are per-sample weights.
+    """
+    poly0 = np.zeros(0) if poly0 is None else np.asarray(poly0, float)
+    span = float(span if span is not None else (tau[-1] if tau.size and tau[-1] > 0 else 1.0))
+    nth = theta0.size
+    params = _params(theta0, poly0)
     if fixed_offset:
         params["offset"].vary = False
     free = np.array([par.vary for par in params.values()])
     if tau.size <= free.sum():
         raise ValueError(f"{tau.size} samples cannot fix {int(free.sum())} parameters")
+    P = decay.poly_columns(tau, poly0.size, span) if poly0.size else None
+    sw = np.sqrt(weights) if weights is not None else None
+
+    def values(p):
+        return np.fromiter((par.value for par in p.values()), float, count=len(p))
 
     def resid(p):
-        return decay.model(tau, _vector(p)) - y
+        v = values(p)
+        r = decay.model(tau, v[:nth]) - y
+        if P is not None:
+            r += P @ v[nth:]
+        return r * sw if sw is not None else r
 
     def jac(p):
-        return decay.jacobian(tau, _vector(p))[:, free]
+        v = values(p)
+        J = decay.jacobian(tau, v[:nth])
+        if P is not None:
+            J = np.column_stack([J, P])
+        J = J[:, free]
+        return J * sw[:, None] if sw is not None else J
 
     out = lmfit.minimize(resid, params, method="leastsq", Dfun=jac, col_deriv=0)
-    theta = _vector(out.params)
+    v = values(out.params)
     nfree = int(free.sum())
     dof = max(tau.size - nfree, 1)
     chi2 = float(np.sum(out.residual ** 2))
-    full = np.zeros((theta.size, theta.size))
+    full = np.zeros((v.size, v.size))
     if out.covar is not None:
         full[np.ix_(free, free)] = out.covar
     else:  # fall back to the Gauss-Newton covariance
-        J = decay.jacobian(tau, theta)[:, free]
+        J = jac(out.params)
         full[np.ix_(free, free)] = np.linalg.pinv(J.T @ J) * chi2 / dof
-    return NLSFit(theta, full, float(np.sqrt(chi2 / dof)), bool(out.success), int(out.nfev))
+    return NLSFit(v[:nth], full[:nth, :nth], float(np.sqrt(chi2 / dof)), bool(out.success), int(out.nfev),
+                  v[nth:], span)
 
 
 def initial_poles(tau: np.ndarray, y: np.ndarray, modes: int = 1,
@@ -73,12 +118,13 @@ def initial_poles(tau: np.ndarray, y: np.ndarray, modes: int = 1,
     """Candidate pole sets [(alpha, omega), …] for the start of the fit, best guess first."""
     tu, yu, dt = spectral.uniform(tau, y)
     f_pg = spectral.dominant_frequency(yu, dt) if f_hint is None else f_hint
-    # Block-average to about 400 points but keep ≥ 8 samples per cycle of the dominant line.
+    # Block-average to about 400 points but keep ≥ 8 samples per cycle of the dominant line;
+    # the pencil sees at most MAX_PENCIL of them (the window's start, where the decay is largest).
     q = 1
     if np.isfinite(f_pg) and f_pg > 0:
         q = int(max(1, min(yu.size // 400, np.floor(1.0 / (8 * f_pg * dt)))))
     yd, dtd = spectral.decimate_block(yu - np.median(yu), dt, q)
-    mp = spectral.matrix_pencil(yd, dtd, order=2 * modes + 5)
+    mp = spectral.matrix_pencil(yd[:MAX_PENCIL], dtd, order=2 * modes + 5)
     mp = [(max(a, 0.0), w) for a, w, _ in mp if a > -0.5 * w]
     cands = []
     if len(mp) >= modes:
@@ -93,26 +139,71 @@ def initial_poles(tau: np.ndarray, y: np.ndarray, modes: int = 1,
     return cands
 
 
+def _poly_start(tau, y, theta, degree, span, weights):
+    """Amplitudes, offset and drift coefficients by linear least squares at the poles of ``theta``."""
+    poles = [(theta[4 * m + 2], theta[4 * m + 3]) for m in range(decay.n_modes(theta))]
+    th, poly, _ = decay.linear_amplitudes(tau, y, poles, degree, span, weights, full=True)
+    return th, poly
+
+
 def fit_decay(tau: np.ndarray, y: np.ndarray, modes: int = 1, f_hint: float | None = None,
-              start: np.ndarray | None = None) -> NLSFit:
-    """Fit ``modes`` damped cosines plus an offset; the main mode is kept first in ``theta``."""
+              start: np.ndarray | None = None, degree: int = 0, weights: np.ndarray | None = None,
+              poly0: np.ndarray | None = None) -> NLSFit:
+    """Fit ``modes`` damped cosines plus an offset polynomial; the main mode is kept first in ``theta``."""
+    span = float(tau[-1]) if tau.size and tau[-1] > 0 else 1.0
     if start is not None:
-        starts = [start]
+        starts = [np.asarray(start, float)]
     else:
-        starts = [decay.linear_amplitudes(tau, y, poles) for poles in initial_poles(tau, y, modes, f_hint)]
+        starts = []
+        f0 = f_hint
+        if f0 is None:
+            tu, yu, dt = spectral.uniform(tau, y)
+            f0 = spectral.dominant_frequency(yu, dt)
+        # continuation: the first stretch of a long window gives the poles for the whole of it
+        n_first = tau.size
+        if np.isfinite(f0) and f0 > 0 and span * f0 > 2 * CONTINUATION_CYCLES:
+            n_first = int(np.searchsorted(tau, CONTINUATION_CYCLES / f0))
+        for poles in initial_poles(tau[:n_first], y[:n_first], modes, f_hint):
+            starts.append(decay.linear_amplitudes(tau[:n_first], y[:n_first], poles))
+        if n_first < tau.size:
+            starts = [_continue(tau, y, th, n_first, weights) for th in starts]
+            starts = [th for th in starts if th is not None]
     if not starts:
         raise ValueError("no oscillatory pole found to start the fit from")
     best = None
     for th0 in starts:
         try:
-            fit = fit_theta(tau, y, th0)
+            if poly0 is not None and len(poly0) == degree:
+                th, p0 = th0, np.asarray(poly0, float)
+            elif degree > 0:
+                th, p0 = _poly_start(tau, y, th0, degree, span, weights)
+            else:
+                th, p0 = th0, None
+            fit = fit_theta(tau, y, th, poly0=p0, span=span, weights=weights)
         except (ValueError, np.linalg.LinAlgError):
+            continue
+        if not np.all(np.isfinite(fit.theta)):
             continue
         if best is None or fit.sigma < best.sigma:
             best = fit
     if best is None:
         raise ValueError("the damped-cosine fit did not converge")
     return _order_modes(best)
+
+
+def _continue(tau, y, theta, n, weights):
+    """Fit the first ``n`` samples, then 4× as many, … short of the whole window; the last optimum."""
+    th = theta
+    while n < tau.size:
+        w = None if weights is None else weights[:n]
+        try:
+            th = fit_theta(tau[:n], y[:n], th, weights=w).theta
+        except (ValueError, np.linalg.LinAlgError):
+            return None
+        if not np.all(np.isfinite(th)):
+            return None
+        n = 4 * n
+    return th
 
 
 def _order_modes(fit: NLSFit) -> NLSFit:
@@ -123,4 +214,5 @@ def _order_modes(fit: NLSFit) -> NLSFit:
     amps = [decay.amplitude(fit.theta, i) for i in range(m)]
     order = np.argsort(amps)[::-1]
     idx = np.concatenate([np.arange(4 * i, 4 * i + 4) for i in order] + [[fit.theta.size - 1]])
-    return NLSFit(fit.theta[idx], fit.cov[np.ix_(idx, idx)], fit.sigma, fit.success, fit.nfev)
+    return NLSFit(fit.theta[idx], fit.cov[np.ix_(idx, idx)], fit.sigma, fit.success, fit.nfev,
+                  fit.poly, fit.span)

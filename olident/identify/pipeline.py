@@ -2,11 +2,12 @@
 from __future__ import annotations
 
 import logging
+from dataclasses import dataclass
 
 import lmfit
 import numpy as np
 
-from . import decay, methods, nls, spectral, window
+from . import binning, decay, methods, nls, spectral, window
 from .result import UNITS, FitResult, Param, Window
 
 log = logging.getLogger(__name__)
@@ -19,10 +20,35 @@ class IdentificationError(ValueError):
     """The record cannot be identified as a free decay; the message says why."""
 
 
+BIN_ABOVE = 20_000        # windows longer than this many samples are fitted on block means
+PER_CYCLE = 16            # block means per cycle when a record sampled far above its line is binned
+MAX_DEGREE = 3            # drift: the offset polynomial goes up to a cubic
+DRIFT_FAP = 1e-3          # … each degree kept only when significant at this level
+MIN_TIME_CONSTANTS = 0.3  # a window shorter than this many 1/α determines ωn but not ζ
+MAINS_HZ = (50.0, 60.0)
+HUM_FAP = 1e-3
+ALIAS_FRACTION = 0.5      # a line above this fraction of Nyquist may be an alias
+
+
+@dataclass
+class _Window:
+    """The fit window at the full rate and its binned copy (see module ``binning``)."""
+    tau: np.ndarray          # full-rate stamps − t0 (s)
+    y: np.ndarray            # full-rate samples (hum removed once it is known)
+    b: binning.Binned
+
+
+def _window(t, y, t0, t1, f_hz, dt) -> _Window:
+    sel = (t >= t0) & (t <= t1)
+    tau, yw = t[sel] - t0, y[sel]
+    q = binning.factor(f_hz, dt, PER_CYCLE) if tau.size > BIN_ABOVE else 1
+    return _Window(tau, yw, binning.bin_means(tau, yw, q * dt))
+
+
 def identify(t: np.ndarray, y: np.ndarray, *, method: str = "nls", modes: int = 1,
              start_s: float | None = None, end_s: float | None = None,
              mass_kg: float | None = None, mass_sd_kg: float = 0.0, sag_m: float | None = None,
-             unit: str = "", diagnostics: bool = True) -> FitResult:
+             unit: str = "", diagnostics: bool = True, hum: bool = True, drift: bool = True) -> FitResult:
     """Identify one free decay.
 
     Parameters
@@ -34,6 +60,12 @@ def identify(t: np.ndarray, y: np.ndarray, *, method: str = "nls", modes: int = 
     mass_kg, mass_sd_kg : the vibrating mass and its sd; gives k and c.
     sag_m : static mid-span sag of the test weight; gives the static stiffness m·g/sag.
     diagnostics : run the amplitude-dependence, start-sweep and residual-mode checks.
+    hum : look for mains hum (50/60 Hz and harmonics) in the residuals and remove it.
+    drift : let a significance test choose a polynomial offset (up to cubic) for slow drift.
+
+    Cost: O(N log N) time and O(N) memory in the record length N. Records sampled far above
+    their line are fitted on block means (exactly the same damped cosine, white noise of
+    variance σ²/q); the bound, the residual checks and the noise are taken on every sample.
     """
     if method not in methods.METHODS:
         raise IdentificationError(f"unknown method {method!r}; choose one of {', '.join(methods.METHODS)}")
@@ -47,6 +79,8 @@ def identify(t: np.ndarray, y: np.ndarray, *, method: str = "nls", modes: int = 
         raise IdentificationError("the record holds NaN or infinite values")
     if np.ptp(y) == 0:
         raise IdentificationError(f"the signal is constant ({y[0]:g} {unit}): nothing moves, nothing to fit")
+    if np.any(np.diff(t) <= 0):
+        raise IdentificationError("the time stamps must increase strictly")
     clipped = window.clipped_mask(y)
     if clipped.any():
         warnings.append(f"{int(clipped.sum())} samples sit on the signal's rails (saturated at "
@@ -54,6 +88,8 @@ def identify(t: np.ndarray, y: np.ndarray, *, method: str = "nls", modes: int = 
         t_fit, y_fit = t[~clipped], y[~clipped]
     else:
         t_fit, y_fit = t, y
+    grid = spectral.uniform_grid(t_fit)
+    dt = grid[0] if grid is not None else float(np.median(np.diff(t_fit)))
 
     onset = window.find_onset(t_fit, y_fit)
     if not np.isfinite(onset.f_hz):
@@ -62,9 +98,9 @@ def identify(t: np.ndarray, y: np.ndarray, *, method: str = "nls", modes: int = 
     t0 = onset.start_s if automatic else float(start_s)
     t_last = float(t_fit[-1]) if end_s is None else min(float(end_s), float(t_fit[-1]))
     if start_s is not None and not (t_fit[0] <= start_s < t_fit[-1]):
-        raise IdentificationError(f"--start {start_s:g} s is outside the record ({t_fit[0]:g}…{t_fit[-1]:g} s)")
+        raise IdentificationError(f"start {start_s:g} s is outside the record ({t_fit[0]:g}…{t_fit[-1]:g} s)")
     if end_s is not None and end_s <= t0:
-        raise IdentificationError(f"--end {end_s:g} s is not after the window start {t0:g} s")
+        raise IdentificationError(f"end {end_s:g} s is not after the window start {t0:g} s")
     release = onset.release_s if automatic else t0
 
     def too_short(f_hz):
@@ -76,140 +112,324 @@ def identify(t: np.ndarray, y: np.ndarray, *, method: str = "nls", modes: int = 
         if (t_last - t0) * f_hz < MIN_WINDOW_CYCLES:
             return IdentificationError(
                 f"the window {t0:.3f}…{t_last:.3f} s holds only {(t_last - t0) * f_hz:.1f} cycles; at "
-                f"least {MIN_WINDOW_CYCLES:g} are needed (set an earlier --start or a later --end)")
+                f"least {MIN_WINDOW_CYCLES:g} are needed (set an earlier start or a later end)")
         return None
 
-    sel = (t_fit >= t0) & (t_fit <= t_last)
-    tau, yw = t_fit[sel] - t0, y_fit[sel]
+    win = _window(t_fit, y_fit, t0, t_last, onset.f_hz, dt)
+    b = win.b
     try:
-        if tau.size < 8:
-            raise ValueError(f"only {tau.size} samples in the window")
-        fit = nls.fit_decay(tau, yw, f_hint=onset.f_hz)
+        if b.tau.size < 8:
+            raise ValueError(f"only {b.tau.size} samples in the window")
+        fit = nls.fit_decay(b.tau, b.y, f_hint=onset.f_hz, weights=b.w)
     except ValueError as exc:
         raise (too_short(onset.f_hz) or _no_oscillation(t_fit, y_fit, unit, str(exc))) from None
 
-    # Is there an oscillation at all? Then is the record long enough, and does it decay?
+    # Is there an oscillation at all? Then is the record long enough?
     f_fit = float(fit.theta[3] / (2 * np.pi))
-    if (tau[-1] - tau[0]) * f_fit < 1.0:
+    if (b.tau[-1] - b.tau[0]) * f_fit < 1.0:
         raise _no_oscillation(t_fit, y_fit, unit, f"the best damped cosine ({f_fit:.3g} Hz) makes less "
                               "than one cycle in the window")
-    _check_significance(tau, fit, t_fit, y_fit, unit)
+    _check_significance(b, fit, t_fit, y_fit, unit)
     err = too_short(f_fit)
     if err:
         raise err
+    if abs(f_fit - onset.f_hz) > 0.25 * onset.f_hz:  # binned for another line: bin again for this one
+        win = _window(t_fit, y_fit, t0, t_last, f_fit, dt)
+        fit = nls.fit_decay(win.b.tau, win.b.y, start=fit.theta, weights=win.b.w)
+        f_fit = float(fit.theta[3] / (2 * np.pi))
+    degree = _drift_degree(win.b, fit, warnings) if drift else 0
+    if degree:
+        fit = nls.fit_decay(win.b.tau, win.b.y, start=fit.theta, degree=degree, weights=win.b.w)
     period = 1.0 / f_fit
-    amp0, alpha = decay.amplitude(fit.theta), float(fit.theta[2])
-    if alpha <= 0 or fit.cov[2, 2] <= 0 or alpha < 2 * np.sqrt(fit.cov[2, 2]):
+    amp0, alpha = decay.amplitude(decay.ungain(fit.theta, win.b.width, win.b.q)), float(fit.theta[2])
+    if alpha < 0 and fit.cov[2, 2] > 0 and alpha < -3 * np.sqrt(fit.cov[2, 2]):
         raise IdentificationError(
-            f"no decay: the {f_fit:.3g} Hz oscillation does not die away over "
-            f"{t0:.3f}…{t_last:.3f} s (α = {alpha:.3g} ± {np.sqrt(max(fit.cov[2, 2], 0)):.2g} 1/s); "
-            "is this a free-vibration record?")
+            f"the {f_fit:.3g} Hz oscillation grows over {t0:.3f}…{t_last:.3f} s (α = {alpha:.3g} ± "
+            f"{np.sqrt(fit.cov[2, 2]):.2g} 1/s): not a free decay (is the line still being excited?)")
     # End of the window: where the envelope meets the noise floor (kept ≥ 3 cycles).
-    if end_s is None and amp0 > fit.sigma:
+    if end_s is None and amp0 > fit.sigma and alpha > 0:
         t_end = t0 + max(np.log(amp0 / fit.sigma) / alpha, MIN_CYCLES * period)
         if t_end < t_last - period:
             t_last = float(t_end)
-            sel = (t_fit >= t0) & (t_fit <= t_last)
-            tau, yw = t_fit[sel] - t0, y_fit[sel]
-            fit = nls.fit_decay(tau, yw, start=fit.theta)
-    sigma = fit.sigma
+            win = _window(t_fit, y_fit, t0, t_last, f_fit, dt)
+            fit = nls.fit_decay(win.b.tau, win.b.y, start=fit.theta, degree=degree, weights=win.b.w)
+
+    # Mains hum: lines at 50/60 Hz multiples in the full-rate residuals, removed and refitted.
+    hum_lines: list[dict] = []
+    if hum:
+        hum_lines = _remove_hum(win, fit, grid is not None, f_fit, warnings, unit)
+        if hum_lines:
+            win.b = binning.bin_means(win.tau, win.y, win.b.width)
+            fit = nls.fit_decay(win.b.tau, win.b.y, start=fit.theta, degree=degree, weights=win.b.w,
+                                poly0=fit.poly)
     fdom = float(fit.theta[3] / (2 * np.pi))
 
     second = None
     if modes == 2:
-        fit, second = _two_modes(tau, yw, fit, unit)
-        sigma = fit.sigma
+        win, fit, second = _two_modes(win, fit, t_fit, y_fit, t0, dt, degree, unit, hum_lines)
+    b = win.b
+    drift_curve = fit.offset_curve(b.tau)
+    yb = b.y - drift_curve              # the binned window with the drift taken out
+    sigma = fit.sigma                   # per raw sample
+    sigma_b = sigma / np.sqrt(b.q)      # per block mean
 
     # The chosen estimator
     try:
         if method == "nls":
             est = methods.Estimate(float(fit.theta[2]), float(fit.theta[3]), fit.cov[2:4, 2:4],
-                                   fit.theta, fit.sigma)
+                                   fit.theta, sigma_b)
         elif method == "logdec":
-            est = methods.estimate_logdec(tau, yw, fdom, sigma)
+            est = methods.estimate_logdec(b.tau, yb, fdom, sigma_b)
         elif method == "hilbert":
-            est = methods.estimate_hilbert(tau, yw, fdom, float(fit.theta[-1]), sigma)
+            est = methods.estimate_hilbert(b.tau, yb, fdom, float(fit.theta[-1]), sigma_b)
         else:
             start = methods.Estimate(float(fit.theta[2]), float(fit.theta[3]), fit.cov[2:4, 2:4],
-                                     fit.theta[[0, 1, 2, 3, -1]], fit.sigma)
-            est = methods.estimate_ode(tau, yw, start)
+                                     fit.theta[[0, 1, 2, 3, -1]], sigma_b)
+            est = methods.estimate_ode(b.tau, yb, start, weights=b.w)
     except methods.NoOscillation as exc:
         raise IdentificationError(f"method {method}: {exc} ({t0:.3f}…{t_last:.3f} s)") from None
 
-    inflate = _coloured_noise_factor(tau, yw - decay.model(tau, fit.theta), fdom, warnings)
+    resid_b = (yb - decay.model(b.tau, fit.theta)) * (np.sqrt(b.w) if b.w is not None else 1.0)
+    inflate = _coloured_noise_factor(b.tau, resid_b, fdom, warnings, exclude=[h["f_hz"] for h in hum_lines])
     q = decay.modal_quantities(est.alpha, est.omega_d, est.cov * inflate ** 2)
     params = {name: Param(v, sd, UNITS[name]) for name, (v, sd) in q.items()}
     wn, sd_wn = q["omega_n"]
     al, sd_al = q["alpha"]
+    T_w = float(win.tau[-1] - win.tau[0])
+    theta_raw = decay.ungain(est.theta, b.width, b.q)
+    bound = decay.crlb(win.tau, theta_raw, sigma, degree=degree, span=fit.span)
+    bound = {k: bound[k] for k in ("omega_n", "zeta", "omega_d", "alpha", "f_n")}
+    determined = not (al * T_w < MIN_TIME_CONSTANTS or al < 2 * sd_al)
+    undetermined = None
+    if not determined:
+        up = max(al, 0.0) + 1.96 * sd_al
+        undetermined = {"alpha_estimate": al, "alpha_stderr": sd_al, "time_constants_in_window": al * T_w,
+                        "zeta_upper_95": up / wn, "zeta_crlb": bound["zeta"], "alpha_crlb": bound["alpha"]}
+        warnings.append(
+            f"the decay is far longer than the window ({al * T_w:.2g} time constants in {T_w:.3g} s, fewer "
+            f"than {MIN_TIME_CONSTANTS:g}, or α = {al:.3g} ± {sd_al:.2g} 1/s not above zero): ωn is "
+            f"determined, ζ and c are not; ζ < {up / wn:.3g} at 95 % (the bound on ζ is "
+            f"{bound['zeta']:.2g}); record a longer decay for the damping")
+        for name in ("zeta", "alpha"):
+            params[name] = Param(float("nan"), float("nan"), UNITS[name], determined=False)
     if mass_kg is not None:
         # k = m·ωn², c = 2·m·α; the mass sd enters in quadrature with the fit's.
         k = mass_kg * wn ** 2
         sd_k = np.hypot(wn ** 2 * mass_sd_kg, 2 * mass_kg * wn * sd_wn)
-        c = 2 * mass_kg * al
-        sd_c = np.hypot(2 * al * mass_sd_kg, 2 * mass_kg * sd_al)
         params["k"] = Param(k, sd_k, UNITS["k"])
-        params["c"] = Param(c, sd_c, UNITS["c"])
+        if determined:
+            params["c"] = Param(2 * mass_kg * al, np.hypot(2 * al * mass_sd_kg, 2 * mass_kg * sd_al), UNITS["c"])
+        else:
+            params["c"] = Param(float("nan"), float("nan"), UNITS["c"], determined=False)
     if second is not None:
         for name in ("omega_n", "f_n", "zeta"):
             v, sd = second["quantities"][name]
             params[f"{name}_2"] = Param(v, sd, UNITS[f"{name}_2"])
-
-    bound = decay.crlb(tau, est.theta, sigma)
-    bound = {k: bound[k] for k in ("omega_n", "zeta", "omega_d", "alpha", "f_n")}
     if mass_kg is not None:  # the fit's own limit for k and c, with the mass taken as exact
         bound["k"] = 2 * mass_kg * wn * bound["omega_n"]
         bound["c"] = 2 * mass_kg * bound["alpha"]
-    amp_start = decay.amplitude(est.theta)
+    amp_start = decay.amplitude(theta_raw)
     snr_db = float(10 * np.log10(amp_start ** 2 / (2 * sigma ** 2)))
+    nyq = 0.5 / dt
+    if fdom > ALIAS_FRACTION * nyq:
+        warnings.append(
+            f"the line at {fdom:.4g} Hz lies at {fdom / nyq:.0%} of the Nyquist frequency ({nyq:.4g} Hz), "
+            f"fewer than {2 / ALIAS_FRACTION:.0f} samples per cycle: it may be an alias of a line at "
+            f"{1 / dt - fdom:.4g} Hz or higher; check the sensor's rate and anti-alias filter")
 
     result_extra = dict(est.extra)
     result_extra.pop("fit", None)
+    if b.q > 1:
+        result_extra["binned"] = {"samples_per_block": b.q, "block_s": b.width, "blocks": int(b.tau.size)}
     amp_dep = sweep = stiffness = None
     if diagnostics:
-        amp_dep = amplitude_dependence(tau, yw, fit, t0, unit, warnings)
-        sweep = start_sweep(tau, yw, fit, t0, warnings)
+        amp_dep = amplitude_dependence(b.tau, yb, fit, t0, unit, warnings, weights=b.w, q=b.q)
+        sweep = start_sweep(b.tau, yb, fit, t0, warnings, weights=b.w)
         if modes == 1:
-            second = _residual_mode(tau, yw, fit, unit, warnings)
+            r_full = win.y - _predict(win, fit)
+            second = _residual_mode(win.tau, r_full, fit, unit, warnings, grid is not None,
+                                    [h["f_hz"] for h in hum_lines])
     if sag_m is not None:
         stiffness = _static_check(params, mass_kg, sag_m, warnings)
     if snr_db < 10:
         warnings.append(f"low SNR ({snr_db:.1f} dB at the window start): expect wide intervals")
 
-    fitted = decay.model(tau, est.theta)
+    fit_view = nls.NLSFit(np.array(est.theta), fit.cov, fit.sigma, fit.success, fit.nfev, fit.poly, fit.span)
+    fitted = _predict(win, fit_view)
+    offset_model = {"kind": "polynomial", "degree": degree, "basis": "Legendre in 2τ/T − 1",
+                    "span_s": fit.span, "constant": float(est.theta[-1]),
+                    "coefficients": [float(c) for c in fit.poly],
+                    "test": f"each degree kept when its F-test false-alarm probability < {DRIFT_FAP:g}"
+                            if drift else "off (drift=False)"}
     return FitResult(
         method=method, params=params, crlb=bound,
         window=Window(t0, float(t_last), onset.release_s if automatic else t0,
                       onset.transient_s if automatic else 0.0, automatic),
-        snr_db=snr_db, noise_sd=sigma, unit=unit, n_samples=int(tau.size), warnings=tuple(warnings),
+        snr_db=snr_db, noise_sd=sigma, unit=unit, n_samples=int(win.tau.size), warnings=tuple(warnings),
         amplitude_dependence=amp_dep, start_sweep=sweep,
         second_mode=None if second is None else {k: v for k, v in second.items() if k != "quantities"},
-        stiffness=stiffness, extra=result_extra,
-        t=t_fit, y=y_fit, fitted=fitted, theta=np.array(est.theta))
+        stiffness=stiffness, extra=result_extra, offset_model=offset_model, hum=hum_lines,
+        undetermined=undetermined,
+        t=t_fit, y=y_fit, fitted=fitted, theta=np.array(theta_raw))
+
+
+def _predict(win: _Window, fit: nls.NLSFit) -> np.ndarray:
+    """The fitted decay (with its drift) on the window's full-rate stamps."""
+    return decay.model(win.tau, decay.ungain(fit.theta, win.b.width, win.b.q)) + fit.offset_curve(win.tau)
+
+
+# -- drift and hum ------------------------------------------------------------------------
+
+def _drift_degree(b: binning.Binned, fit: nls.NLSFit, warnings: list[str]) -> int:
+    """Degree of the offset polynomial: add P1, P2, P3 while each is significant (F-test).
+
+    With the poles fixed at the constant-offset fit the model is linear in the amplitudes, the
+    offset and the drift coefficients, so each degree costs one least-squares solve. A degree is
+    kept when the drop in the residual sum of squares it brings has an F(1, n − p) false-alarm
+    probability below DRIFT_FAP; the first degree that is not stops the search.
+    """
+    from scipy.stats import f as f_dist
+
+    poles = [(float(fit.theta[2]), float(fit.theta[3]))]
+    span = float(b.tau[-1]) or 1.0
+    n = b.tau.size
+    _, _, rss = decay.linear_amplitudes(b.tau, b.y, poles, 0, span, b.w, full=True)
+    degree = 0
+    for d in range(1, MAX_DEGREE + 1):
+        p = 3 + d + 2  # a, b, offset, drift terms, and the two poles
+        if n - p < 10:
+            break
+        _, _, rss_d = decay.linear_amplitudes(b.tau, b.y, poles, d, span, b.w, full=True)
+        if rss_d <= 0 or rss <= rss_d:
+            break
+        F = (rss - rss_d) / (rss_d / (n - p))
+        if f_dist.sf(F, 1, n - p) >= DRIFT_FAP:
+            break
+        degree, rss = d, rss_d
+    if degree:
+        warnings.append(f"the offset drifts over the window: fitted as a degree-{degree} polynomial "
+                        f"(each term significant, F-test p < {DRIFT_FAP:g}); see offset_model")
+    return degree
+
+
+def _remove_hum(win: _Window, fit: nls.NLSFit, on_grid: bool, f0: float, warnings, unit) -> list[dict]:
+    """Find mains lines in the full-rate residuals, fit and subtract them from ``win.y``.
+
+    Each multiple k·50 or k·60 Hz below Nyquist is searched within ±1 % (mains drifts); the
+    largest ordinate there is tested against the median ordinate of the spectrum (false-alarm
+    probability over all the bins searched). A line found is refined by a parabola on the
+    log-periodogram, then all the lines found are fitted together by linear least squares
+    (cos and sin columns) on the residuals and subtracted from the samples. Lines within 3/T
+    of the decay's own line are left to the decay fit and reported as such.
+    """
+    tau = win.tau
+    T = float(tau[-1] - tau[0])
+    if T <= 0 or tau.size < 64:
+        return []
+    r = win.y - _predict(win, fit)
+    f, p = spectral.periodogram(tau, r, grid=True if on_grid else None)
+    if f.size < 16:
+        return []
+    fmax = float(f[-1])
+    df = float(f[1] - f[0])
+    found = []
+    for base in MAINS_HZ:
+        bands = []
+        for k in range(1, int(fmax // base) + 1):
+            fc = k * base
+            lo, hi = np.searchsorted(f, [fc * 0.99 - 1 / T, fc * 1.01 + 1 / T])
+            if hi - lo >= 1:
+                bands.append((k, lo, hi))
+        m = sum(hi - lo for _, lo, hi in bands)
+        for k, lo, hi in bands:
+            i = lo + int(np.argmax(p[lo:hi]))
+            # against the local level (±20 % around the band, the band left out): a misfit's leakage
+            # or coloured noise raises the spectrum broadly, a hum line stands above its neighbours
+            fc = k * base
+            a, z = np.searchsorted(f, [0.8 * fc, 1.2 * fc])
+            near = np.r_[p[a:lo], p[hi:z]]
+            if near.size < 8:
+                a, z = max(0, lo - 16), min(p.size, hi + 16)
+                near = np.r_[p[a:lo], p[hi:z]]
+            if near.size < 8 or df <= 0:
+                continue
+            level = float(np.median(near) / np.log(2.0))
+            prob = spectral.false_alarm(p[i] / level, max(m, 1))
+            if prob < HUM_FAP:
+                fh = spectral.refine_peak(f, p, i)
+                if abs(fh - f0) < 3 / T:
+                    warnings.append(f"mains hum at {fh:.3f} Hz sits on the decay's own line: not removed")
+                    continue
+                found.append({"f_hz": fh, "harmonic": k, "mains_hz": base, "false_alarm": prob})
+    if not found:
+        return []
+    for h in found:
+        h["f_hz"] = _refine_line(tau, r, h["f_hz"])
+    cols = []
+    for h in found:
+        w = 2 * np.pi * h["f_hz"]
+        cols += [np.cos(w * tau), np.sin(w * tau)]
+    X = np.column_stack(cols)
+    coef, *_ = np.linalg.lstsq(X, r, rcond=None)
+    win.y = win.y - X @ coef
+    for j, h in enumerate(found):
+        h["amplitude"] = float(np.hypot(coef[2 * j], coef[2 * j + 1]))
+        h["unit"] = unit
+    u = f" {unit}" if unit else ""
+    warnings.append("mains hum removed: " + ", ".join(f"{h['f_hz']:.2f} Hz ({h['amplitude']:.3g}{u})"
+                                                        for h in found))
+    return found
+
+
+def _refine_line(tau: np.ndarray, r: np.ndarray, f: float, iterations: int = 3) -> float:
+    """A stationary line's frequency from the phase advance between the window's two halves.
+
+    The complex amplitude at ``f`` over each half turns by 2π·δf·T/2 when the line sits at
+    f + δf; two or three such steps put it within a small fraction of 1/T, so that subtracting
+    it leaves no residue (a periodogram bin is 1/T wide: an error of 0.1/T would leave 30 %).
+    O(N) per step.
+    """
+    mid = 0.5 * (tau[0] + tau[-1])
+    first = tau < mid
+    half = 0.5 * float(tau[-1] - tau[0])
+    if half <= 0 or first.sum() < 8 or (~first).sum() < 8:
+        return f
+    for _ in range(iterations):
+        ph = np.exp(-2j * np.pi * f * tau)
+        c1 = complex(np.sum(r[first] * ph[first]))
+        c2 = complex(np.sum(r[~first] * ph[~first]))
+        if c1 == 0 or c2 == 0:
+            break
+        df = np.angle(c2 / c1) / (2 * np.pi * half)
+        f += float(np.clip(df, -0.5 / half, 0.5 / half))
+    return f
 
 
 # -- checks -------------------------------------------------------------------------------
 
-def _coloured_noise_factor(tau, r, f0, warnings) -> float:
+def _coloured_noise_factor(tau, r, f0, warnings, exclude=()) -> float:
     """How much to widen the standard errors when the residual noise is not white.
 
     The least-squares covariance assumes white noise. What sets the error of a damped cosine's
     pole is the noise density near its own frequency, so the factor is √(P(f0)/σ²): the
-    Lomb–Scargle periodogram of the residuals (on their real time stamps; its mean is σ² for white
-    noise) averaged over 0.7–1.3·f0, against the residual variance. Only a significant excess
-    (3 standard errors of an average of exponential ordinates) widens the errors; nothing narrows them.
+    periodogram of the residuals (its mean is σ² for white noise; O(N log N), see
+    ``spectral.periodogram``) averaged over 0.7–1.3·f0, against the residual variance. Only a
+    significant excess (3 standard errors of an average of exponential ordinates) widens the
+    errors; nothing narrows them. Hum lines already removed are left out of the band.
     """
-    from scipy.signal import lombscargle
-
     T = tau[-1] - tau[0]
-    f = np.arange(np.ceil(0.7 * f0 * T), np.floor(1.3 * f0 * T) + 1) / T  # independent ordinates
-    f = f[f > 0]
     rr = r - r.mean()
     var = float(rr @ rr) / rr.size
-    if f.size == 0 or var == 0:
+    if T <= 0 or var == 0:
         return 1.0
-    p = lombscargle(tau, rr, 2 * np.pi * f, normalize=False)
-    ratio = float(p.mean() / var)
-    if ratio <= 1 + 3 / np.sqrt(f.size):
+    f, p = spectral.periodogram(tau, rr, fmax=1.3 * f0 + 1.0 / T)
+    band = (f >= 0.7 * f0) & (f <= 1.3 * f0)
+    for fh in exclude:
+        band &= np.abs(f - fh) > 2.0 / T
+    if band.sum() == 0:
+        return 1.0
+    ratio = float(p[band].mean() / var)
+    if ratio <= 1 + 3 / np.sqrt(band.sum()):
         return 1.0
     factor = float(np.sqrt(ratio))
     warnings.append(f"the residual noise is coloured ({ratio:.1f}× the average density near the decay's "
@@ -218,15 +438,16 @@ def _coloured_noise_factor(tau, r, f0, warnings) -> float:
     return factor
 
 
-def _check_significance(tau, fit, t_all, y_all, unit):
+def _check_significance(b, fit, t_all, y_all, unit):
     """Is the oscillation real? Explained energy against the largest a noise fit would explain.
 
     Fitting a damped cosine to white noise explains about 2(ln M + …)σ² of energy, the largest of
     M ≈ N/2 exponential periodogram ordinates; ask for a false-alarm probability below 1e-3.
     """
     sigma = max(fit.sigma, 1e-12 * float(np.ptp(y_all)))  # a noiseless record is no division by zero
-    expl = float(np.sum((decay.model(tau, fit.theta) - fit.theta[-1]) ** 2)) / sigma ** 2
-    M = max(tau.size / 2, 2)
+    w = b.w if b.w is not None else 1.0
+    expl = float(np.sum(w * (decay.model(b.tau, fit.theta) - fit.theta[-1]) ** 2)) / sigma ** 2
+    M = max(b.tau.size / 2, 2)
     threshold = 2 * (np.log(M) + np.log(1e3)) + 6
     if expl < threshold:
         raise _no_oscillation(t_all, y_all, unit,
@@ -299,25 +520,30 @@ def _shifted_start(theta, shift):
     return th
 
 
-def _sub_fit(tau, y, fit, lo, hi, fixed_offset=False):
+def _sub_fit(tau, y, fit, lo, hi, fixed_offset=False, weights=None):
     sel = (tau >= lo) & (tau <= hi)
     th0 = _shifted_start(fit.theta[[0, 1, 2, 3, -1]], lo)
-    sub = nls.fit_theta(tau[sel] - lo, y[sel], th0, fixed_offset=fixed_offset)
+    sub = nls.fit_theta(tau[sel] - lo, y[sel], th0, fixed_offset=fixed_offset,
+                        weights=None if weights is None else weights[sel])
     return sub, int(sel.sum())
 
 
-def amplitude_dependence(tau, y, fit, t0, unit, warnings, max_cycles=4.0) -> dict | None:
+def amplitude_dependence(tau, y, fit, t0, unit, warnings, max_cycles=4.0, weights=None,
+                         q=1.0) -> dict | None:
     """ζ and ωn fitted in sliding windows, against the envelope amplitude.
 
     Windows span up to ``max_cycles`` periods, fewer (down to 1.5) on a heavily damped record so
     that three of them, half-overlapping, fit where the envelope stands 3σ above the noise.
 
     A weighted regression on log10(amplitude) tests for a trend; |slope| > 3 sd is reported as
-    significant, with the amplitude range that the single (k, c) stands for.
+    significant, with the amplitude range that the single (k, c) stands for. ``tau, y`` may be
+    block means (``weights`` their counts, ``q`` samples per block); amplitudes are reported
+    for the raw samples.
     """
     al, w = float(fit.theta[2]), float(fit.theta[3])
     period = 2 * np.pi / w
-    amp0 = decay.amplitude(fit.theta)
+    width = float(np.median(np.diff(tau))) if tau.size > 1 and q > 1 else 0.0  # block width
+    amp0 = decay.amplitude(fit.theta) / abs(decay.block_gain(al, w, width, q))
     t_useful = min(float(tau[-1]), np.log(max(amp0 / (3 * fit.sigma), 1.0)) / max(al, 1e-12))
     cycles = float(np.clip(t_useful / period / 2.1, 1.5, max_cycles))
     step = cycles / 2
@@ -326,15 +552,16 @@ def amplitude_dependence(tau, y, fit, t0, unit, warnings, max_cycles=4.0) -> dic
     while lo + cycles * period <= t_useful + 1e-9:
         hi = lo + cycles * period
         try:
-            sub, n = _sub_fit(tau, y, fit, lo, hi, fixed_offset=True)
+            sub, n = _sub_fit(tau, y, fit, lo, hi, fixed_offset=True, weights=weights)
         except (ValueError, np.linalg.LinAlgError):
             lo += step * period
             continue
-        q = decay.modal_quantities(float(sub.theta[2]), float(sub.theta[3]), sub.cov[2:4, 2:4])
-        amp_mid = decay.amplitude(sub.theta) * np.exp(-sub.theta[2] * 0.5 * (hi - lo))
+        qq = decay.modal_quantities(float(sub.theta[2]), float(sub.theta[3]), sub.cov[2:4, 2:4])
+        gain = abs(decay.block_gain(float(sub.theta[2]), float(sub.theta[3]), width, q))
+        amp_mid = decay.amplitude(sub.theta) / gain * np.exp(-sub.theta[2] * 0.5 * (hi - lo))
         rows.append({"t_mid_s": t0 + 0.5 * (lo + hi), "amplitude": float(amp_mid),
-                     "omega_n": q["omega_n"][0], "omega_n_stderr": q["omega_n"][1],
-                     "zeta": q["zeta"][0], "zeta_stderr": q["zeta"][1]})
+                     "omega_n": qq["omega_n"][0], "omega_n_stderr": qq["omega_n"][1],
+                     "zeta": qq["zeta"][0], "zeta_stderr": qq["zeta"][1]})
         lo += step * period
     # Most of the information lies between the start amplitude and A0/√10 (90 % of Σ envelope²).
     rng = [float(amp0 / np.sqrt(10)), float(amp0)]
@@ -374,7 +601,7 @@ def amplitude_dependence(tau, y, fit, t0, unit, warnings, max_cycles=4.0) -> dic
     return out
 
 
-def start_sweep(tau, y, fit, t0, warnings, step_cycles=0.5, n_steps=6) -> dict:
+def start_sweep(tau, y, fit, t0, warnings, step_cycles=0.5, n_steps=6, weights=None) -> dict:
     """Refit with the window start moved later by half periods; how much do ωn and ζ move?
 
     Nested windows share data, so a shift is judged against √(se_shift² − se_0²), the sd of the
@@ -393,7 +620,7 @@ def start_sweep(tau, y, fit, t0, warnings, step_cycles=0.5, n_steps=6) -> dict:
             q = q0
         else:
             try:
-                sub, _ = _sub_fit(tau, y, fit, lo, tau[-1])
+                sub, _ = _sub_fit(tau, y, fit, lo, tau[-1], weights=weights)
             except (ValueError, np.linalg.LinAlgError):
                 continue
             q = decay.modal_quantities(float(sub.theta[2]), float(sub.theta[3]), sub.cov[2:4, 2:4])
@@ -410,10 +637,12 @@ def start_sweep(tau, y, fit, t0, warnings, step_cycles=0.5, n_steps=6) -> dict:
     return {"shifts": rows, "max_z": zmax, "stable": stable, "spread": spread}
 
 
-def _residual_mode(tau, y, fit, unit, warnings) -> dict | None:
+def _residual_mode(tau, r, fit, unit, warnings, on_grid=True, hum_hz=()) -> dict | None:
+    """A second line in the full-rate residuals ``r`` (away from the main line, drift and hum)."""
     f1 = fit.theta[3] / (2 * np.pi)
-    r = y - decay.model(tau, fit.theta)
-    pk = spectral.residual_peak(tau, r, [(0.0, 0.2 * f1), (0.85 * f1, 1.15 * f1)])
+    T = float(tau[-1] - tau[0])
+    exclude = [(0.0, 0.2 * f1), (0.85 * f1, 1.15 * f1)] + [(h - 2 / T, h + 2 / T) for h in hum_hz]
+    pk = spectral.residual_peak(tau, r, exclude, grid=True if on_grid else None)
     if pk is None:
         return None
     amp1 = decay.amplitude(fit.theta)
@@ -424,21 +653,31 @@ def _residual_mode(tau, y, fit, unit, warnings) -> dict | None:
     return pk
 
 
-def _two_modes(tau, y, fit1, unit):
+def _two_modes(win, fit1, t_fit, y_fit, t0, dt, degree, unit, hum_lines):
+    """The main mode plus the strongest residual line, fitted together (binned for the higher)."""
     f1 = fit1.theta[3] / (2 * np.pi)
-    r = y - decay.model(tau, fit1.theta)
-    pk = spectral.residual_peak(tau, r, [(0.0, 0.2 * f1), (0.85 * f1, 1.15 * f1)], fap=0.5)
+    T = float(win.tau[-1] - win.tau[0])
+    r = win.y - _predict(win, fit1)
+    exclude = [(0.0, 0.2 * f1), (0.85 * f1, 1.15 * f1)] + [(h["f_hz"] - 2 / T, h["f_hz"] + 2 / T)
+                                                          for h in hum_lines]
+    # asked for, so a lower bar than the unprompted warning's 1e-3, but not a noise peak
+    pk = spectral.residual_peak(win.tau, r, exclude, fap=0.01)
     if pk is None:
-        raise IdentificationError("--modes 2: the residuals of the one-mode fit hold no second line")
-    w2 = 2 * np.pi * pk["f_hz"]
+        raise IdentificationError("modes=2: the residuals of the one-mode fit hold no second line")
+    f2 = pk["f_hz"]
+    q = binning.factor(max(f1, f2), dt, PER_CYCLE) if win.tau.size > BIN_ABOVE else 1
+    b = binning.bin_means(win.tau, win.y, q * dt)
+    win = _Window(win.tau, win.y, b)
+    w2 = 2 * np.pi * f2
     poles = [(float(fit1.theta[2]), float(fit1.theta[3])), (float(fit1.theta[2]), w2)]
-    th0 = decay.linear_amplitudes(tau, y, poles)
-    fit2 = nls.fit_decay(tau, y, modes=2, start=th0)
+    th0 = decay.linear_amplitudes(b.tau, b.y, poles, weights=b.w)
+    fit2 = nls.fit_decay(b.tau, b.y, modes=2, start=th0, degree=degree, weights=b.w)
     cov2 = fit2.cov[6:8, 6:8]
     q2 = decay.modal_quantities(float(fit2.theta[6]), float(fit2.theta[7]), cov2)
-    out = {"f_hz": q2["f_n"][0] * np.sqrt(1 - q2["zeta"][0] ** 2), "amplitude": decay.amplitude(fit2.theta, 1),
+    amp2 = decay.amplitude(decay.ungain(fit2.theta, b.width, b.q), 1)
+    out = {"f_hz": q2["f_n"][0] * np.sqrt(1 - q2["zeta"][0] ** 2), "amplitude": amp2,
            "unit": unit, "quantities": q2, "fitted": True}
-    return fit2, out
+    return win, fit2, out
 
 
 def _static_check(params, mass_kg, sag_m, warnings) -> dict | None:

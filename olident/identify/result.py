@@ -51,9 +51,13 @@ class Param:
     value: float
     stderr: float
     unit: str
+    determined: bool = True   # False: the record cannot fix this quantity (value and stderr NaN)
 
     def to_dict(self) -> dict:
-        return {"value": _num(self.value), "stderr": _num(self.stderr), "unit": self.unit}
+        d = {"value": _num(self.value), "stderr": _num(self.stderr), "unit": self.unit}
+        if not self.determined:
+            d["determined"] = False
+        return d
 
 
 @dataclass(frozen=True)
@@ -85,6 +89,9 @@ class FitResult:
     second_mode: dict | None = None
     stiffness: dict | None = None
     extra: dict = field(default_factory=dict)
+    offset_model: dict | None = None        # the offset polynomial chosen for drift
+    hum: list = field(default_factory=list)  # mains lines found and removed
+    undetermined: dict | None = None        # why ζ and c are not given, when they are not
     # for plots; not serialised
     t: np.ndarray = field(default=None, repr=False, compare=False)
     y: np.ndarray = field(default=None, repr=False, compare=False)
@@ -108,6 +115,9 @@ class FitResult:
             "start_sweep": plain(self.start_sweep),
             "second_mode": plain(self.second_mode),
             "stiffness": plain(self.stiffness),
+            "offset_model": plain(self.offset_model),
+            "hum": plain(self.hum),
+            **({"undetermined": plain(self.undetermined)} if self.undetermined else {}),
             **({"method_details": plain(self.extra)} if self.extra else {}),
             "warnings": list(self.warnings),
         }

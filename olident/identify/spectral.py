@@ -1,4 +1,4 @@
-"""Frequency-domain helpers: uniform resampling, periodogram peak, matrix pencil, residual peaks.
+"""Frequency-domain helpers: uniform resampling, O(N log N) periodograms, matrix pencil, residual peaks.
 
 These only *initialise* and *diagnose*; the estimates themselves come from fits on the real
 (possibly uneven) time stamps.
@@ -6,6 +6,7 @@ These only *initialise* and *diagnose*; the estimates themselves come from fits 
 from __future__ import annotations
 
 import numpy as np
+from scipy import fft as sp_fft
 from scipy import signal as sps
 
 
@@ -87,30 +88,115 @@ def decimate_block(y: np.ndarray, dt: float, q: int) -> tuple[np.ndarray, float]
     return y[:n].reshape(-1, q).mean(axis=1), dt * q
 
 
+def uniform_grid(t: np.ndarray, tol: float = 0.1) -> tuple[float, np.ndarray] | None:
+    """``(dt, k)`` when the stamps sit on a uniform grid ``t0 + k·dt`` (lost samples allowed).
+
+    The grid step is the least-squares slope of ``t`` on the rounded indices, so a sample clock a
+    little off its nominal rate still counts as uniform. The stamps count as on the grid when
+    their RMS distance from it is below ``tol``·dt and no two share a grid point; then an FFT of
+    the zero-filled grid is the periodogram of the record (timing jitter of a tenth of a sample
+    moves a phase by at most 0.3 rad at Nyquist, harmless for a detector). Returns None otherwise.
+    """
+    if t.size < 4:
+        return None
+    slope = float(np.median(np.diff(t)))
+    if not slope > 0:
+        return None
+    # The median interval of jittered stamps is off the true step by a little, which adds up over
+    # a long record: refine the step on a stretch, then on one four times longer, … (each stretch
+    # short enough that the index error of the previous step stays well under half a sample).
+    n = min(t.size, 64)
+    while True:
+        k = np.rint((t[:n] - t[0]) / slope).astype(np.int64)
+        kc = k - k.mean()
+        if kc.any():
+            slope = float(kc @ (t[:n] - t[:n].mean()) / (kc @ kc))
+        if n == t.size or not slope > 0:
+            break
+        n = min(t.size, 4 * n)
+    if not slope > 0:
+        return None
+    k = np.rint((t - t[0]) / slope).astype(np.int64)
+    if np.any(np.diff(k) <= 0):
+        return None
+    dev = (t - t[0]) - k * slope
+    dev -= dev.mean()
+    if float(np.sqrt(np.mean(dev ** 2))) > tol * slope:
+        return None
+    return slope, k
+
+
+def periodogram(t: np.ndarray, r: np.ndarray, fmax: float | None = None,
+                grid: tuple[float, np.ndarray] | None | bool = True) -> tuple[np.ndarray, np.ndarray]:
+    """Classical periodogram of ``r`` at the independent frequencies k/T, k ≥ 1: ``(f_hz, power)``.
+
+    Normalised like Lomb–Scargle without normalisation: white noise of variance σ² has mean power
+    σ², a sinusoid of amplitude A over N samples a peak of N·A²/4. O(N log N) time and O(N)
+    memory: an FFT of the zero-filled uniform grid when the stamps sit on one (``uniform_grid``),
+    else astropy's fast Lomb–Scargle (Press & Rybicki 1989) on the real, uneven stamps.
+    ``grid`` may pass a precomputed ``uniform_grid(t)`` result (or None for "uneven").
+    """
+    if grid is True:
+        grid = uniform_grid(t)
+    rr = r - r.mean()
+    if grid is not None:
+        dt, k = grid
+        n = sp_fft.next_fast_len(int(k[-1]) + 1, real=True)  # small factors: N log N for any N
+        z = np.zeros(n)
+        z[k] = rr
+        spec = sp_fft.rfft(z)
+        p = (spec.real ** 2 + spec.imag ** 2) / rr.size
+        f = np.arange(p.size) / (n * dt)
+        fmax = 0.5 / dt if fmax is None else fmax
+        sel = slice(1, int(np.searchsorted(f, fmax, side="right")))
+        return f[sel], p[sel]
+    from astropy.timeseries import LombScargle
+
+    T = float(t[-1] - t[0])
+    fs = 1.0 / float(np.median(np.diff(t)))
+    fmax = 0.5 * fs if fmax is None else fmax
+    f = np.arange(1, int(np.floor(fmax * T)) + 1) / T
+    if f.size == 0:
+        return f, f.copy()
+    ls = LombScargle(t, rr, fit_mean=False, center_data=True, normalization="psd")
+    return f, np.asarray(ls.power(f, method="fast", assume_regular_frequency=True))
+
+
+def false_alarm(z: float, m: int) -> float:
+    """Probability that the largest of ``m`` exponential ordinates (mean 1) exceeds ``z``."""
+    return float(-np.expm1(m * np.log1p(-np.exp(-z)))) if z < 700 else 0.0
+
+
 def residual_peak(t: np.ndarray, r: np.ndarray, exclude_hz: list[tuple[float, float]],
-                  fap: float = 1e-3) -> dict | None:
-    """Most significant line in the Lomb–Scargle periodogram of residuals ``r``.
+                  fap: float = 1e-3, grid=True, spectrum=None) -> dict | None:
+    """Most significant line in the periodogram of residuals ``r`` (see :func:`periodogram`).
 
     Ordinates of white noise are exponential; with M independent frequencies the false-alarm
-    probability of the largest is 1 − (1 − e^(−z))^M. Returns the peak (frequency in Hz, amplitude
-    in the signal's unit, false-alarm probability) when that probability is below ``fap``.
+    probability of the largest is 1 − (1 − e^(−z))^M, the level taken from the median ordinate
+    (robust to the line itself). Returns the peak (frequency in Hz, amplitude in the signal's
+    unit, false-alarm probability) when that probability is below ``fap``.
     """
-    T = t[-1] - t[0]
-    fs = 1.0 / np.median(np.diff(t))
-    f = np.arange(1.0 / T, 0.5 * fs, 1.0 / T)
+    f, p = periodogram(t, r, grid=grid) if spectrum is None else spectrum
     keep = np.ones(f.size, bool)
     for lo, hi in exclude_hz:
         keep &= ~((f >= lo) & (f <= hi))
-    f = f[keep]
+    f, p = f[keep], p[keep]
     if f.size < 8:
         return None
-    rr = r - r.mean()
-    p = sps.lombscargle(t, rr, 2 * np.pi * f, normalize=False)
     level = np.median(p) / np.log(2.0)  # mean of an exponential from its median
     i = int(np.argmax(p))
-    z = p[i] / level
-    prob = float(-np.expm1(f.size * np.log1p(-np.exp(-z)))) if z < 700 else 0.0
+    prob = false_alarm(p[i] / level, f.size)
     if prob >= fap:
         return None
-    amp = float(np.sqrt(4.0 * p[i] / t.size))  # lombscargle(normalize=False) = N·A²/4 for a sinusoid
+    amp = float(np.sqrt(4.0 * p[i] / t.size))  # N·A²/4 for a sinusoid
     return {"f_hz": float(f[i]), "amplitude": amp, "false_alarm": prob}
+
+
+def refine_peak(f: np.ndarray, p: np.ndarray, i: int) -> float:
+    """Peak frequency by a parabola through the log ordinates around index ``i``."""
+    if 0 < i < p.size - 1:
+        l, c, r = np.log(p[i - 1:i + 2] + 1e-300)
+        den = l - 2 * c + r
+        if den < 0:
+            return float(f[i] + 0.5 * (l - r) / den * (f[i + 1] - f[i]))
+    return float(f[i])

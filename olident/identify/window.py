@@ -12,6 +12,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy import fft as sp_fft
 from scipy import signal as sps
 from scipy.ndimage import median_filter, uniform_filter1d
 
@@ -69,6 +70,29 @@ def refine_release(tu: np.ndarray, yu: np.ndarray, coarse: int, per: int) -> int
     return a + (int(np.argmin(c[:iend + 1])) if iend > 0 else 0)
 
 
+def band_noise_power(x: np.ndarray, dt: float, f0: float, sos, median_power: float) -> float:
+    """Noise power at the output of the band-pass ``sos`` around ``f0``.
+
+    The median band power is the noise's when the decay fills less than half the record; when it
+    fills most of it (a long, lightly damped decay, a short lead) the median is the decay's own.
+    So the noise density is also read from the periodogram beside the line (f0/3…f0/1.8 and
+    1.8…3·f0: the median ordinate, robust to hum and the line's skirts), times the filter's noise
+    bandwidth, and the smaller of the two taken.
+    """
+    n = x.size
+    nfft = sp_fft.next_fast_len(n, real=True)          # a length with small factors: N log N always
+    spec = sp_fft.rfft(x - x.mean(), nfft)
+    p = (spec.real ** 2 + spec.imag ** 2) / n          # mean σ² for white noise of variance σ²
+    f = np.fft.rfftfreq(nfft, dt)
+    side = ((f >= f0 / 3) & (f <= f0 / 1.8)) | ((f >= 1.8 * f0) & (f <= min(3 * f0, 0.5 / dt)))
+    if side.sum() < 8:
+        return median_power
+    density = float(np.median(p[side]) / np.log(2.0))
+    _, h = sps.sosfreqz(sos, worN=2048, fs=1.0 / dt)
+    enbw = float(np.mean(np.abs(h) ** 2))             # share of white-noise power the filter passes
+    return min(median_power, density * enbw)
+
+
 def find_onset(t: np.ndarray, y: np.ndarray) -> Onset:
     """Release instant and fit start of a free-decay record (times in the record's seconds)."""
     clean = despike(y)
@@ -79,23 +103,36 @@ def find_onset(t: np.ndarray, y: np.ndarray) -> Onset:
     nyq = 0.5 / dt
     lo, hi = f0 / 1.6, min(f0 * 1.6, 0.95 * nyq)
     sos = sps.butter(2, [lo, hi], btype="bandpass", fs=1.0 / dt, output="sos")
-    band = sps.sosfiltfilt(sos, yu - np.median(yu), padtype="even")
+    x = yu - np.median(yu)
+    band = sps.sosfiltfilt(sos, x, padtype="even")
+    # The release is looked for in a causal band-pass: its response never comes before its input,
+    # so the energy of the decay cannot leak to before the release (a zero-phase filter smears it
+    # periods earlier, far above the noise on a clean record). It lags by under a period; the
+    # CUSUM on the raw samples then puts the release where the variance changes.
     per = max(1, int(round(period / dt)))
-    excess = band ** 2 - 4.0 * np.median(band ** 2)
-    # the filter rings at the record's ends: let half a period there count for nothing
+    # start the filter settled on the level of the first quarter period (not on the first
+    # sample alone, whose noise would ring through the first periods like a release would)
+    causal = sps.sosfilt(sos, x, zi=sps.sosfilt_zi(sos) * float(np.mean(x[:max(1, per // 4)])))[0]
+    excess = causal ** 2 - 4.0 * band_noise_power(x, dt, f0, sos, float(np.median(causal ** 2)))
+    # the filter settles at the record's start: let half a period there count for nothing
     edge = max(1, per // 2)
     excess[:edge] = np.minimum(excess[:edge], 0.0)
-    excess[-edge:] = np.minimum(excess[-edge:], 0.0)
     csum = np.concatenate([[0.0], np.cumsum(excess)])
     iend = int(np.argmax(csum))
     irel = int(np.argmin(csum[:iend + 1])) if iend > 0 else 0
-    irel = refine_release(tu, yu, min(irel, tu.size - 1), per)
+    if irel <= edge:  # the record starts in the decay (no quiet lead)
+        irel = 0
+    else:
+        irel = refine_release(tu, yu, min(irel, tu.size - 1), per)
     release = float(tu[irel])
-    env = uniform_filter1d(np.abs(sps.hilbert(band)), per, mode="nearest")
+    env = uniform_filter1d(np.abs(sps.hilbert(band, sp_fft.next_fast_len(band.size))[:band.size]), per,
+                           mode="nearest")
     ipk = irel + int(np.argmax(env[irel:irel + 2 * per + 1]))
 
     # Transient: high-frequency content (above 2·f0) after the release, e.g. the shock of the
     # weight coming off. Skip until its envelope is back to its own floor, at least half a period.
+    # half a period at least, also where the record starts at the release itself (a ramp or a tap
+    # may still be acting there: it cannot be told from a record that starts mid-decay)
     transient = 0.5 * period
     if 2.5 * f0 < 0.9 * nyq:
         sos_hp = sps.butter(2, 2.5 * f0, btype="highpass", fs=1.0 / dt, output="sos")

@@ -1,0 +1,214 @@
+"""`identify` on the records DAQs write (issue 9): rates, leads, releases, damping, hum, drift,
+quantisation, records that start mid-decay, decays longer than the record, aliases — and a
+check, by counting work rather than timing it, that no stage is quadratic in the record length.
+
+Records come from ``olident.synthetic.daq_record``; each test is seeded. An estimate is held
+within 4.5 of its own standard errors (a 1-in-150,000 miss for a Gaussian estimate at the
+bound; the benchmark measures the spread and coverage over hundreds of seeds), and its
+standard error within 25 % of the Cramér–Rao bound (the binned fit loses under 1 %).
+"""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from olident import synthetic
+from olident.identify import IdentificationError, identify, spectral
+from olident.identify import pipeline
+
+CELLS = [n for n in synthetic.DAQ_CONDITIONS if not n.startswith("long")]
+
+
+def check_at_bound(rec, r, k=4.5):
+    tr = rec.truth
+    wn, z = r.params["omega_n"], r.params["zeta"]
+    assert abs(wn.value - tr.omega_n) < k * wn.stderr, (wn, tr.omega_n, r.warnings)
+    assert z.determined, r.warnings
+    assert abs(z.value - tr.zeta) < k * z.stderr, (z, tr.zeta, r.warnings)
+    for name, p in (("omega_n", wn), ("zeta", z)):
+        assert 0.8 < p.stderr / r.crlb[name] < 1.25, (name, p.stderr, r.crlb[name])
+    # the window never starts before the free decay does (ramp and tap end, or the release)
+    assert r.window.start_s >= rec.free_s - 0.1 / tr.f_n
+
+
+@pytest.mark.parametrize("name", CELLS)
+def test_every_daq_condition_is_fitted_at_the_bound(name):
+    rec = synthetic.daq_record(**synthetic.DAQ_CONDITIONS[name], seed=7)
+    r = identify(rec.t, rec.y)
+    check_at_bound(rec, r)
+
+
+@pytest.mark.parametrize("lead", [-2.0, 0.0, 0.5, 30.0])
+def test_quiet_lead_from_none_to_long(lead):
+    # 2 kHz, ζ = 0.004: the decay fills most of a 5 s record (the case that used to put the release at 0 s)
+    rec = synthetic.daq_record(fs_hz=2000, duration_s=max(5.0, lead + 5.0), f_hz=5.0, zeta=0.004,
+                               lead_s=lead, snr_db=40, seed=3)
+    r = identify(rec.t, rec.y)
+    check_at_bound(rec, r)
+    if lead > 0:  # the release is found to within a tenth of a period
+        assert abs(r.window.release_s - rec.release_s) < 0.1 / 5.0
+
+
+@pytest.mark.parametrize("zeta", [0.1, 0.3])
+def test_well_damped_decays_start_after_the_release(zeta):
+    # 200 Hz, 43 dB, release at 1 s: the window used to start 0.5 s early and give ζ < 0 at 0.3
+    rec = synthetic.daq_record(fs_hz=200, duration_s=6.0, f_hz=5.0, zeta=zeta, lead_s=1.0, snr_db=43,
+                               quantity="acceleration", seed=11)
+    r = identify(rec.t, rec.y)
+    assert r.window.release_s > 1.0 - 0.02
+    check_at_bound(rec, r)
+
+
+def test_short_decay_in_a_long_record():
+    # 10 Hz, ζ = 0.037, 1 kHz, 10 s at 40 dB: over within a tenth of the record (was "no oscillation")
+    rec = synthetic.daq_record(**synthetic.DAQ_CONDITIONS["fast_decay"], seed=5)
+    r = identify(rec.t, rec.y)
+    check_at_bound(rec, r)
+    assert r.window.end_s < 4.0  # the window stops where the envelope meets the noise
+
+
+@pytest.mark.parametrize("mains", [50.0, 60.0])
+def test_hum_is_found_removed_and_reported(mains):
+    rec = synthetic.daq_record(fs_hz=1000, duration_s=10, f_hz=5.0, zeta=0.02, snr_db=30, hum_hz=mains,
+                               hum_rel=1.0, hum_harmonics=(1.0, 0.7, 0.5), seed=2)
+    r = identify(rec.t, rec.y)
+    found = sorted(h["f_hz"] for h in r.hum)
+    assert found == pytest.approx([mains, 2 * mains, 3 * mains], abs=0.02)
+    # each line's amplitude: rms·√2 of the generator, to 10 % (a line at the noise level over
+    # ~5 s at 1 kHz has an amplitude error of about 2 %)
+    for h, (fh, rms) in zip(sorted(r.hum, key=lambda h: h["f_hz"]), sorted(rec.hum)):
+        assert h["amplitude"] == pytest.approx(rms * np.sqrt(2), rel=0.1)
+    assert r.second_mode is None  # nothing is left of the hum in the residuals
+    assert abs(r.noise_sd - rec.noise_sd) < 0.05 * rec.noise_sd
+    check_at_bound(rec, r)
+
+
+def test_no_hum_is_invented():
+    hits = 0
+    for seed in range(6):
+        rec = synthetic.daq_record(fs_hz=1000, duration_s=10, f_hz=5.0, zeta=0.02, snr_db=30, seed=seed)
+        hits += len(identify(rec.t, rec.y, diagnostics=False).hum)
+    # 1e-3 false-alarm probability per mains family: six clean records give none (a 1 % chance)
+    assert hits == 0
+
+
+@pytest.mark.parametrize("kind,degree", [("linear", 1), ("quadratic", 2), ("exp", None)])
+def test_drift_gets_a_polynomial_offset_chosen_by_the_test(kind, degree):
+    rec = synthetic.daq_record(fs_hz=500, duration_s=30, f_hz=2.0, zeta=0.005, snr_db=30,
+                               drift_rel=0.2, drift_kind=kind, seed=4)
+    r = identify(rec.t, rec.y)
+    om = r.offset_model
+    assert om["kind"] == "polynomial"
+    if degree is None:
+        assert 1 <= om["degree"] <= 3
+    else:
+        assert om["degree"] >= degree
+    check_at_bound(rec, r)
+    # without the drift terms the same record is fitted worse: the test did pick something real
+    plain = identify(rec.t, rec.y, drift=False, diagnostics=False)
+    assert plain.offset_model["degree"] == 0 and plain.noise_sd > r.noise_sd
+
+
+def test_no_drift_keeps_a_constant_offset():
+    kept = [identify(*(lambda d: (d.t, d.y))(synthetic.daq_record(fs_hz=500, duration_s=20, f_hz=2.0,
+                                                                     zeta=0.01, seed=s)),
+                     diagnostics=False).offset_model["degree"] for s in range(5)]
+    assert kept.count(0) >= 4  # each degree at 1e-3: a drift term is almost never added by chance
+
+
+@pytest.mark.parametrize("bits", [16, 24])
+def test_quantised_records(bits):
+    name = "adc_16bit" if bits == 16 else "adc_24bit"
+    rec = synthetic.daq_record(**synthetic.DAQ_CONDITIONS[name], seed=9)
+    check_at_bound(rec, identify(rec.t, rec.y))
+
+
+def test_decay_longer_than_the_record_gives_omega_but_not_zeta():
+    # ζ = 5e-4 at 2 Hz over 10 s: 0.06 time constants
+    rec = synthetic.daq_record(fs_hz=500, duration_s=10, f_hz=2.0, zeta=5e-4, lead_s=0.5, snr_db=30, seed=1)
+    r = identify(rec.t, rec.y, mass_kg=3.0)
+    wn = r.params["omega_n"]
+    assert abs(wn.value - rec.truth.omega_n) < 4.5 * wn.stderr
+    assert not r.params["zeta"].determined and not r.params["c"].determined
+    assert r.params["k"].determined
+    u = r.undetermined
+    assert u["time_constants_in_window"] < pipeline.MIN_TIME_CONSTANTS
+    assert u["zeta_upper_95"] > rec.truth.zeta  # the limit holds the truth
+    d = r.to_dict()
+    assert d["params"]["zeta"]["value"] is None and d["params"]["zeta"]["determined"] is False
+
+
+def test_a_line_near_nyquist_is_flagged_as_a_possible_alias():
+    # a 5 Hz line sampled at 8 Hz shows up at 3 Hz: the record cannot tell, the warning must
+    rec = synthetic.daq_record(fs_hz=8.0, duration_s=60, f_hz=5.0, zeta=0.01, lead_s=1.0, snr_db=40, seed=2)
+    r = identify(rec.t, rec.y)
+    assert abs(r.params["f_n"].value - 3.0) < 0.1
+    assert any("alias" in w for w in r.warnings)
+    ok = synthetic.daq_record(fs_hz=200.0, duration_s=10, f_hz=5.0, zeta=0.01, seed=2)
+    assert not any("alias" in w for w in identify(ok.t, ok.y).warnings)
+
+
+def test_a_growing_oscillation_is_refused():
+    t = np.arange(4000) / 400
+    y = np.exp(0.2 * t) * np.cos(2 * np.pi * 4 * t) + np.random.default_rng(0).normal(0, 0.01, t.size)
+    with pytest.raises(IdentificationError, match="grows"):
+        identify(t, y)
+
+
+# -- cost: counted, not timed ------------------------------------------------------------------
+
+def test_periodogram_work_is_linear_in_the_record(monkeypatch):
+    """The residual and coloured-noise spectra allocate O(N) arrays and one FFT of O(N) length.
+
+    The old stage evaluated Lomb–Scargle on N samples × N/2 frequencies (N² work and memory):
+    every FFT length and every array the periodogram makes is recorded here, for two record
+    lengths, and must grow with N, not N².
+    """
+    lengths = []
+    real_rfft = spectral.sp_fft.rfft
+
+    def counting_rfft(x, n=None, *a, **k):
+        lengths.append(int(n if n is not None else np.shape(x)[-1]))
+        return real_rfft(x, n, *a, **k)
+
+    monkeypatch.setattr(spectral.sp_fft, "rfft", counting_rfft)
+    import scipy.signal
+
+    def no_lombscargle(*a, **k):
+        raise AssertionError("the N×M Lomb–Scargle must not be called")
+
+    monkeypatch.setattr(scipy.signal, "lombscargle", no_lombscargle)
+    sizes = {}
+    for n in (20_000, 80_000):
+        lengths.clear()
+        rec = synthetic.daq_record(fs_hz=n / 10, duration_s=10, f_hz=5.0, zeta=0.01, seed=1)
+        identify(rec.t, rec.y)
+        assert lengths, "the periodogram stage ran no FFT"
+        sizes[n] = max(lengths)
+        assert max(lengths) <= 2 * n  # next_fast_len pads by a few per cent, never to N²
+    assert sizes[80_000] / sizes[20_000] < 4.5
+
+
+def test_uneven_stamps_use_the_fast_lomb_scargle(monkeypatch):
+    # truly uneven stamps: astropy's Press–Rybicki method, whose grid is O(N), not scipy's N×M
+    rng = np.random.default_rng(0)
+    t = np.sort(rng.uniform(0, 20, 6000))
+    assert spectral.uniform_grid(t) is None
+    y = np.cos(2 * np.pi * 3 * t) + rng.normal(0, 1, t.size)
+    f, p = spectral.periodogram(t, y)
+    assert f.size == pytest.approx(20 * 0.5 * (1 / np.median(np.diff(t))), rel=0.01)
+    # a sinusoid of amplitude A over N samples peaks at N·A²/4 (the normalisation the tests rely on)
+    i = int(np.argmax(p))
+    assert abs(f[i] - 3.0) < 1 / 20 and p[i] == pytest.approx(t.size / 4, rel=0.15)
+    # white noise alone: mean ordinate σ² = 1 (±8 %: ~2,000 exponential ordinates give ±2 %
+    # each, correlated over a few bins on random stamps). With the line in, random sampling
+    # spreads A²/2 over every frequency, so the noise test runs without it.
+    _, pn = spectral.periodogram(t, rng.normal(0, 1, t.size))
+    assert np.mean(pn) == pytest.approx(1.0, rel=0.08)
+
+
+def test_nearly_uniform_stamps_take_the_fft():
+    # the WT901's jitter (0.2 ms at 200 Hz) and a few lost samples still sit on the grid
+    d = synthetic.free_vibration_imu(seed=1)
+    g = spectral.uniform_grid(d["t_s"])
+    assert g is not None and abs(g[0] - 0.005) < 1e-5
