@@ -16,6 +16,13 @@ jitter, lost samples), fits each record and prints, for ωn and ζ:
   ms          median time per fit (identify without the diagnostics)
 
 then the time per fit of a 2,000-sample record (target < 50 ms) beside the baseline in the same run.
+
+With ``--daq`` it runs instead one cell per DAQ condition of olident.synthetic.DAQ_CONDITIONS
+(rates 100 Hz–10 kHz, ζ 5e-4–0.3, lines 0.5–50 Hz, no lead to 60 s, step/ramp/tap releases,
+hum, drift, 16/24-bit; ``--long`` adds the 10⁶-sample cells), nls with hum and drift handling on
+as the CLI runs, the bound evaluated with the true noise sd on each run's own window (and its
+drift terms), same columns. ``python benchmarks/fit_accuracy.py --daq --runs 100`` takes about
+10 minutes on 2 cores.
 """
 from __future__ import annotations
 
@@ -107,6 +114,56 @@ def one_cell(job):
     return method, fs, snr, runs, np.array(rows), fails, float(np.median(times)) if times else float("nan")
 
 
+def daq_cell(job):
+    name, runs = job
+    kw = synthetic.DAQ_CONDITIONS[name]
+    rows, fails, times, truth = [], 0, [], None
+    for s in range(runs):
+        rec = synthetic.daq_record(**kw, seed=1000 + s)
+        truth = rec.truth
+        t0 = time.perf_counter()
+        try:
+            r = identify(rec.t, rec.y, diagnostics=False)
+        except IdentificationError:
+            fails += 1
+            continue
+        times.append(time.perf_counter() - t0)
+        if not r.params["zeta"].determined:
+            fails += 1
+            continue
+        w = r.window
+        sel = (rec.t >= w.start_s) & (rec.t <= w.end_s)
+        om = r.offset_model
+        b = decay.crlb(rec.t[sel] - w.start_s, r.theta, rec.noise_sd, degree=om["degree"], span=om["span_s"])
+        rows.append((r.value("omega_n"), r.value("zeta"), r.params["omega_n"].stderr, r.params["zeta"].stderr,
+                     b["omega_n"], b["zeta"]))
+    return name, runs, np.array(rows), fails, float(np.median(times)) if times else float("nan"), truth
+
+
+def main_daq(args):
+    names = [n for n in synthetic.DAQ_CONDITIONS if args.long or n not in synthetic.DAQ_LONG]
+    t_start = time.perf_counter()
+    with Pool(args.workers) as pool:
+        results = []
+        for i, res in enumerate(pool.imap(daq_cell, [(n, args.runs) for n in names]), 1):
+            results.append(res)
+            print(f"  {i}/{len(names)} cells ({res[0]}) {time.perf_counter() - t_start:.0f} s", file=sys.stderr)
+    print(f"# fit accuracy on DAQ records: {args.runs} runs per cell, nls, hum and drift handling on\n")
+    print("| condition | ωn bias/sd | ωn sd/CRLB | ωn worst | ωn cover | ζ bias/sd | ζ sd/CRLB | ζ worst | ζ cover "
+          "| fail | ms/fit |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
+    for name, runs, rows, fails, ms, truth in results:
+        if len(rows) < 3:
+            print(f"| {name} | — | — | — | — | — | — | — | — | {fails / runs:.0%} | — |")
+            continue
+        a = stats(rows[:, 0], rows[:, 2], rows[:, 4], truth.omega_n)
+        b = stats(rows[:, 1], rows[:, 3], rows[:, 5], truth.zeta)
+        print(f"| {name} | {a['bias/sd']:+.2f} | {a['sd/CRLB']:.2f} | {a['worst']:.1f} | {a['cover']:.0%} | "
+              f"{b['bias/sd']:+.2f} | {b['sd/CRLB']:.2f} | {b['worst']:.1f} | {b['cover']:.0%} | "
+              f"{fails / runs:.1%} | {1e3 * ms:.1f} |")
+    print(f"\ntotal {time.perf_counter() - t_start:.0f} s", file=sys.stderr)
+
+
 def stats(est, se, bound, truth):
     err = est - truth
     sd = est.std(ddof=1)
@@ -138,7 +195,11 @@ def main(argv=None):
     ap.add_argument("--runs", type=int, default=200, help="Monte Carlo runs per cell (default 200)")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--methods", default=",".join(METHODS))
+    ap.add_argument("--daq", action="store_true", help="one cell per DAQ condition instead (issue 9)")
+    ap.add_argument("--long", action="store_true", help="with --daq: include the 10⁶-sample cells")
     args = ap.parse_args(argv)
+    if args.daq:
+        return main_daq(args)
     methods = args.methods.split(",")
     jobs = [(m, fs, snr, args.runs) for m in methods for fs in RATES for snr in SNRS]
     t_start = time.perf_counter()

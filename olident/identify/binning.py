@@ -42,7 +42,8 @@ def bin_means(tau: np.ndarray, y: np.ndarray, width: float) -> Binned:
     q = width / dt if dt > 0 else 1.0
     if q < 1.5:
         return Binned(tau, y, None, 1.0, 0.0)
-    idx = np.floor((tau - tau[0]) / width).astype(np.int64)
+    # edges half a sample off the stamps: a stamp on an edge would fall either side by rounding
+    idx = np.floor((tau - tau[0] + 0.5 * dt) / width).astype(np.int64)
     n = np.bincount(idx)
     sy = np.bincount(idx, weights=y)
     st = np.bincount(idx, weights=tau)

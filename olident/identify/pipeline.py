@@ -21,6 +21,7 @@ class IdentificationError(ValueError):
 
 
 BIN_ABOVE = 20_000        # windows longer than this many samples are fitted on block means
+MIN_BLOCK = 4             # … when a block holds at least this many samples
 PER_CYCLE = 16            # block means per cycle when a record sampled far above its line is binned
 MAX_DEGREE = 3            # drift: the offset polynomial goes up to a cubic
 DRIFT_FAP = 1e-3          # … each degree kept only when significant at this level
@@ -42,6 +43,7 @@ def _window(t, y, t0, t1, f_hz, dt) -> _Window:
     sel = (t >= t0) & (t <= t1)
     tau, yw = t[sel] - t0, y[sel]
     q = binning.factor(f_hz, dt, PER_CYCLE) if tau.size > BIN_ABOVE else 1
+    q = q if q >= MIN_BLOCK else 1  # blocks of two or three samples save little
     return _Window(tau, yw, binning.bin_means(tau, yw, q * dt))
 
 
@@ -666,6 +668,7 @@ def _two_modes(win, fit1, t_fit, y_fit, t0, dt, degree, unit, hum_lines):
         raise IdentificationError("modes=2: the residuals of the one-mode fit hold no second line")
     f2 = pk["f_hz"]
     q = binning.factor(max(f1, f2), dt, PER_CYCLE) if win.tau.size > BIN_ABOVE else 1
+    q = q if q >= MIN_BLOCK else 1
     b = binning.bin_means(win.tau, win.y, q * dt)
     win = _Window(win.tau, win.y, b)
     w2 = 2 * np.pi * f2

@@ -43,7 +43,8 @@ def despike(y: np.ndarray, width: int = 5, k: float = 8.0) -> np.ndarray:
     return np.where(np.abs(r) > k * mad, med, y)
 
 
-def refine_release(tu: np.ndarray, yu: np.ndarray, coarse: int, per: int) -> int:
+def refine_release(tu: np.ndarray, yu: np.ndarray, coarse: int, per: int,
+                   band: np.ndarray | None = None) -> int:
     """Sharpen the release on the unfiltered signal near the band-pass estimate ``coarse``.
 
     The band-pass smears the onset over about a period. On the raw samples, the record before the
@@ -57,13 +58,19 @@ def refine_release(tu: np.ndarray, yu: np.ndarray, coarse: int, per: int) -> int
         return coarse
     level = np.median(pre)
     var = (1.4826 * np.median(np.abs(pre - level))) ** 2 or 1e-300
-    after = yu[coarse + per // 2:coarse + per // 2 + per]
+    # The decay's strongest period in the band within four periods after the coarse estimate (a
+    # noise burst can start the energy segment a few periods early; the decay is where it peaks)
+    ipk = coarse + per
+    if band is not None:
+        ipk = coarse + int(np.argmax(band[coarse:coarse + 4 * per] ** 2))
+        ipk = max(ipk, coarse + per // 2)
+    after = yu[ipk - per // 2:ipk + per // 2 + 1]
     if after.size < per // 2:
         return coarse
     r = float(np.mean((after - level) ** 2) / var)
     if r < 1.5:  # too weak a change to place it better than the band-pass did
         return coarse
-    a, b = max(0, coarse - per), min(yu.size, coarse + 2 * per)
+    a, b = max(0, coarse - per), min(yu.size, ipk + per)
     excess = (yu[a:b] - level) ** 2 / var - np.log(r) / (1 - 1 / r)
     c = np.concatenate([[0.0], np.cumsum(excess)])
     iend = int(np.argmax(c))
@@ -123,7 +130,7 @@ def find_onset(t: np.ndarray, y: np.ndarray) -> Onset:
     if irel <= edge:  # the record starts in the decay (no quiet lead)
         irel = 0
     else:
-        irel = refine_release(tu, yu, min(irel, tu.size - 1), per)
+        irel = refine_release(tu, yu, min(irel, tu.size - 1), per, causal)
     release = float(tu[irel])
     env = uniform_filter1d(np.abs(sps.hilbert(band, sp_fft.next_fast_len(band.size))[:band.size]), per,
                            mode="nearest")
