@@ -63,12 +63,17 @@ def build_parser() -> argparse.ArgumentParser:
                    help="signal column, name or index; in a Recording STREAM:COLUMN (default acc_z_g, "
                         "then distance_mm, or the only other column)")
     g.add_argument("--skip-rows", type=int, metavar="N", help="preamble lines before the header (default: found)")
+    g.add_argument("--time-unit", choices=("s", "ms", "us", "ns", "min", "h"),
+                   help="unit of the time column (default: the header's, as in t_ms, 'Time (s)', 'time [us]'; "
+                        "seconds when it names none, but whole-number stamps stepping by 1 or more are refused "
+                        "as ambiguous). Times are converted to seconds")
     g = fit.add_argument_group("identification")
     g.add_argument("--method", choices=METHODS, default="nls",
                    help="nls: damped-cosine least squares (default, at the Cramér–Rao bound); logdec: peak "
                         "log-decrement; hilbert: envelope and phase; ode: the paper's ODE tuning")
     g.add_argument("--modes", type=int, choices=(1, 2), default=1, help="fit a second mode too (2)")
-    g.add_argument("--start", type=float, metavar="S", help="window start on the input's time axis [s]")
+    g.add_argument("--start", type=float, metavar="S",
+                   help="window start on the input's time axis [s], in seconds whatever the file's time unit")
     g.add_argument("--end", type=float, metavar="S", help="window end [s]")
     g.add_argument("--mass", type=float, metavar="KG", help="vibrating mass [kg] (default: run.json's load)")
     g.add_argument("--mass-sd", type=float, default=0.0, metavar="KG", help="standard uncertainty of the mass [kg]")
@@ -97,24 +102,31 @@ def build_parser() -> argparse.ArgumentParser:
 def _check_fit_args(args, parser):
     for name in ("mass", "sag"):
         v = getattr(args, name)
-        if v is not None and not (v > 0 and math.isfinite(v)):
-            parser.error(f"--{name} must be a positive number, not {v:g}")
-    if args.mass_sd < 0:
-        parser.error("--mass-sd must not be negative")
+        if v is not None and not (math.isfinite(v) and v > 0):
+            parser.error(f"--{name} must be a positive number (finite, > 0), not {v:g}")
+    if not (math.isfinite(args.mass_sd) and args.mass_sd >= 0):
+        parser.error(f"--mass-sd must be a finite number, 0 or more, not {args.mass_sd:g}")
+    if args.skip_rows is not None and args.skip_rows < 0:
+        parser.error(f"--skip-rows must be 0 or more, not {args.skip_rows}")
+    for name in ("start", "end"):
+        v = getattr(args, name)
+        if v is not None and not math.isfinite(v):
+            parser.error(f"--{name} must be a finite time in seconds, not {v:g}")
     if args.start is not None and args.end is not None and args.end <= args.start:
         parser.error(f"--end {args.end:g} must be after --start {args.start:g}")
 
 
 def fit_one(path: str, args) -> tuple[dict, object]:
     """Read and identify one input; returns its JSON view and the FitResult."""
-    sig = read_signal(path, time=args.time, signal=args.signal, skip_rows=args.skip_rows)
+    sig = read_signal(path, time=args.time, signal=args.signal, skip_rows=args.skip_rows,
+                      time_unit=getattr(args, "time_unit", None))   # report.build passes a Namespace without it
     mass = args.mass if args.mass is not None else sig.meta.get("mass_kg")
     sag = args.sag if args.sag is not None else sig.meta.get("sag_m")
     res = identify(sig.t, sig.y, method=args.method, modes=args.modes, start_s=args.start, end_s=args.end,
                    mass_kg=mass, mass_sd_kg=args.mass_sd, sag_m=sag, unit=sig.unit,
                    diagnostics=not args.no_diagnostics)
     doc = {"schema": FIT_SCHEMA, "kind": "run", "olident_version": __version__, "input": path,
-           "signal": sig.signal_column, "time_column": sig.time_column,
+           "signal": sig.signal_column, "time_column": sig.time_column, "time_unit": sig.time_unit,
            "mass_kg": mass, "mass_sd_kg": args.mass_sd if mass is not None else None}
     d = res.to_dict()
     d["warnings"] = list(sig.warnings) + d["warnings"]
@@ -181,7 +193,8 @@ def format_single(doc: dict, res) -> str:
              f"  {'quantity':<10}{'value ± stderr':>26}{'CRLB':>12}  unit"]
     for name, p in res.params.items():
         bound = res.crlb.get(name)
-        lines.append(f"  {SYMBOLS.get(name, name):<10}{_fmt(p.value, p.stderr):>26}{_sig(bound):>12}  {p.unit}")
+        shown = _fmt(p.value, p.stderr) if p.determined else "not determined"
+        lines.append(f"  {SYMBOLS.get(name, name):<10}{shown:>26}{_sig(bound):>12}  {p.unit}")
     if res.stiffness:
         s = res.stiffness
         lines.append(f"\n  static stiffness m·g/sag = {s['static_N_m']:.0f} N/m (sag {s['sag_m']:g} m); "

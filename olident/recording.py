@@ -1,8 +1,14 @@
 """Reading measured signals: Recording folders (ARCHITECTURE §3) and plain delimited text files.
 
 This is the only module that knows file names and formats. Everything it returns is validated:
-times strictly increasing, values numeric, a few empty cells dropped with a warning. What it
-cannot accept raises :class:`InputError` with a message that says what is wrong and where.
+times in seconds (from the unit the header names, ``t_ms``, ``Time (s)``, ``time [us]``, or the
+caller gives) and strictly increasing, values numeric, a few empty cells dropped with a warning.
+What it cannot accept raises :class:`InputError` with a message that says what is wrong and where.
+
+Reading is fast and O(N) in memory: the delimiter, preamble and header are sniffed from the file's
+head, the two columns wanted are parsed as float64 by pandas' C parser, and only when that fails
+(a non-numeric cell, a ragged row, undecodable bytes) is the file read again as text, slowly, to
+say which line and column are at fault.
 """
 from __future__ import annotations
 
@@ -28,6 +34,11 @@ DEFAULT_SIGNALS = ("acc_z_g", "distance_mm")
 MAX_MISSING_FRACTION = 0.02   # more empty/NaN rows than this is refused, not silently dropped
 DELIMITERS = (",", "\t", ";")
 MISSING = {"", "nan", "na", "n/a", "null", "none"}
+# The fast reader's spelling of MISSING (pandas matches na_values exactly); other cases fall back.
+NA_VALUES = sorted({v for m in MISSING for v in (m, m.upper(), m.capitalize(), m.title())} | {"NaN"})
+HEAD_BYTES = 64 * 1024   # the delimiter, preamble and header are sniffed from the file's head only
+HEAD_LINES = 200
+SCAN_BLOCK = 1 << 22     # bytes per block when checking every row's field count
 UNIT_SUFFIXES = {"g": "g", "mm": "mm", "m": "m", "s": "s", "deg": "deg", "dps": "deg/s", "v": "V",
                  "mv": "mV", "c": "degC", "n": "N", "hz": "Hz"}
 
@@ -47,6 +58,7 @@ class Signal:
     unit: str
     meta: dict = field(default_factory=dict)   # mass_kg, sag_m, status… from run.json
     warnings: tuple[str, ...] = ()
+    time_unit: str = "s"    # the unit the time column was written in; ``t`` is always in seconds
 
 
 def unit_of(column: str) -> str:
@@ -58,8 +70,49 @@ def unit_of(column: str) -> str:
     return UNIT_SUFFIXES.get(suffix, "")
 
 
+# Time units: the canonical name, what it is in seconds, and the spellings a header may use.
+TIME_UNITS = {"s": 1.0, "ms": 1e-3, "us": 1e-6, "ns": 1e-9, "min": 60.0, "h": 3600.0}
+TIME_UNIT_CHOICES = ("s", "ms", "us", "µs", "ns", "min", "h")
+_TIME_ALIASES = {
+    **dict.fromkeys(("s", "sec", "secs", "second", "seconds"), "s"),
+    **dict.fromkeys(("ms", "msec", "msecs", "millisecond", "milliseconds"), "ms"),
+    **dict.fromkeys(("us", "µs", "μs", "usec", "usecs", "microsecond", "microseconds"), "us"),
+    **dict.fromkeys(("ns", "nsec", "nsecs", "nanosecond", "nanoseconds"), "ns"),
+    **dict.fromkeys(("min", "mins", "minute", "minutes"), "min"),
+    **dict.fromkeys(("h", "hr", "hrs", "hour", "hours"), "h"),
+}
+
+
+def time_unit_alias(name: str) -> str | None:
+    """The canonical time unit (s, ms, us, ns, min, h) for a spelling of one, else None."""
+    return _TIME_ALIASES.get(name.strip().lower())
+
+
+def time_unit_of(column: str) -> str | None:
+    """Time unit a column header names: ``t_ms``, ``time_ns``, ``Time ( s )``, ``time [us]``, ``t[µs]``.
+
+    None when the header names none (``time``, ``t``, ``0``) or one that is no time unit (``t_foo``).
+    """
+    m = re.search(r"\(\s*([^()]+?)\s*\)\s*$", column) or re.search(r"\[\s*([^\[\]]+?)\s*\]\s*$", column)
+    if m:
+        return time_unit_alias(m.group(1))
+    if "_" in column:
+        return time_unit_alias(column.rsplit("_", 1)[-1])
+    return None
+
+
+_PER_SECOND = {"ms": 1e3, "us": 1e6, "ns": 1e9}
+
+
+def to_seconds(t: np.ndarray, unit: str) -> np.ndarray:
+    """Times in ``unit`` (canonical) to seconds; dividing by 10³ⁿ keeps 1 ms exactly 0.001 s."""
+    if unit == "s":
+        return t
+    return t / _PER_SECOND[unit] if unit in _PER_SECOND else t * TIME_UNITS[unit]
+
+
 def read_signal(path: str | Path, time: str | None = None, signal: str | None = None,
-                skip_rows: int | None = None) -> Signal:
+                skip_rows: int | None = None, time_unit: str | None = None) -> Signal:
     """Read one signal from a Recording folder or a delimited text file.
 
     Parameters
@@ -68,15 +121,20 @@ def read_signal(path: str | Path, time: str | None = None, signal: str | None = 
     time, signal : column names or 0-based indices; in a Recording ``signal`` may be
         ``STREAM:COLUMN`` (``laser_x:distance_mm``).
     skip_rows : preamble lines before the header; found automatically when None.
+    time_unit : the time column's unit (s, ms, us, µs, ns, min, h), overriding the one its header
+        names (``t_ms``, ``Time (s)``, ``time [us]``). Times are returned in seconds.
     """
     p = Path(path)
+    if skip_rows is not None and skip_rows < 0:
+        raise InputError(f"skip_rows must be 0 or more, not {skip_rows}")
+    if time_unit is not None and time_unit_alias(time_unit) is None:
+        raise InputError(f"time unit {time_unit!r} is not one of {', '.join(TIME_UNIT_CHOICES)}")
     if not p.exists():
         raise InputError(f"{path}: no such file or folder")
     if p.is_dir():
-        return _read_recording(p, str(path), time, signal)
-    frame, header_line, warn = read_table(p, skip_rows)
-    sig = _pick(frame, str(path), header_line, time, signal, list(warn))
-    return sig
+        return _read_recording(p, str(path), time, signal, time_unit)
+    table = open_table(p, skip_rows)
+    return _signal(table, str(path), time, signal, list(table.warnings), None, time_unit)
 
 
 # -- Recording folders ---------------------------------------------------------------------
@@ -119,7 +177,7 @@ def _alive(pid: int) -> bool:
     return True
 
 
-def _read_recording(folder: Path, label: str, time, signal) -> Signal:
+def _read_recording(folder: Path, label: str, time, signal, time_unit=None) -> Signal:
     run = read_run_json(folder)
     meta = recording_meta(run)
     warnings = []
@@ -138,11 +196,15 @@ def _read_recording(folder: Path, label: str, time, signal) -> Signal:
             raise InputError(f"{label}: no stream {stream}; it has {', '.join(streams)}")
     candidates = [stream] if stream else streams
     wanted = [column] if column else list(DEFAULT_SIGNALS)
+    tables = {}
     for want in wanted:
         for s in candidates:
-            frame, header_line, warn = read_table(folder / s, 0)
-            if want in frame.columns:
-                return _pick(frame, f"{label}/{s}", header_line, time, want, warnings + list(warn), meta)
+            if s not in tables:
+                tables[s] = open_table(folder / s, 0)   # the header only: streams are read when chosen
+            table = tables[s]
+            if want in table.columns:
+                return _signal(table, f"{label}/{s}", time, want, warnings + list(table.warnings), meta,
+                               time_unit)
     raise InputError(f"{label}: no column {' or '.join(wanted)} in {', '.join(candidates)}; "
                      f"name one with --signal STREAM:COLUMN")
 
@@ -201,39 +263,160 @@ def _sniff(lines: list[str], skip_rows: int | None) -> tuple[str, int, bool]:
     return d, 0, True
 
 
-def read_table(path: Path, skip_rows: int | None = None) -> tuple[pd.DataFrame, int, list[str]]:
-    """Read a delimited file into a DataFrame of strings; returns (frame, line of first data row, warnings)."""
+@dataclass(frozen=True)
+class Table:
+    """A delimited file as sniffed from its head: where the rows start, how they split, their columns."""
+    path: Path
+    delim: str
+    skip: int                  # lines before the header (or before the first row when there is none)
+    header: bool
+    columns: tuple[str, ...]
+    first_line: int            # 1-based line of the first data row
+    warnings: tuple[str, ...] = ()
+
+
+def _head(path: Path, skip_rows: int | None) -> list[str]:
+    """The file's first lines: about HEAD_BYTES of them, HEAD_LINES at most (past ``skip_rows``), not the rest.
+
+    Blank lines do not count until a line with text is seen, so an empty file reads to its end.
+    """
+    need = HEAD_LINES if skip_rows is None else skip_rows + HEAD_LINES
+    least = 40 if skip_rows is None else skip_rows + 40   # _sniff looks at 34 lines at most
+    lines: list[str] = []
+    size, text = 0, False
     try:
-        text = path.read_text(errors="strict")
+        with path.open(encoding="utf-8-sig", errors="strict", newline=None) as f:
+            for ln in f:
+                lines.append(ln.rstrip("\n"))
+                size += len(ln)
+                text = text or bool(ln.strip())
+                if text and (len(lines) >= need or (size >= HEAD_BYTES and len(lines) >= least)):
+                    break
     except UnicodeDecodeError:
         raise InputError(f"{path}: not a text file (undecodable bytes)") from None
     except OSError as exc:
         raise InputError(f"{path}: cannot read ({exc.strerror})") from None
-    lines = text.splitlines()
+    return lines
+
+
+def _pandas_args(delim: str, skip: int) -> dict:
+    return dict(sep=delim, skiprows=skip, keep_default_na=False, skipinitialspace=True, skip_blank_lines=True,
+                engine="c", encoding="utf-8")
+
+
+def _pandas_errors(path: Path, call):
+    try:
+        return call()
+    except UnicodeDecodeError:
+        raise InputError(f"{path}: not a text file (undecodable bytes)") from None
+    except pd.errors.ParserError as exc:
+        raise InputError(f"{path}: malformed table ({str(exc).strip()})") from None
+    except pd.errors.EmptyDataError:
+        raise InputError(f"{path}: no data rows") from None
+    except OSError as exc:
+        raise InputError(f"{path}: cannot read ({exc.strerror})") from None
+
+
+def open_table(path: Path, skip_rows: int | None = None) -> Table:
+    """Sniff a delimited file from its head: delimiter, preamble, header and column names; no rows are read."""
+    path = Path(path)
+    lines = _head(path, skip_rows)
     if not any(ln.strip() for ln in lines):
         raise InputError(f"{path}: the file is empty")
     try:
         delim, skip, header = _sniff(lines, skip_rows)
     except InputError as exc:
         raise InputError(f"{path}: {exc}") from None
-    try:
-        frame = pd.read_csv(path, sep=delim, skiprows=skip, header=0 if header else None, dtype=str,
-                            keep_default_na=False, skipinitialspace=True, skip_blank_lines=True,
-                            engine="c")
-    except pd.errors.ParserError as exc:
-        raise InputError(f"{path}: malformed table ({exc})") from None
-    except pd.errors.EmptyDataError:
-        raise InputError(f"{path}: no data rows") from None
-    if not header:
+    kw = _pandas_args(delim, skip)
+    if header:   # pandas names the columns, as the full read would (quotes, duplicates as a.1)
+        names = _pandas_errors(path, lambda: pd.read_csv(path, header=0, nrows=0, dtype=str, **kw)).columns
+        columns = tuple(str(c).strip() for c in names)
+    else:
+        width = _pandas_errors(path, lambda: pd.read_csv(path, header=None, nrows=1, dtype=str, **kw)).shape[1]
+        columns = tuple(str(i) for i in range(width))
+    first_data_line = skip + (2 if header else 1)
+    warnings = (f"{path}: skipped {skip} preamble line(s)",) if skip and skip_rows is None else ()
+    return Table(path, delim, skip, header, columns, first_data_line, warnings)
+
+
+def read_table(path: Path, skip_rows: int | None = None) -> tuple[pd.DataFrame, int, list[str]]:
+    """Read a delimited file into a DataFrame of strings; returns (frame, line of first data row, warnings).
+
+    Every column, as text: the slow reader, kept for inspection and for exact error messages.
+    """
+    table = open_table(path, skip_rows)
+    return _read_strings(table), table.first_line, list(table.warnings)
+
+
+def _read_strings(table: Table) -> pd.DataFrame:
+    frame = _pandas_errors(table.path, lambda: pd.read_csv(
+        table.path, header=0 if table.header else None, dtype=str, **_pandas_args(table.delim, table.skip)))
+    if not table.header:
         frame.columns = [str(i) for i in range(frame.shape[1])]
     frame.columns = [str(c).strip() for c in frame.columns]
-    first_data_line = skip + (2 if header else 1)
-    warnings = [f"{path}: skipped {skip} preamble line(s)"] if skip and skip_rows is None else []
-    return frame, first_data_line, warnings
+    return frame
 
 
-def _column(frame: pd.DataFrame, key: str | None, label: str) -> str:
-    cols = list(frame.columns)
+def _scan_rows(table: Table) -> tuple[int | None, bool]:
+    """(most fields in a data row, whether the file holds quotes), in blocks; None when it cannot tell.
+
+    The C parser does not check the width of rows when it reads selected columns only, so this does:
+    a row wider than the header is refused by the slow reader with its line number.
+    """
+    d, widest, line, carry = ord(table.delim), 0, 0, b""
+    first = table.skip + (1 if table.header else 0)   # 0-based index of the first data line
+    with table.path.open("rb") as f:
+        while True:
+            block = f.read(SCAN_BLOCK)
+            if not block:
+                break
+            if b'"' in block:
+                return None, True      # a quoted field may hold a delimiter or a line break
+            block = carry + block
+            cut = block.rfind(b"\n") + 1
+            if cut == 0:
+                if len(block) > SCAN_BLOCK:
+                    return None, False  # a line longer than a block (or \r line ends): let pandas judge
+                carry = block
+                continue
+            carry, block = block[cut:], block[:cut]
+            a = np.frombuffer(block, np.uint8)
+            nl = np.flatnonzero(a == 10)
+            counts = np.diff(np.searchsorted(np.flatnonzero(a == d), nl), prepend=0)
+            lo = first - line
+            if lo < counts.size:
+                widest = max(widest, int(counts[max(lo, 0):].max()) + 1)
+            line += nl.size
+            if widest > len(table.columns):
+                return widest, False
+    if carry and line >= first:
+        widest = max(widest, carry.count(table.delim.encode()) + 1)
+    return widest, False
+
+
+def _read_fast(table: Table, ti: int, yi: int) -> tuple[np.ndarray, np.ndarray] | None:
+    """Columns ti and yi as float64 by pandas' C parser, or None when the slow reader must judge."""
+    widest, quoted = _scan_rows(table)
+    if not quoted and (widest is None or widest > len(table.columns)):
+        return None
+    kw = _pandas_args(table.delim, table.skip)
+    kw.update(header=0 if table.header else None, dtype="float64", na_values=NA_VALUES)
+    try:
+        if quoted:   # all columns, so that the parser checks every row's width itself
+            frame = pd.read_csv(table.path, **kw)
+            if frame.shape[1] != len(table.columns):
+                return None
+        else:        # the two columns only; the frame keeps them in file order
+            frame = pd.read_csv(table.path, usecols=sorted((ti, yi)), **kw)
+            ti, yi = (0, 1) if ti < yi else (1, 0)
+    except (ValueError, pd.errors.ParserError, pd.errors.EmptyDataError, OSError):
+        return None   # a non-numeric cell, undecodable bytes…: the slow reader says which and where
+    # copies: pandas hands out read-only views, and the caller owns what it gets
+    return np.array(frame.iloc[:, ti].to_numpy(float)), np.array(frame.iloc[:, yi].to_numpy(float))
+
+
+def _column(columns, key: str | None, label: str) -> str:
+    cols = list(columns)
     if key in cols:
         return key
     if key is not None and re.fullmatch(r"\d+", key):
@@ -259,13 +442,13 @@ def _numeric(frame: pd.DataFrame, col: str, label: str, first_line: int) -> np.n
     return vals.to_numpy(float)
 
 
-def _pick(frame, label, first_line, time, signal, warnings, meta=None) -> Signal:
-    cols = list(frame.columns)
+def _choose(columns, label, time, signal) -> tuple[str, str]:
+    cols = list(columns)
     if len(cols) < 2:
         raise InputError(f"{label}: only one column ({cols[0]!r}); a time and a signal column are needed")
-    tcol = _column(frame, time, label) if time is not None else ("t_s" if "t_s" in cols else cols[0])
+    tcol = _column(cols, time, label) if time is not None else ("t_s" if "t_s" in cols else cols[0])
     if signal is not None:
-        ycol = _column(frame, signal, label)
+        ycol = _column(cols, signal, label)
     else:
         others = [c for c in cols if c != tcol]
         pref = [c for c in DEFAULT_SIGNALS if c in others]
@@ -278,10 +461,28 @@ def _pick(frame, label, first_line, time, signal, warnings, meta=None) -> Signal
                              "from " + ", ".join(f"{j}: {c!r}" for j, c in enumerate(cols) if c != tcol))
     if ycol == tcol:
         raise InputError(f"{label}: the time and the signal are the same column {tcol!r}")
-    t = _numeric(frame, tcol, label, first_line)
-    y = _numeric(frame, ycol, label, first_line)
+    return tcol, ycol
+
+
+def _signal(table: Table, label, time, signal, warnings, meta=None, time_unit=None) -> Signal:
+    tcol, ycol = _choose(table.columns, label, time, signal)
+    fast = _read_fast(table, table.columns.index(tcol), table.columns.index(ycol))
+    if fast is None:   # the slow reader: every cell as text, errors with line and column
+        frame = _read_strings(table)
+        t, y = _numeric(frame, tcol, label, table.first_line), _numeric(frame, ycol, label, table.first_line)
+    else:
+        t, y = fast
+    return _validate(label, table.first_line, t, y, tcol, ycol, warnings, meta, time_unit)
+
+
+def _validate(label, first_line, t, y, tcol, ycol, warnings, meta, time_unit) -> Signal:
     if t.size == 0:
         raise InputError(f"{label}: no data rows")
+    named = time_unit_of(tcol)
+    unit = time_unit_alias(time_unit) if time_unit is not None else (named or "s")
+    if time_unit is not None and named is not None and named != unit:
+        warnings.append(f"{label}: column {tcol!r} names {named}, read as {unit} as asked (--time-unit)")
+    t = to_seconds(t, unit)
     gone = ~(np.isfinite(t) & np.isfinite(y))
     if gone.any():
         idx = np.flatnonzero(gone)
@@ -311,7 +512,12 @@ def _pick(frame, label, first_line, time, signal, warnings, meta=None) -> Signal
             parts.append(f"time goes backwards {back.size} time(s), first at line {lines[i + 1]} "
                          f"(t = {t[i + 1]:g} s after {t[i]:g} s)")
         raise InputError(f"{label}: column {tcol!r} must increase strictly: " + "; ".join(parts))
-    return Signal(label, t, y, tcol, ycol, unit_of(ycol), dict(meta or {}), tuple(warnings))
+    if time_unit is None and named is None and dt.size and np.median(dt) >= 1 and np.all(t == np.round(t)):
+        raise InputError(f"{label}: time column {tcol!r} names no unit and holds whole numbers stepping by "
+                         f"{np.median(dt):g}: a sample counter or milliseconds rather than seconds? Give "
+                         f"the unit with --time-unit ({', '.join(TIME_UNITS)}), or name it in the header "
+                         f"(t_ms, 'time [us]', 'Time (s)')")
+    return Signal(label, t, y, tcol, ycol, unit_of(ycol), dict(meta or {}), tuple(warnings), unit)
 
 
 def write_csv(path: str | Path, columns: dict[str, np.ndarray], float_format: str = "%.6f") -> Path:
