@@ -10,9 +10,11 @@ reads it, each reader in a fresh Python process so that memory figures do not le
   pandas      pd.read_csv(path) with its defaults (all columns, type inference) — the baseline
   loadtxt     numpy.loadtxt(path, delimiter=",", skiprows=1, usecols=(0, 2))
 
-and prints the best wall time of --repeat reads, the growth of the process's peak RSS over what it
-held before the first read (resource.getrusage, so the reader's C allocations count too), and per
-reader the growth exponent: the slope of log time against log N over the sizes ≥ 10⁵ (1 is linear).
+and prints the best wall time of --repeat reads, the largest growth of the process's peak RSS during
+a read over its RSS just before it (on Linux the high-water mark is reset through
+/proc/self/clear_refs before each read; elsewhere resource.getrusage's lifetime peak, a lower
+bound), so the readers' C allocations count too; and per reader the growth exponent: the slope of
+log time against log N over the sizes ≥ 10⁵ (1 is linear).
 Target (issue 9): olident reads 10⁶ rows in well under a second, at a peak of O(N) bytes.
 """
 from __future__ import annotations
@@ -45,15 +47,31 @@ def read():
         return len(pd.read_csv(path))
     return np.loadtxt(path, delimiter=",", skiprows=1, usecols=(0, 2)).shape[0]
 
-before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-times = []
+def status(key):   # kB
+    with open("/proc/self/status") as f:
+        return next(int(ln.split()[1]) for ln in f if ln.startswith(key))
+
+def peak_growth(call):
+    # Linux: reset the high-water mark to the current RSS, so the peak is the read's own
+    try:
+        with open("/proc/self/clear_refs", "w") as f:
+            f.write("5")
+        base = status("VmRSS:")
+        out = call()
+        return out, (status("VmHWM:") - base) * 1024
+    except OSError:   # elsewhere: growth of the lifetime peak, a lower bound
+        scale = 1 if sys.platform == "darwin" else 1024
+        base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+        out = call()
+        return out, (resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - base) * scale
+
+times, peaks = [], []
 for _ in range(repeat):
     t0 = time.perf_counter()
-    n = read()
+    n, peak = peak_growth(read)
     times.append(time.perf_counter() - t0)
-peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-scale = 1 if sys.platform == "darwin" else 1024    # ru_maxrss: bytes on macOS, KiB on Linux
-print(json.dumps({{"rows": n, "s": min(times), "rss_bytes": (peak - before) * scale}}))
+    peaks.append(peak)
+print(json.dumps({{"rows": n, "s": min(times), "rss_bytes": max(peaks)}}))
 """
 
 

@@ -163,7 +163,8 @@ def test_sniffing_reads_the_head_only(tmp_path, base_rows, monkeypatch):
     assert len(seen[0]) <= recording.HEAD_LINES
     # a preamble longer than the head, given with --skip-rows, is still skipped
     q = tmp_path / "longpre.csv"
-    q.write_text("".join(f"note {i}\n" for i in range(300)) + "t_s,acc_z_g\n" + "".join(",".join(r) + "\n" for r in rows[:1000]))
+    q.write_text("".join(f"note {i}\n" for i in range(300)) + "t_s,acc_z_g\n"
+                 + "".join(",".join(r) + "\n" for r in rows[:1000]))
     assert read_signal(q, skip_rows=300).t.size == 1000
     with pytest.raises(InputError, match=r"--skip-rows 5000 skips the whole file \(1301 lines\)"):
         read_signal(q, skip_rows=5000)

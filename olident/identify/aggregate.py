@@ -2,7 +2,7 @@
 from __future__ import annotations
 
 import numpy as np
-from scipy import stats
+from scipy.special import stdtrit  # Student-t quantile; scipy.stats costs half a second to import
 
 from .result import FitResult, plain
 
@@ -28,7 +28,7 @@ def aggregate(results: list[FitResult], mass_kg: float | None = None, mass_sd_kg
         mean = float(v.mean())
         if n > 1:
             sd = float(v.std(ddof=1))
-            half = float(stats.t.ppf(0.975, n - 1) * sd / np.sqrt(n))
+            half = float(stdtrit(n - 1, 0.975) * sd / np.sqrt(n))
             se = sd / np.sqrt(n)
         else:
             sd = float("nan")

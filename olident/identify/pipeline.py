@@ -290,7 +290,7 @@ def _drift_degree(b: binning.Binned, fit: nls.NLSFit, warnings: list[str]) -> in
     kept when the drop in the residual sum of squares it brings has an F(1, n − p) false-alarm
     probability below DRIFT_FAP; the first degree that is not stops the search.
     """
-    from scipy.stats import f as f_dist
+    from scipy.special import fdtrc  # F survival function (scipy.stats is slow to import)
 
     poles = [(float(fit.theta[2]), float(fit.theta[3]))]
     span = float(b.tau[-1]) or 1.0
@@ -305,7 +305,7 @@ def _drift_degree(b: binning.Binned, fit: nls.NLSFit, warnings: list[str]) -> in
         if rss_d <= 0 or rss <= rss_d:
             break
         F = (rss - rss_d) / (rss_d / (n - p))
-        if f_dist.sf(F, 1, n - p) >= DRIFT_FAP:
+        if fdtrc(1, n - p, F) >= DRIFT_FAP:
             break
         degree, rss = d, rss_d
     if degree:
