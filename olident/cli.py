@@ -80,6 +80,11 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--sag", type=float, metavar="M", help="static mid-span sag of the test weight [m]")
     g.add_argument("--no-diagnostics", action="store_true",
                    help="skip the amplitude, start-sweep and second-mode checks")
+    g.add_argument("--no-hum", action="store_true",
+                   help="do not look for mains hum (50/60 Hz and harmonics) to remove")
+    g.add_argument("--offset", choices=("auto", "constant"), default="auto",
+                   help="auto (default): an F-test chooses a polynomial offset of degree 0–3 for slow drift; "
+                        "constant: a constant offset only")
     g = fit.add_argument_group("output")
     g.add_argument("--json", action="store_true", help=f"print JSON ({FIT_SCHEMA}) instead of a table")
     g.add_argument("--plot", metavar="FILE.png", type=Path,
@@ -124,7 +129,8 @@ def fit_one(path: str, args) -> tuple[dict, object]:
     sag = args.sag if args.sag is not None else sig.meta.get("sag_m")
     res = identify(sig.t, sig.y, method=args.method, modes=args.modes, start_s=args.start, end_s=args.end,
                    mass_kg=mass, mass_sd_kg=args.mass_sd, sag_m=sag, unit=sig.unit,
-                   diagnostics=not args.no_diagnostics)
+                   diagnostics=not args.no_diagnostics, hum=not getattr(args, "no_hum", False),
+                   drift=getattr(args, "offset", "auto") == "auto")
     doc = {"schema": FIT_SCHEMA, "kind": "run", "olident_version": __version__, "input": path,
            "signal": sig.signal_column, "time_column": sig.time_column, "time_unit": sig.time_unit,
            "mass_kg": mass, "mass_sd_kg": args.mass_sd if mass is not None else None}

@@ -212,3 +212,63 @@ def test_nearly_uniform_stamps_take_the_fft():
     d = synthetic.free_vibration_imu(seed=1)
     g = spectral.uniform_grid(d["t_s"])
     assert g is not None and abs(g[0] - 0.005) < 1e-5
+
+
+# -- the binned fit of long windows keeps the full record's bound ---------------------------------
+
+def _long_record(seed):
+    # 2 kHz, 30 s, a 5 Hz line with ζ = 0.003: a 60,000-sample window, fitted on blocks of 25
+    return synthetic.daq_record(fs_hz=2000, duration_s=30, f_hz=5.0, zeta=0.003, lead_s=0.5, snr_db=30, seed=seed)
+
+
+def test_binned_fit_lands_where_the_full_rate_fit_does(monkeypatch):
+    """Block means lose under 1 % of the information at 16 blocks a cycle, so the binned and the
+    full-rate estimates of the same record differ by about √0.006 ≈ 0.08 of the bound; 0.35 of
+    the bound is a generous ceiling that a biased or misplaced binning (a wrong block gain or
+    block time) would break."""
+    for seed in range(4):
+        rec = _long_record(seed)
+        binned = identify(rec.t, rec.y, diagnostics=False)
+        assert binned.extra["binned"]["samples_per_block"] >= 20
+        monkeypatch.setattr(pipeline, "BIN_ABOVE", 10 ** 9)
+        full = identify(rec.t, rec.y, diagnostics=False)
+        monkeypatch.setattr(pipeline, "BIN_ABOVE", 20_000)
+        assert "binned" not in full.extra
+        for name in ("omega_n", "zeta"):
+            d = abs(binned.value(name) - full.value(name)) / full.crlb[name]
+            assert d < 0.35, (seed, name, d)
+        # the bound reported is the full record's, and the stderr stays at it
+        assert binned.crlb["zeta"] == pytest.approx(full.crlb["zeta"], rel=0.02)
+        assert binned.params["zeta"].stderr / binned.crlb["zeta"] == pytest.approx(1.0, abs=0.05)
+
+
+def test_binned_fits_spread_at_the_full_record_bound():
+    """40 seeds: the spread of ζ over the full record's CRLB stays ≤ 1.35 (the sample sd of 40
+    has a relative sd of 11 %, so an efficient estimator passes at 3 sd, one 35 % off fails)."""
+    errs, cover = [], 0
+    for seed in range(100, 140):
+        rec = _long_record(seed)
+        r = identify(rec.t, rec.y, diagnostics=False)
+        e = r.value("zeta") - rec.truth.zeta
+        errs.append(e / r.crlb["zeta"])
+        cover += abs(e) <= 1.96 * r.params["zeta"].stderr
+    assert np.std(errs, ddof=1) < 1.35
+    assert abs(np.mean(errs)) < 0.5   # |bias| below 0.5 bound (3 sd of a mean of 40)
+    assert cover >= 33                # ≥ 82 % of 40 (95 % expected; 33 is 3.4 sd below it)
+
+
+def test_cli_offset_and_hum_switches(run_cli, tmp_path):
+    from olident.recording import write_csv
+    import json
+
+    rec = synthetic.daq_record(fs_hz=500, duration_s=30, f_hz=2.0, zeta=0.005, snr_db=30, drift_rel=0.2,
+                               drift_kind="linear", hum_hz=50.0, seed=4)
+    p = write_csv(tmp_path / "drift.csv", {"t_s": rec.t, "y_mm": rec.y}, float_format="%.9g")
+    code, out, err = run_cli("fit", p, "--json")
+    auto = json.loads(out)
+    assert code == 0 and auto["offset_model"]["degree"] >= 1 and auto["hum"]
+    code, out, err = run_cli("fit", p, "--json", "--offset", "constant", "--no-hum")
+    const = json.loads(out)
+    assert code == 0 and const["offset_model"]["degree"] == 0 and const["hum"] == []
+    code, out, err = run_cli("fit", p, "--offset", "cubic")
+    assert code == 2 and "invalid choice" in err
