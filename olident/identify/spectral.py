@@ -51,6 +51,42 @@ def dominant_frequency(y: np.ndarray, dt: float, fmin: float = 0.0, fmax: float 
     return float(f[i])
 
 
+def peak_candidates(y: np.ndarray, dt: float, fmin: float = 0.0, fmax: float | None = None,
+                    k: int = 4) -> list[float]:
+    """Frequencies (Hz) of the ``k`` largest local maxima of the periodogram of a uniform record.
+
+    No taper: a decay at the very start or end of a long record would vanish under a Hann
+    window (the record is detrended by the caller instead). Zero-padded ×2 to a fast length,
+    each peak refined by a parabola on the log ordinates; peaks closer than 3 bins to a larger
+    one are its sidelobes and skipped.
+    """
+    n = y.size
+    if n < 8:
+        return []
+    nfft = sp_fft.next_fast_len(2 * n, real=True)
+    spec = sp_fft.rfft(y - y.mean(), nfft)
+    p = spec.real ** 2 + spec.imag ** 2
+    f = np.arange(p.size) / (nfft * dt)
+    fmax = 0.45 / dt if fmax is None else fmax
+    lo = max(1, int(np.searchsorted(f, max(fmin, 2.0 / (n * dt)))))
+    hi = int(np.searchsorted(f, fmax, side="right"))
+    if hi - lo < 3:
+        return []
+    seg = p[lo:hi]
+    is_max = np.r_[False, (seg[1:-1] >= seg[:-2]) & (seg[1:-1] > seg[2:]), False]
+    idx = lo + np.flatnonzero(is_max)
+    idx = idx[np.argsort(p[idx])[::-1]]
+    out, taken = [], []
+    for i in idx[:8 * k]:
+        if any(abs(i - j) < 6 for j in taken):   # 3 bins of the unpadded record
+            continue
+        taken.append(i)
+        out.append(refine_peak(f, p, int(i)))
+        if len(out) == k:
+            break
+    return out
+
+
 def matrix_pencil(y: np.ndarray, dt: float, order: int = 7) -> list[tuple[float, float, float]]:
     """Poles of a uniform record by the matrix pencil method (Hua & Sarkar 1990).
 

@@ -29,8 +29,35 @@ class Onset:
 
 def dominant_line(t: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray, float, float]:
     tu, yu, dt = spectral.uniform(t, y)
-    f0 = spectral.dominant_frequency(spectral.remove_step(yu), dt)
-    return tu, yu, dt, f0
+    # slow drift (thermal, bias) can outweigh a short decay in the periodogram: take a release
+    # step and a cubic trend out first, and look no lower than the 3 cycles a record must hold
+    x = spectral.remove_step(yu)
+    if x.size > 16:
+        u = np.linspace(-1.0, 1.0, x.size)
+        x = x - np.polynomial.legendre.legval(u, np.polynomial.legendre.legfit(u, x, 3))
+    T = float(tu[-1] - tu[0]) or dt
+    cands = spectral.peak_candidates(x, dt, fmin=2.5 / T, k=4)
+    if not cands:
+        return tu, yu, dt, float("nan")
+    if len(cands) == 1:
+        return tu, yu, dt, cands[0]
+    # A free decay is a transient; mains hum and other steady lines are not. Of the strongest
+    # periodogram peaks keep the one with the most transient energy: the maximum-sum segment of
+    # its band power above 4× the band's median (a steady sinusoid never exceeds twice its median)
+    scores = [transient_energy(x, dt, f) for f in cands]
+    return tu, yu, dt, cands[int(np.argmax(scores))]
+
+
+def transient_energy(x: np.ndarray, dt: float, f: float) -> float:
+    """Largest excess of band power over 4× its median, summed over one stretch (see above)."""
+    nyq = 0.5 / dt
+    lo, hi = f / 1.25, min(f * 1.25, 0.95 * nyq)
+    if not lo < hi:
+        return 0.0
+    sos = sps.butter(2, [lo, hi], btype="bandpass", fs=1.0 / dt, output="sos")
+    e = sps.sosfiltfilt(sos, x, padtype="even") ** 2
+    c = np.cumsum(e - 4.0 * np.median(e))
+    return float(np.max(c - np.minimum.accumulate(np.minimum(c, 0.0))))
 
 
 def despike(y: np.ndarray, width: int = 5, k: float = 8.0) -> np.ndarray:
@@ -102,8 +129,13 @@ def band_noise_power(x: np.ndarray, dt: float, f0: float, sos, median_power: flo
 
 def find_onset(t: np.ndarray, y: np.ndarray) -> Onset:
     """Release instant and fit start of a free-decay record (times in the record's seconds)."""
-    clean = despike(y)
-    tu, yu, dt, f0 = dominant_line(t, clean if np.ptp(clean) > 0 else y)
+    tu, yu, dt, f0 = dominant_line(t, y)
+    # Spikes (a bump, a bit error) are replaced by a 5-sample running median for detection, but
+    # only where a cycle spans enough samples for that median to follow the line itself
+    if np.isfinite(f0) and f0 > 0 and 1.0 / (f0 * dt) >= 20:
+        clean = despike(y)
+        if np.ptp(clean) > 0:
+            tu, yu, dt, f0 = dominant_line(t, clean)
     if not np.isfinite(f0) or f0 <= 0:
         return Onset(float(t[0]), float(t[0]), float("nan"), 0.0)
     period = 1.0 / f0
