@@ -272,3 +272,29 @@ def test_cli_offset_and_hum_switches(run_cli, tmp_path):
     assert code == 0 and const["offset_model"]["degree"] == 0 and const["hum"] == []
     code, out, err = run_cli("fit", p, "--offset", "cubic")
     assert code == 2 and "invalid choice" in err
+
+
+def test_hum_on_the_decays_own_line_is_fitted_with_it():
+    """A 50 Hz line under 50 Hz hum: the steady sinusoid, seen in the quiet lead and tail, is
+    fitted jointly (else the decay's tail absorbs it and ζ comes out ~10 sd low)."""
+    errs = []
+    for seed in range(3):
+        rec = synthetic.daq_record(fs_hz=1000, duration_s=10, f_hz=50.0, zeta=0.01, lead_s=1.0, hum_hz=50.0,
+                                   seed=seed)
+        r = identify(rec.t, rec.y)
+        on_line = [h for h in r.hum if h.get("with_decay")]
+        assert len(on_line) == 1 and abs(on_line[0]["f_hz"] - 50.0) < 0.02
+        # the generator's hum: rms = noise sd, so amplitude √2·σ (to 25 %: ~9 s of quiet record)
+        assert on_line[0]["amplitude"] == pytest.approx(np.sqrt(2) * rec.noise_sd, rel=0.25)
+        check_at_bound(rec, r)
+        errs.append((r.value("zeta") - rec.truth.zeta) / r.params["zeta"].stderr)
+    assert abs(np.mean(errs)) < 2.6  # no systematic pull (3 seeds: mean of N(0,1)/√3 at 4.5 sd)
+
+
+def test_clean_records_get_no_hum_across_rates():
+    # 1e-3 false-alarm probability for the whole search: 30 clean records, at most one (a 4 % chance)
+    hits = 0
+    for seed in range(30):
+        rec = synthetic.daq_record(fs_hz=1000, duration_s=10, f_hz=(5.0, 50.0)[seed % 2], zeta=0.01, seed=seed)
+        hits += len(identify(rec.t, rec.y, diagnostics=False).hum)
+    assert hits <= 1

@@ -47,19 +47,25 @@ def jacobian(tau: np.ndarray, theta: np.ndarray) -> np.ndarray:
     return J
 
 
-def poly_columns(tau: np.ndarray, degree: int, span: float) -> np.ndarray:
-    """Legendre polynomials P1…P_degree of u = 2τ/span − 1, shape (len(tau), degree).
+def poly_columns(tau: np.ndarray, degree: int, span: float, lines=()) -> np.ndarray:
+    """Legendre polynomials P1…P_degree of u = 2τ/span − 1, then cos and sin of each steady line.
 
-    The slow part of the offset (drift) beyond the constant d; Legendre rather than powers of τ
-    so that the columns stay well conditioned against each other and the constant.
+    The slow part of the offset (drift) beyond the constant d, Legendre rather than powers of τ
+    so that the columns stay well conditioned against each other and the constant; ``lines``
+    (Hz) are undamped sinusoids fitted with the decay (mains hum on the decay's own line).
+    Shape (len(tau), degree + 2·len(lines)).
     """
     u = 2.0 * tau / span - 1.0
-    return np.polynomial.legendre.legvander(u, degree)[:, 1:] if degree > 0 else np.empty((tau.size, 0))
+    cols = [np.polynomial.legendre.legvander(u, degree)[:, 1:]] if degree > 0 else []
+    for f in lines:
+        w = 2 * np.pi * f
+        cols.append(np.column_stack([np.cos(w * tau), np.sin(w * tau)]))
+    return np.column_stack(cols) if cols else np.empty((tau.size, 0))
 
 
 def linear_amplitudes(tau: np.ndarray, y: np.ndarray, poles: list[tuple[float, float]],
                       degree: int = 0, span: float | None = None, weights: np.ndarray | None = None,
-                      full: bool = False):
+                      full: bool = False, lines=()):
     """Least-squares (a, b) per mode and offset d for fixed poles [(alpha, omega), …].
 
     With ``degree`` > 0 the offset is a polynomial (see :func:`poly_columns`); ``full`` returns
@@ -72,8 +78,8 @@ def linear_amplitudes(tau: np.ndarray, y: np.ndarray, poles: list[tuple[float, f
         cols += [e * np.cos(w * tau), e * np.sin(w * tau)]
     cols.append(np.ones_like(tau))
     X = np.column_stack(cols)
-    if degree > 0:
-        X = np.column_stack([X, poly_columns(tau, degree, span or float(tau[-1]) or 1.0)])
+    if degree > 0 or len(lines):
+        X = np.column_stack([X, poly_columns(tau, degree, span or float(tau[-1]) or 1.0, lines)])
     sw = np.sqrt(weights) if weights is not None else None
     coef, *_ = np.linalg.lstsq(X * sw[:, None] if sw is not None else X,
                                y * sw if sw is not None else y, rcond=None)
@@ -90,15 +96,15 @@ def linear_amplitudes(tau: np.ndarray, y: np.ndarray, poles: list[tuple[float, f
 
 
 def fisher_covariance(tau: np.ndarray, theta: np.ndarray, sigma: float, degree: int = 0,
-                      span: float | None = None) -> np.ndarray:
+                      span: float | None = None, lines=()) -> np.ndarray:
     """Inverse Fisher information F⁻¹ = σ²(JᵀJ)⁻¹ for white Gaussian noise of sd ``sigma``.
 
     With ``degree`` > 0 the polynomial offset's coefficients are nuisance parameters of the
     bound too (their block is dropped from the returned matrix). O(N·p²) time, O(N·p) memory.
     """
     J = jacobian(tau, theta)
-    if degree > 0:
-        J = np.column_stack([J, poly_columns(tau, degree, span or float(tau[-1]) or 1.0)])
+    if degree > 0 or len(lines):
+        J = np.column_stack([J, poly_columns(tau, degree, span or float(tau[-1]) or 1.0, lines)])
     try:
         cov = sigma ** 2 * np.linalg.inv(J.T @ J)
     except np.linalg.LinAlgError:  # a parameter the data cannot see: no finite bound
@@ -128,7 +134,7 @@ def modal_quantities(alpha: float, omega_d: float, cov: np.ndarray | None = None
 
 
 def crlb(tau: np.ndarray, theta: np.ndarray, sigma: float, mode: int = 0, degree: int = 0,
-         span: float | None = None) -> dict[str, float]:
+         span: float | None = None, lines=()) -> dict[str, float]:
     """Cramér–Rao bound (standard deviation) of the modal quantities of one mode.
 
     Parameters
@@ -137,9 +143,10 @@ def crlb(tau: np.ndarray, theta: np.ndarray, sigma: float, mode: int = 0, degree
     theta : model parameters (see module docstring) at which the bound is evaluated.
     sigma : white-noise standard deviation in the signal's unit.
     mode : which mode's quantities to bound.
-    degree, span : a polynomial offset of this degree over ``span`` seconds (nuisance).
+    degree, span, lines : a polynomial offset of this degree over ``span`` seconds and steady
+        lines (Hz) fitted beside the decay: nuisance parameters of the bound.
     """
-    cov = fisher_covariance(tau, theta, sigma, degree, span)
+    cov = fisher_covariance(tau, theta, sigma, degree, span, lines)
     i = N_PER_MODE * mode + 2
     sub = cov[i:i + 2, i:i + 2]
     alpha, w = theta[i], theta[i + 1]

@@ -29,18 +29,23 @@ class NLSFit:
     sigma: float             # residual sd (dof-corrected) per raw sample, in the signal's unit
     success: bool
     nfev: int
-    poly: np.ndarray = field(default_factory=lambda: np.zeros(0))  # Legendre P1… coefficients
+    poly: np.ndarray = field(default_factory=lambda: np.zeros(0))  # Legendre P1…, then line cos/sin
     span: float = 1.0        # the polynomial's time span (s)
+    lines: tuple = ()        # steady lines (Hz) fitted beside the decay
 
     @property
     def degree(self) -> int:
-        return int(self.poly.size)
+        return int(self.poly.size - 2 * len(self.lines))
+
+    def line_amplitudes(self) -> list[float]:
+        c = self.poly[self.degree:]
+        return [float(np.hypot(c[2 * j], c[2 * j + 1])) for j in range(len(self.lines))]
 
     def offset_curve(self, tau: np.ndarray) -> np.ndarray:
-        """The slow part of the offset beyond the constant (zero without drift terms)."""
+        """The offset beyond the constant: drift terms and steady lines (zero without them)."""
         if self.poly.size == 0:
             return np.zeros_like(tau, dtype=float)
-        return decay.poly_columns(tau, self.degree, self.span) @ self.poly
+        return decay.poly_columns(tau, self.degree, self.span, self.lines) @ self.poly
 
     def predict(self, tau: np.ndarray) -> np.ndarray:
         return decay.model(tau, self.theta) + self.offset_curve(tau)
@@ -62,7 +67,7 @@ def _params(theta: np.ndarray, poly: np.ndarray) -> lmfit.Parameters:
 
 def fit_theta(tau: np.ndarray, y: np.ndarray, theta0: np.ndarray, fixed_offset: bool = False,
               poly0: np.ndarray | None = None, span: float | None = None,
-              weights: np.ndarray | None = None) -> NLSFit:
+              weights: np.ndarray | None = None, lines=()) -> NLSFit:
     """Levenberg–Marquardt (MINPACK through lmfit) from ``theta0`` with the analytic Jacobian.
 
     ``poly0`` starts the drift coefficients (their number is the polynomial's degree) over
@@ -77,7 +82,8 @@ def fit_theta(tau: np.ndarray, y: np.ndarray, theta0: np.ndarray, fixed_offset: 
     free = np.array([par.vary for par in params.values()])
     if tau.size <= free.sum():
         raise ValueError(f"{tau.size} samples cannot fix {int(free.sum())} parameters")
-    P = decay.poly_columns(tau, poly0.size, span) if poly0.size else None
+    lines = tuple(lines)
+    P = decay.poly_columns(tau, poly0.size - 2 * len(lines), span, lines) if poly0.size else None
     sw = np.sqrt(weights) if weights is not None else None
 
     def values(p):
@@ -110,7 +116,7 @@ def fit_theta(tau: np.ndarray, y: np.ndarray, theta0: np.ndarray, fixed_offset: 
         J = jac(out.params)
         full[np.ix_(free, free)] = np.linalg.pinv(J.T @ J) * chi2 / dof
     return NLSFit(v[:nth], full[:nth, :nth], float(np.sqrt(chi2 / dof)), bool(out.success), int(out.nfev),
-                  v[nth:], span)
+                  v[nth:], span, lines)
 
 
 def initial_poles(tau: np.ndarray, y: np.ndarray, modes: int = 1,
@@ -139,16 +145,16 @@ def initial_poles(tau: np.ndarray, y: np.ndarray, modes: int = 1,
     return cands
 
 
-def _poly_start(tau, y, theta, degree, span, weights):
-    """Amplitudes, offset and drift coefficients by linear least squares at the poles of ``theta``."""
+def _poly_start(tau, y, theta, degree, span, weights, lines=()):
+    """Amplitudes, offset, drift and line coefficients by linear least squares at the poles of ``theta``."""
     poles = [(theta[4 * m + 2], theta[4 * m + 3]) for m in range(decay.n_modes(theta))]
-    th, poly, _ = decay.linear_amplitudes(tau, y, poles, degree, span, weights, full=True)
+    th, poly, _ = decay.linear_amplitudes(tau, y, poles, degree, span, weights, full=True, lines=lines)
     return th, poly
 
 
 def fit_decay(tau: np.ndarray, y: np.ndarray, modes: int = 1, f_hint: float | None = None,
               start: np.ndarray | None = None, degree: int = 0, weights: np.ndarray | None = None,
-              poly0: np.ndarray | None = None) -> NLSFit:
+              poly0: np.ndarray | None = None, lines=()) -> NLSFit:
     """Fit ``modes`` damped cosines plus an offset polynomial; the main mode is kept first in ``theta``."""
     span = float(tau[-1]) if tau.size and tau[-1] > 0 else 1.0
     if start is not None:
@@ -173,13 +179,14 @@ def fit_decay(tau: np.ndarray, y: np.ndarray, modes: int = 1, f_hint: float | No
     best = None
     for th0 in starts:
         try:
-            if poly0 is not None and len(poly0) == degree:
+            lines = tuple(lines)
+            if poly0 is not None and len(poly0) == degree + 2 * len(lines) and len(poly0):
                 th, p0 = th0, np.asarray(poly0, float)
-            elif degree > 0:
-                th, p0 = _poly_start(tau, y, th0, degree, span, weights)
+            elif degree > 0 or lines:
+                th, p0 = _poly_start(tau, y, th0, degree, span, weights, lines)
             else:
                 th, p0 = th0, None
-            fit = fit_theta(tau, y, th, poly0=p0, span=span, weights=weights)
+            fit = fit_theta(tau, y, th, poly0=p0, span=span, weights=weights, lines=lines)
         except (ValueError, np.linalg.LinAlgError):
             continue
         if not np.all(np.isfinite(fit.theta)):
@@ -215,4 +222,4 @@ def _order_modes(fit: NLSFit) -> NLSFit:
     order = np.argsort(amps)[::-1]
     idx = np.concatenate([np.arange(4 * i, 4 * i + 4) for i in order] + [[fit.theta.size - 1]])
     return NLSFit(fit.theta[idx], fit.cov[np.ix_(idx, idx)], fit.sigma, fit.success, fit.nfev,
-                  fit.poly, fit.span)
+                  fit.poly, fit.span, fit.lines)

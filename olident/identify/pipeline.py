@@ -156,14 +156,26 @@ def identify(t: np.ndarray, y: np.ndarray, *, method: str = "nls", modes: int = 
             win = _window(t_fit, y_fit, t0, t_last, f_fit, dt)
             fit = nls.fit_decay(win.b.tau, win.b.y, start=fit.theta, degree=degree, weights=win.b.w)
 
-    # Mains hum: lines at 50/60 Hz multiples in the full-rate residuals, removed and refitted.
+    # Mains hum: lines at 50/60 Hz multiples in the full-rate residuals, removed and refitted;
+    # a mains line on the decay's own frequency, seen in the record's quiet parts, fitted with it.
     hum_lines: list[dict] = []
     if hum:
         hum_lines = _remove_hum(win, fit, grid is not None, f_fit, warnings, unit)
-        if hum_lines:
+        quiet = (t_fit < release) | (t_fit > t_last + 2 * period)
+        on_line = _hum_on_line(t_fit[quiet], y_fit[quiet], f_fit, float(win.tau[-1]), warnings)
+        if hum_lines or on_line:
             win.b = binning.bin_means(win.tau, win.y, win.b.width)
+            lines = tuple(h["f_hz"] for h in on_line)
             fit = nls.fit_decay(win.b.tau, win.b.y, start=fit.theta, degree=degree, weights=win.b.w,
-                                poly0=fit.poly)
+                                poly0=None if lines else fit.poly, lines=lines)
+            for h, a in zip(on_line, fit.line_amplitudes()):
+                h.update(amplitude=a, unit=unit)
+            if on_line:
+                u = f" {unit}" if unit else ""
+                warnings.append("mains hum on the decay's own line, seen where the record is quiet, fitted "
+                                "with the decay as a steady sinusoid: " + ", ".join(
+                                    f"{h['f_hz']:.3f} Hz ({h['amplitude']:.3g}{u})" for h in on_line))
+            hum_lines = hum_lines + on_line
     fdom = float(fit.theta[3] / (2 * np.pi))
 
     second = None
@@ -199,7 +211,7 @@ def identify(t: np.ndarray, y: np.ndarray, *, method: str = "nls", modes: int = 
     al, sd_al = q["alpha"]
     T_w = float(win.tau[-1] - win.tau[0])
     theta_raw = decay.ungain(est.theta, b.width, b.q)
-    bound = decay.crlb(win.tau, theta_raw, sigma, degree=degree, span=fit.span)
+    bound = decay.crlb(win.tau, theta_raw, sigma, degree=degree, span=fit.span, lines=fit.lines)
     bound = {k: bound[k] for k in ("omega_n", "zeta", "omega_d", "alpha", "f_n")}
     determined = not (al * T_w < MIN_TIME_CONSTANTS or al < 2 * sd_al)
     undetermined = None
@@ -256,7 +268,8 @@ def identify(t: np.ndarray, y: np.ndarray, *, method: str = "nls", modes: int = 
     if snr_db < 10:
         warnings.append(f"low SNR ({snr_db:.1f} dB at the window start): expect wide intervals")
 
-    fit_view = nls.NLSFit(np.array(est.theta), fit.cov, fit.sigma, fit.success, fit.nfev, fit.poly, fit.span)
+    fit_view = nls.NLSFit(np.array(est.theta), fit.cov, fit.sigma, fit.success, fit.nfev, fit.poly, fit.span,
+                          fit.lines)
     fitted = _predict(win, fit_view)
     offset_model = {"kind": "polynomial", "degree": degree, "basis": "Legendre in 2τ/T − 1",
                     "span_s": fit.span, "constant": float(est.theta[-1]),
@@ -332,18 +345,20 @@ def _remove_hum(win: _Window, fit: nls.NLSFit, on_grid: bool, f0: float, warning
     f, p = spectral.periodogram(tau, r, grid=True if on_grid else None)
     if f.size < 16:
         return []
-    fmax = float(f[-1])
+    fmax = 0.98 * float(f[-1])  # the ordinates at Nyquist are not exponential (one real term)
     df = float(f[1] - f[0])
     found = []
     for base in MAINS_HZ:
         bands = []
         for k in range(1, int(fmax // base) + 1):
             fc = k * base
-            lo, hi = np.searchsorted(f, [fc * 0.99 - 1 / T, fc * 1.01 + 1 / T])
+            lo, hi = np.searchsorted(f, [fc * 0.99 - 1 / T, min(fc * 1.01 + 1 / T, fmax)])
             if hi - lo >= 1:
                 bands.append((k, lo, hi))
         m = sum(hi - lo for _, lo, hi in bands)
         for k, lo, hi in bands:
+            if abs(k * base - f0) < 0.01 * k * base + 3 / T:
+                continue  # on the decay's own line: only the quiet parts can tell (_hum_on_line)
             i = lo + int(np.argmax(p[lo:hi]))
             # against the local level (±20 % around the band, the band left out): a misfit's leakage
             # or coloured noise raises the spectrum broadly, a hum line stands above its neighbours
@@ -357,10 +372,9 @@ def _remove_hum(win: _Window, fit: nls.NLSFit, on_grid: bool, f0: float, warning
                 continue
             level = float(np.median(near) / np.log(2.0))
             prob = spectral.false_alarm(p[i] / level, max(m, 1))
-            if prob < HUM_FAP:
+            if prob < HUM_FAP / len(MAINS_HZ):  # 1e-3 for the whole search, both mains families
                 fh = spectral.refine_peak(f, p, i)
                 if abs(fh - f0) < 3 / T:
-                    warnings.append(f"mains hum at {fh:.3f} Hz sits on the decay's own line: not removed")
                     continue
                 found.append({"f_hz": fh, "harmonic": k, "mains_hz": base, "false_alarm": prob})
     if not found:
@@ -381,6 +395,44 @@ def _remove_hum(win: _Window, fit: nls.NLSFit, on_grid: bool, f0: float, warning
     warnings.append("mains hum removed: " + ", ".join(f"{h['f_hz']:.2f} Hz ({h['amplitude']:.3g}{u})"
                                                         for h in found))
     return found
+
+
+def _hum_on_line(tq: np.ndarray, yq: np.ndarray, f0: float, T_window: float, warnings) -> list[dict]:
+    """A mains line within reach of the decay's own frequency, found where the record is quiet.
+
+    Near its own line the decay and a steady sinusoid are told apart only by the envelope; the
+    samples before the release and after the decay has died (``tq, yq``) hold the hum alone. A
+    multiple of 50 or 60 Hz within 1 % + 3/T of f0 is looked for there (periodogram peak against
+    its neighbours, false-alarm probability < HUM_FAP), refined by its phase advance, and returned
+    to be fitted jointly with the decay. With no quiet stretch of 20 hum cycles nothing is claimed.
+    """
+    out: list[dict] = []
+    near = [(k, base) for base in MAINS_HZ for k in range(1, int(2 * f0 // base) + 2)
+            if abs(k * base - f0) < 0.01 * k * base + 3 / max(T_window, 1e-9)]
+    if not near:
+        return out
+    span = float(tq[-1] - tq[0]) if tq.size > 1 else 0.0
+    if tq.size < 64 or span * min(k * b for k, b in near) < 20:
+        warnings.append(f"the decay's line ({f0:.3g} Hz) sits on a mains frequency and the record has no "
+                        "quiet stretch to tell hum from decay: if hum is present ζ may be low")
+        return out
+    r = yq - np.median(yq)
+    f, p = spectral.periodogram(tq, r)
+    if f.size < 16:
+        return out
+    for k, base in near:
+        fc = k * base
+        lo, hi = np.searchsorted(f, [0.99 * fc, 1.01 * fc])
+        a, z = np.searchsorted(f, [0.8 * fc, 1.2 * fc])
+        neigh = np.r_[p[a:lo], p[hi:z]]
+        if hi <= lo or neigh.size < 8:
+            continue
+        i = lo + int(np.argmax(p[lo:hi]))
+        prob = spectral.false_alarm(p[i] / (np.median(neigh) / np.log(2.0)), hi - lo)
+        if prob < HUM_FAP:
+            fh = _refine_line(tq, r, spectral.refine_peak(f, p, i))
+            out.append({"f_hz": fh, "harmonic": k, "mains_hz": base, "false_alarm": prob, "with_decay": True})
+    return out
 
 
 def _refine_line(tau: np.ndarray, r: np.ndarray, f: float, iterations: int = 3) -> float:
