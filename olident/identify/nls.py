@@ -1,4 +1,4 @@
-"""Nonlinear least squares of the damped-cosine model with lmfit, and its robust start.
+"""Nonlinear least squares of the damped-cosine model (MINPACK Levenberg–Marquardt), and its robust start.
 
 The start comes from the matrix pencil on a block-averaged uniform copy of the window's first
 stretch and from the periodogram peak; when they disagree both are fitted and the lower cost
@@ -13,8 +13,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-import lmfit
 import numpy as np
+from scipy.optimize import least_squares
 
 from . import decay, spectral
 
@@ -51,69 +51,68 @@ class NLSFit:
         return decay.model(tau, self.theta) + self.offset_curve(tau)
 
 
-def _params(theta: np.ndarray, poly: np.ndarray) -> lmfit.Parameters:
-    p = lmfit.Parameters()
-    for m in range(decay.n_modes(theta)):
-        a, b, alpha, w = theta[4 * m:4 * m + 4]
-        p.add(f"a{m}", value=a)
-        p.add(f"b{m}", value=b)
-        p.add(f"alpha{m}", value=alpha)
-        p.add(f"omega{m}", value=w, min=0.0)
-    p.add("offset", value=theta[-1])
-    for j, c in enumerate(poly):
-        p.add(f"p{j + 1}", value=c)
-    return p
-
-
 def fit_theta(tau: np.ndarray, y: np.ndarray, theta0: np.ndarray, fixed_offset: bool = False,
               poly0: np.ndarray | None = None, span: float | None = None,
               weights: np.ndarray | None = None, lines=()) -> NLSFit:
-    """Levenberg–Marquardt (MINPACK through lmfit) from ``theta0`` with the analytic Jacobian.
+    """Levenberg–Marquardt (MINPACK's lmder through scipy.optimize.least_squares) from ``theta0``
+    with the analytic Jacobian.
 
-    ``poly0`` starts the drift coefficients (their number is the polynomial's degree) over
-    ``span`` seconds (default the window); ``weights`` are per-sample weights.
+    scipy's thin wrapper rather than lmfit's Parameters here: a record's checks run a dozen or
+    more of these small fits, and lmfit's per-call set-up (parameter objects, deep copies, the
+    expression evaluator) cost more than the fits themselves. ``poly0`` starts the drift and line
+    coefficients (see ``decay.poly_columns``) over ``span`` seconds (default the window);
+    ``weights`` are per-sample weights. The covariance is σ̂²(JᵀJ)⁻¹ at the optimum.
     """
     poly0 = np.zeros(0) if poly0 is None else np.asarray(poly0, float)
     span = float(span if span is not None else (tau[-1] if tau.size and tau[-1] > 0 else 1.0))
     nth = theta0.size
-    params = _params(theta0, poly0)
+    v0 = np.concatenate([np.asarray(theta0, float), poly0])
+    free = np.ones(v0.size, bool)
     if fixed_offset:
-        params["offset"].vary = False
-    free = np.array([par.vary for par in params.values()])
+        free[nth - 1] = False
     if tau.size <= free.sum():
         raise ValueError(f"{tau.size} samples cannot fix {int(free.sum())} parameters")
+    if not np.all(np.isfinite(v0)):
+        raise ValueError("the start of the fit is not finite")
     lines = tuple(lines)
     P = decay.poly_columns(tau, poly0.size - 2 * len(lines), span, lines) if poly0.size else None
     sw = np.sqrt(weights) if weights is not None else None
 
-    def values(p):
-        return np.fromiter((par.value for par in p.values()), float, count=len(p))
+    def full_vector(x):
+        v = v0.copy()
+        v[free] = x
+        return v
 
-    def resid(p):
-        v = values(p)
+    def resid(x):
+        v = full_vector(x)
         r = decay.model(tau, v[:nth]) - y
         if P is not None:
             r += P @ v[nth:]
         return r * sw if sw is not None else r
 
-    def jac(p):
-        v = values(p)
+    def jac(x):
+        v = full_vector(x)
         J = decay.jacobian(tau, v[:nth])
         if P is not None:
             J = np.column_stack([J, P])
         J = J[:, free]
         return J * sw[:, None] if sw is not None else J
 
-    out = lmfit.minimize(resid, params, method="leastsq", Dfun=jac, col_deriv=0)
-    v = values(out.params)
+    out = least_squares(resid, v0[free], jac=jac, method="lm", xtol=1.5e-8, ftol=1.5e-8,
+                        max_nfev=2000 * (int(free.sum()) + 1))
+    v = full_vector(out.x)
+    for m in range(decay.n_modes(v[:nth])):  # a cosine is even in ω: keep ω ≥ 0 (b changes sign)
+        if v[4 * m + 3] < 0:
+            v[4 * m + 3], v[4 * m + 1] = -v[4 * m + 3], -v[4 * m + 1]
     nfree = int(free.sum())
     dof = max(tau.size - nfree, 1)
-    chi2 = float(np.sum(out.residual ** 2))
+    r = resid(v[free])
+    chi2 = float(r @ r)
+    J = jac(v[free])
     full = np.zeros((v.size, v.size))
-    if out.covar is not None:
-        full[np.ix_(free, free)] = out.covar
-    else:  # fall back to the Gauss-Newton covariance
-        J = jac(out.params)
+    try:
+        full[np.ix_(free, free)] = np.linalg.inv(J.T @ J) * chi2 / dof
+    except np.linalg.LinAlgError:
         full[np.ix_(free, free)] = np.linalg.pinv(J.T @ J) * chi2 / dof
     return NLSFit(v[:nth], full[:nth, :nth], float(np.sqrt(chi2 / dof)), bool(out.success), int(out.nfev),
                   v[nth:], span, lines)

@@ -27,16 +27,34 @@ class Onset:
     transient_s: float     # length of the release transient that was skipped
 
 
-def dominant_line(t: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray, float, float]:
-    tu, yu, dt = spectral.uniform(t, y)
+def _detrended(yu: np.ndarray) -> np.ndarray:
     # slow drift (thermal, bias) can outweigh a short decay in the periodogram: take a release
-    # step and a cubic trend out first, and look no lower than the 3 cycles a record must hold
+    # step and a cubic trend out first
     x = spectral.remove_step(yu)
     if x.size > 16:
         u = np.linspace(-1.0, 1.0, x.size)
         x = x - np.polynomial.legendre.legval(u, np.polynomial.legendre.legfit(u, x, 3))
+    return x
+
+
+def dominant_line(t: np.ndarray, y: np.ndarray, despike_first: bool = True
+                  ) -> tuple[np.ndarray, np.ndarray, float, float]:
+    """Uniform copy of the record and the frequency of its free decay (Hz; NaN when none).
+
+    Spikes (a bump, a bit error) are replaced by a 5-sample running median for this, but only
+    where a cycle spans ≥ 20 samples, so that the median follows the line itself. The search
+    starts at 2.5 cycles per record (a record must hold 3 after its release).
+    """
+    tu, yu, dt = spectral.uniform(t, y)
     T = float(tu[-1] - tu[0]) or dt
+    x = _detrended(yu)
     cands = spectral.peak_candidates(x, dt, fmin=2.5 / T, k=4)
+    if despike_first and cands and 1.0 / (cands[0] * dt) >= 20:
+        clean = despike(yu)
+        if np.ptp(clean) > 0:
+            yu = clean
+            x = _detrended(yu)
+            cands = spectral.peak_candidates(x, dt, fmin=2.5 / T, k=4) or cands
     if not cands:
         return tu, yu, dt, float("nan")
     if len(cands) == 1:
@@ -130,12 +148,6 @@ def band_noise_power(x: np.ndarray, dt: float, f0: float, sos, median_power: flo
 def find_onset(t: np.ndarray, y: np.ndarray) -> Onset:
     """Release instant and fit start of a free-decay record (times in the record's seconds)."""
     tu, yu, dt, f0 = dominant_line(t, y)
-    # Spikes (a bump, a bit error) are replaced by a 5-sample running median for detection, but
-    # only where a cycle spans enough samples for that median to follow the line itself
-    if np.isfinite(f0) and f0 > 0 and 1.0 / (f0 * dt) >= 20:
-        clean = despike(y)
-        if np.ptp(clean) > 0:
-            tu, yu, dt, f0 = dominant_line(t, clean)
     if not np.isfinite(f0) or f0 <= 0:
         return Onset(float(t[0]), float(t[0]), float("nan"), 0.0)
     period = 1.0 / f0
