@@ -8,7 +8,8 @@ record from olident.synthetic.daq_record: a 5 Hz line, ζ = 0.01, a 1 s quiet le
 40 dB, sampled at 5 kHz (10 s at N/10 Hz for the records shorter than 50,000 samples). It
 prints, per size, the full CLI fit (`olident fit FILE --json`, all checks on, reading included),
 the stages on their own (reading the CSV, release and window, the fit without checks, the checks,
-the full-record periodogram), and scipy.optimize.curve_fit on the same samples from an FFT start
+the full-record periodogram), the whole process's wall time (interpreter start and imports, about
+1 s, included), and scipy.optimize.curve_fit on the same samples from an FFT start
 as the baseline, then the growth exponent b of time ∝ N^b fitted over N ≥ 10⁴ (1 is linear; an
 N log N stage shows about 1.05–1.1 over this range).
 """
@@ -119,18 +120,23 @@ def main() -> int:
             write_csv(os.path.join(folder, f"rec{n}.csv"), {"t_s": rec.t, "y_mm": rec.y}, float_format="%.9g")
             row = {}
             for what in ("cli", "stages"):
+                t0 = time.perf_counter()
                 p = subprocess.run([sys.executable, __file__, "--child", str(n), folder, what,
                                     "--repeat", str(a.repeat)], capture_output=True, text=True, check=True)
+                if what == "cli":  # the whole process: interpreter, imports, reading, fit, JSON
+                    row["process_s"] = time.perf_counter() - t0
                 row.update(json.loads(p.stdout.strip().splitlines()[-1]))
             rows.append(row)
             print(f"N = {n:>9,}: CLI {row['cli_s']:.3f} s, {row['peak_rss_mb']:.0f} MB peak; read {row['read_s']:.3f}, "
                   f"window {row['window_s']:.3f}, fit {row['fit_s']:.3f}, checks {row['checks_s']:.3f}, "
                   f"periodogram {row['periodogram_s']:.4f}; curve_fit {row['curve_fit_s']:.3f} s", flush=True)
     cols = ["cli_s", "read_s", "window_s", "fit_s", "checks_s", "periodogram_s", "curve_fit_s"]
-    print("\n| N | CLI fit (s) | peak RSS (MB) | read | window | fit | checks | periodogram | curve_fit | CLI / curve_fit |")
-    print("|---|---|---|---|---|---|---|---|---|---|")
+    print("\n| N | process wall (s) | CLI fit (s) | peak RSS (MB) | read | window | fit | checks | periodogram "
+          "| curve_fit | CLI / curve_fit |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
-        print(f"| {r['n']:,} | {r['cli_s']:.3f} | {r['peak_rss_mb']:.0f} | {r['read_s']:.3f} | {r['window_s']:.3f} | "
+        print(f"| {r['n']:,} | {r['process_s']:.2f} | {r['cli_s']:.3f} | {r['peak_rss_mb']:.0f} | {r['read_s']:.3f} | "
+              f"{r['window_s']:.3f} | "
               f"{r['fit_s']:.3f} | {max(r['checks_s'], 0):.3f} | {r['periodogram_s']:.4f} | {r['curve_fit_s']:.3f} | "
               f"{r['cli_s'] / r['curve_fit_s']:.1f} |")
     ns = [r["n"] for r in rows]

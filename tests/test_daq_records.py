@@ -298,3 +298,21 @@ def test_clean_records_get_no_hum_across_rates():
         rec = synthetic.daq_record(fs_hz=1000, duration_s=10, f_hz=(5.0, 50.0)[seed % 2], zeta=0.01, seed=seed)
         hits += len(identify(rec.t, rec.y, diagnostics=False).hum)
     assert hits <= 1
+
+
+def test_a_start_before_the_release_is_refused_clearly():
+    # a window over the quiet lead is no free decay: a message naming the release, not a number
+    rec = synthetic.daq_record(fs_hz=500, duration_s=8, f_hz=5.0, zeta=0.03, lead_s=2.0, seed=1)
+    with pytest.raises(IdentificationError, match=r"before the release found at 2\.0"):
+        identify(rec.t, rec.y, start_s=1.0)
+    ok = identify(rec.t, rec.y, start_s=2.2)
+    check_at_bound(rec, ok)
+
+
+def test_a_decays_own_tail_is_not_taken_for_hum():
+    # a 50 Hz line, ζ = 0.003: after the window the decay goes on below the noise, coherent enough
+    # to stand out in a periodogram; it must be subtracted before hum is looked for there
+    for seed in range(4):
+        rec = synthetic.daq_record(**synthetic.DAQ_CONDITIONS["rate_2khz"], seed=seed)
+        r = identify(rec.t, rec.y, diagnostics=False)
+        assert not any(h.get("with_decay") for h in r.hum), r.hum

@@ -104,6 +104,10 @@ def identify(t: np.ndarray, y: np.ndarray, *, method: str = "nls", modes: int = 
     if end_s is not None and end_s <= t0:
         raise IdentificationError(f"end {end_s:g} s is not after the window start {t0:g} s")
     release = onset.release_s if automatic else t0
+    if not automatic and t0 < onset.release_s - 0.25 / onset.f_hz:
+        raise IdentificationError(
+            f"start {t0:.3f} s is before the release found at {onset.release_s:.3f} s: the samples before "
+            f"it are no free decay; start at or after {onset.release_s:.3f} s")
 
     def too_short(f_hz):
         cycles = (t_last - release) * f_hz
@@ -161,8 +165,15 @@ def identify(t: np.ndarray, y: np.ndarray, *, method: str = "nls", modes: int = 
     hum_lines: list[dict] = []
     if hum:
         hum_lines = _remove_hum(win, fit, grid is not None, f_fit, warnings, unit)
-        quiet = (t_fit < release) | (t_fit > t_last + 2 * period)
-        on_line = _hum_on_line(t_fit[quiet], y_fit[quiet], f_fit, float(win.tau[-1]), warnings)
+        # the quiet parts: the lead as it is, the tail with the decay's own extrapolation taken
+        # out (a coherent tail below the noise still stands out in a periodogram)
+        lead = t_fit < release - 0.5 * period
+        tail = t_fit > t_last + 2 * period
+        th_raw = decay.ungain(fit.theta, win.b.width, win.b.q)
+        r_q = np.concatenate([y_fit[lead] - np.median(y_fit[lead]) if lead.any() else np.zeros(0),
+                              y_fit[tail] - decay.model(t_fit[tail] - t0, th_raw)])
+        on_line = _hum_on_line(np.concatenate([t_fit[lead], t_fit[tail]]), r_q, f_fit,
+                               float(win.tau[-1]), warnings)
         if hum_lines or on_line:
             win.b = binning.bin_means(win.tau, win.y, win.b.width)
             lines = tuple(h["f_hz"] for h in on_line)
@@ -417,6 +428,8 @@ def _hum_on_line(tq: np.ndarray, yq: np.ndarray, f0: float, T_window: float, war
                         "quiet stretch to tell hum from decay: if hum is present ζ may be low")
         return out
     r = yq - np.median(yq)
+    if tq.size != np.unique(tq).size:
+        return out
     f, p = spectral.periodogram(tq, r)
     if f.size < 16:
         return out
