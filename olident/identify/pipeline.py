@@ -224,15 +224,19 @@ def identify(t: np.ndarray, y: np.ndarray, *, method: str = "nls", modes: int = 
     theta_raw = decay.ungain(est.theta, b.width, b.q)
     bound = decay.crlb(win.tau, theta_raw, sigma, degree=degree, span=fit.span, lines=fit.lines)
     bound = {k: bound[k] for k in ("omega_n", "zeta", "omega_d", "alpha", "f_n")}
-    determined = not (al * T_w < MIN_TIME_CONSTANTS or al < 2 * sd_al)
+    # ζ is not determined when the fitted decay rate is not positive, or when even a rate 2 sd
+    # above it leaves fewer than MIN_TIME_CONSTANTS time constants in the window (the record is
+    # too short for the damping, whatever the noise). A merely noisy α (low SNR) is still given,
+    # with its wide interval.
+    up = max(al, 0.0) + 1.96 * sd_al
+    determined = al > 0 and (al + 2 * sd_al) * T_w >= MIN_TIME_CONSTANTS
     undetermined = None
     if not determined:
-        up = max(al, 0.0) + 1.96 * sd_al
         undetermined = {"alpha_estimate": al, "alpha_stderr": sd_al, "time_constants_in_window": al * T_w,
                         "zeta_upper_95": up / wn, "zeta_crlb": bound["zeta"], "alpha_crlb": bound["alpha"]}
         warnings.append(
             f"the decay is far longer than the window ({al * T_w:.2g} time constants in {T_w:.3g} s, fewer "
-            f"than {MIN_TIME_CONSTANTS:g}, or α = {al:.3g} ± {sd_al:.2g} 1/s not above zero): ωn is "
+            f"than {MIN_TIME_CONSTANTS:g} even at α + 2 sd, or α = {al:.3g} ± {sd_al:.2g} 1/s not above 0): ωn is "
             f"determined, ζ and c are not; ζ < {up / wn:.3g} at 95 % (the bound on ζ is "
             f"{bound['zeta']:.2g}); record a longer decay for the damping")
         for name in ("zeta", "alpha"):
