@@ -7,7 +7,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-import lmfit
 import numpy as np
 from scipy import fft as sp_fft
 from scipy import signal as sps
@@ -141,6 +140,8 @@ def estimate_ode(tau, y, start: Estimate, weights=None) -> Estimate:
     It is an independent check on ``nls``: other parameters, a numerical ODE solver, and
     finite-difference derivatives instead of the analytic Jacobian.
     """
+    import lmfit  # imported here: it costs about a second at start-up, and only this method needs it
+
     a, b, alpha, w, d = start.theta[:4].tolist() + [start.theta[-1]]
     p = lmfit.Parameters()
     p.add("K1", value=2 * alpha)

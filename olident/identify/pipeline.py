@@ -4,7 +4,6 @@ from __future__ import annotations
 import logging
 from dataclasses import dataclass
 
-import lmfit
 import numpy as np
 
 from . import binning, decay, methods, nls, spectral, window
@@ -547,6 +546,8 @@ def overdamped(tau, y) -> dict | None:
     λ1 starts from the time the deviation takes to fall by e; λ2 = λ1 + dl from a few ratios, the
     best fit kept. Returns None when no such decay fits clearly better than a constant.
     """
+    import lmfit  # imported here: about a second at start-up, needed only for this fit
+
     d0 = float(np.median(y[-max(3, y.size // 10):]))
     dev = y - d0
     below = np.flatnonzero(np.abs(dev) < abs(dev[0]) / np.e)
