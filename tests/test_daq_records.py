@@ -316,3 +316,15 @@ def test_a_decays_own_tail_is_not_taken_for_hum():
         rec = synthetic.daq_record(**synthetic.DAQ_CONDITIONS["rate_2khz"], seed=seed)
         r = identify(rec.t, rec.y, diagnostics=False)
         assert not any(h.get("with_decay") for h in r.hum), r.hum
+
+
+def test_extreme_time_scales_and_gaps_stay_bounded():
+    # picosecond stamps (a line at ~1e11 Hz): the mains searches must not loop over 1e10 harmonics
+    rec = synthetic.daq_record(fs_hz=1000, duration_s=10, f_hz=5.0, zeta=0.02, seed=1)
+    r = identify(rec.t * 1e-12, rec.y, diagnostics=False)
+    assert r.params["f_n"].value == pytest.approx(5e12, rel=1e-3) and r.hum == []
+    # one stamp a million seconds later: a uniform copy would be 10^9 samples; refused, named
+    t = np.append(rec.t, 1e6)
+    y = np.append(rec.y, 0.0)
+    with pytest.raises(IdentificationError, match="long gaps"):
+        identify(t, y)

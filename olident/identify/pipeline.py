@@ -26,6 +26,8 @@ MAX_DEGREE = 3            # drift: the offset polynomial goes up to a cubic
 DRIFT_FAP = 1e-3          # … each degree kept only when significant at this level
 MIN_TIME_CONSTANTS = 0.3  # a window shorter than this many 1/α determines ωn but not ζ
 MAINS_HZ = (50.0, 60.0)
+MAX_HARMONIC = 40         # mains harmonics looked for: up to 2 kHz (2.4 kHz at 60 Hz)
+MAX_GRID_FACTOR = 4       # a record may span at most this many times its samples' median step × N
 HUM_FAP = 1e-3
 ALIAS_FRACTION = 0.5      # a line above this fraction of Nyquist may be an alias
 
@@ -91,6 +93,15 @@ def identify(t: np.ndarray, y: np.ndarray, *, method: str = "nls", modes: int = 
         t_fit, y_fit = t, y
     grid = spectral.uniform_grid(t_fit)
     dt = grid[0] if grid is not None else float(np.median(np.diff(t_fit)))
+    span_steps = float(t_fit[-1] - t_fit[0]) / dt
+    if span_steps > MAX_GRID_FACTOR * t_fit.size + 1000:
+        # the spectral stages work on a uniform copy: long gaps would make it huge
+        gaps = np.diff(t_fit)
+        i = int(np.argmax(gaps))
+        raise IdentificationError(
+            f"the record has long gaps: it spans {t_fit[-1] - t_fit[0]:.6g} s, {span_steps:.3g} median steps "
+            f"of {dt:.3g} s, with only {t_fit.size} samples (the longest gap {gaps[i]:.6g} s after "
+            f"t = {t_fit[i]:.6g} s); fit a stretch without long gaps (start/end)")
 
     onset = window.find_onset(t_fit, y_fit)
     if not np.isfinite(onset.f_hz):
@@ -364,7 +375,7 @@ def _remove_hum(win: _Window, fit: nls.NLSFit, on_grid: bool, f0: float, warning
     found = []
     for base in MAINS_HZ:
         bands = []
-        for k in range(1, int(fmax // base) + 1):
+        for k in range(1, min(int(fmax // base), MAX_HARMONIC) + 1):
             fc = k * base
             lo, hi = np.searchsorted(f, [fc * 0.99 - 1 / T, min(fc * 1.01 + 1 / T, fmax)])
             if hi - lo >= 1:
@@ -421,8 +432,8 @@ def _hum_on_line(tq: np.ndarray, yq: np.ndarray, f0: float, T_window: float, war
     to be fitted jointly with the decay. With no quiet stretch of 20 hum cycles nothing is claimed.
     """
     out: list[dict] = []
-    near = [(k, base) for base in MAINS_HZ for k in range(1, int(2 * f0 // base) + 2)
-            if abs(k * base - f0) < 0.01 * k * base + 3 / max(T_window, 1e-9)]
+    near = [(k, base) for base in MAINS_HZ for k in {int(f0 // base), int(f0 // base) + 1}
+            if 1 <= k <= MAX_HARMONIC and abs(k * base - f0) < 0.01 * k * base + 3 / max(T_window, 1e-9)]
     if not near:
         return out
     span = float(tq[-1] - tq[0]) if tq.size > 1 else 0.0
