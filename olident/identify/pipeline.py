@@ -629,6 +629,8 @@ def amplitude_dependence(tau, y, fit, t0, unit, warnings, max_cycles=4.0, weight
     amp0 = decay.amplitude(fit.theta) / abs(decay.block_gain(al, w, width, q))
     t_useful = min(float(tau[-1]), np.log(max(amp0 / (3 * fit.sigma), 1.0)) / max(al, 1e-12))
     cycles = float(np.clip(t_useful / period / 2.1, 1.5, max_cycles))
+    # at most about 40 half-overlapping windows: a long, lightly damped record gets longer ones
+    cycles = max(cycles, t_useful / period / 20.0)
     step = cycles / 2
     rows = []
     lo = 0.0
