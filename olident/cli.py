@@ -126,6 +126,9 @@ def fit_one(path: str, args) -> tuple[dict, object]:
     sig = read_signal(path, time=args.time, signal=args.signal, skip_rows=args.skip_rows,
                       time_unit=getattr(args, "time_unit", None))   # report.build passes a Namespace without it
     mass = args.mass if args.mass is not None else sig.meta.get("mass_kg")
+    mass_warning = []
+    if mass is None and getattr(args, "mass_sd", 0.0):
+        mass_warning = ["--mass-sd given without a mass (--mass or run.json's load): k and c are not computed"]
     sag = args.sag if args.sag is not None else sig.meta.get("sag_m")
     res = identify(sig.t, sig.y, method=args.method, modes=args.modes, start_s=args.start, end_s=args.end,
                    mass_kg=mass, mass_sd_kg=args.mass_sd, sag_m=sag, unit=sig.unit,
@@ -135,7 +138,7 @@ def fit_one(path: str, args) -> tuple[dict, object]:
            "signal": sig.signal_column, "time_column": sig.time_column, "time_unit": sig.time_unit,
            "mass_kg": mass, "mass_sd_kg": args.mass_sd if mass is not None else None}
     d = res.to_dict()
-    d["warnings"] = list(sig.warnings) + d["warnings"]
+    d["warnings"] = list(sig.warnings) + mass_warning + d["warnings"]
     doc.update(d)
     return doc, res
 
@@ -271,6 +274,10 @@ def main(argv: list[str] | None = None) -> int:
             ReportError) as exc:
         print(f"olident {args.command}: error: {exc}", file=sys.stderr)
         return 1
+    except BrokenPipeError:  # the reader (head, less) closed stdout: nothing more to say
+        import os
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
     except KeyboardInterrupt:
         print(f"olident {args.command}: interrupted", file=sys.stderr)
         return 130

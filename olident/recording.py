@@ -450,7 +450,8 @@ def _choose(columns, label, time, signal) -> tuple[str, str]:
     if signal is not None:
         ycol = _column(cols, signal, label)
     else:
-        others = [c for c in cols if c != tcol]
+        # a header cell left empty (a trailing delimiter, "t_s,y,") names no signal
+        others = [c for c in cols if c != tcol and not re.fullmatch(r"(Unnamed: \d+)?", str(c).strip())]
         pref = [c for c in DEFAULT_SIGNALS if c in others]
         if pref:
             ycol = pref[0]
@@ -488,10 +489,10 @@ def _validate(label, first_line, t, y, tcol, ycol, warnings, meta, time_unit) ->
         idx = np.flatnonzero(gone)
         where = ", ".join(str(first_line + i) for i in idx[:5]) + (" …" if idx.size > 5 else "")
         if idx.size > max(MAX_MISSING_FRACTION * t.size, 1):
-            raise InputError(f"{label}: {idx.size} of {t.size} rows have empty or NaN cells in {tcol!r} or "
+            raise InputError(f"{label}: {idx.size} of {t.size} rows have empty, NaN or infinite cells in {tcol!r} or "
                              f"{ycol!r} (lines {where}); more than {MAX_MISSING_FRACTION:.0%} is not a "
                              "few lost samples: fix the file")
-        warnings.append(f"{label}: dropped {idx.size} row(s) with empty or NaN cells "
+        warnings.append(f"{label}: dropped {idx.size} row(s) with empty, NaN or infinite cells "
                         f"(line{'s' if idx.size > 1 else ''} {where})")
         keep = ~gone
         t, y = t[keep], y[keep]
@@ -512,8 +513,10 @@ def _validate(label, first_line, t, y, tcol, ycol, warnings, meta, time_unit) ->
             parts.append(f"time goes backwards {back.size} time(s), first at line {lines[i + 1]} "
                          f"(t = {t[i + 1]:g} s after {t[i]:g} s)")
         raise InputError(f"{label}: column {tcol!r} must increase strictly: " + "; ".join(parts))
-    if time_unit is None and named is None and dt.size and np.median(dt) >= 1 and np.all(t == np.round(t)):
-        raise InputError(f"{label}: time column {tcol!r} names no unit and holds whole numbers stepping by "
+    if time_unit is None and named is None and dt.size and np.median(dt) >= 1:
+        # a second or more per sample resolves no line above 0.5 Hz: a counter or milliseconds?
+        kind = "whole numbers" if np.all(t == np.round(t)) else "values"
+        raise InputError(f"{label}: time column {tcol!r} names no unit and holds {kind} stepping by "
                          f"{np.median(dt):g}: a sample counter or milliseconds rather than seconds? Give "
                          f"the unit with --time-unit ({', '.join(TIME_UNITS)}), or name it in the header "
                          f"(t_ms, 'time [us]', 'Time (s)')")

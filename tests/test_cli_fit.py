@@ -144,7 +144,7 @@ def test_many_nans_refused_few_dropped(run_cli, tmp_path):
     d = synthetic.free_vibration_imu(seed=1)
     y = d["acc_z_g"].copy()
     y[::10] = np.nan
-    bad(run_cli, csv(tmp_path, "nan.csv", d["t_s"], y), match="rows have empty or NaN cells")
+    bad(run_cli, csv(tmp_path, "nan.csv", d["t_s"], y), match="rows have empty, NaN or infinite cells")
     y = d["acc_z_g"].copy()
     y[[50, 400]] = np.nan
     code, out, err = run_cli("fit", csv(tmp_path, "few.csv", d["t_s"], y), "--json")

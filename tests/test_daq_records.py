@@ -100,7 +100,7 @@ def test_drift_gets_a_polynomial_offset_chosen_by_the_test(kind, degree):
     om = r.offset_model
     assert om["kind"] == "polynomial"
     if degree is None:
-        assert 1 <= om["degree"] <= 3
+        assert 1 <= om["degree"] <= pipeline.MAX_DEGREE
     else:
         assert om["degree"] >= degree
     check_at_bound(rec, r)
@@ -328,3 +328,53 @@ def test_extreme_time_scales_and_gaps_stay_bounded():
     y = np.append(rec.y, 0.0)
     with pytest.raises(IdentificationError, match="long gaps"):
         identify(t, y)
+
+
+@pytest.mark.parametrize("spike", [0.5, 20.0, 1e3, 1e300])
+def test_an_isolated_glitch_is_left_out_and_named(spike):
+    rec = synthetic.daq_record(fs_hz=1000, duration_s=10, f_hz=3.0, zeta=0.02, seed=1)
+    clean = identify(rec.t, rec.y)
+    y = rec.y.copy()
+    y[5000] = spike
+    r = identify(rec.t, y)
+    assert any("glitch" in w and "t = 5 s" in w for w in r.warnings)
+    # the same estimate as without the glitch (one sample of 8,800 in the window: a few % of a sd)
+    for name in ("omega_n", "zeta"):
+        assert abs(r.value(name) - clean.value(name)) < 0.1 * clean.params[name].stderr
+    assert r.noise_sd == pytest.approx(clean.noise_sd, rel=0.01)
+
+
+def test_no_glitch_is_invented():
+    names = [n for n in CELLS][::3]
+    for name in names:
+        rec = synthetic.daq_record(**synthetic.DAQ_CONDITIONS[name], seed=5)
+        assert not any("glitch" in w for w in identify(rec.t, rec.y, diagnostics=False).warnings), name
+
+
+def test_slow_wander_does_not_inflate_the_noise_of_a_binned_record():
+    """The same physical record at 60 Hz (fitted on every sample) and 1 kHz (on block means): a
+    slow wander (0.02·sin(2πt/120)) left in the residuals once made the binned noise sd √q too
+    large and cut the window short. Both now read the raw samples' sd, within 20 %, and agree
+    on ζ within their errors."""
+    out = {}
+    for fs in (60.0, 1000.0):
+        t = np.arange(int(300 * fs)) / fs
+        rng = np.random.default_rng(3)
+        tr = t - 2.0
+        wn, z = 2 * np.pi * 1.0, 0.002
+        y = np.where(tr >= 0, np.exp(-z * wn * tr) * np.cos(wn * np.sqrt(1 - z * z) * tr), 0.0)
+        y = y + 0.02 * np.sin(2 * np.pi * t / 120) + rng.normal(0, 0.01, t.size)
+        out[fs] = identify(t, y)
+    lo, hi = out[60.0], out[1000.0]
+    assert "binned" in hi.extra and "binned" not in lo.extra
+    assert hi.noise_sd == pytest.approx(lo.noise_sd, rel=0.2)
+    assert hi.window.end_s == pytest.approx(lo.window.end_s, rel=0.1)
+    d = abs(hi.value("zeta") - lo.value("zeta"))
+    assert d < 4 * np.hypot(hi.params["zeta"].stderr, lo.params["zeta"].stderr)
+
+
+def test_a_line_far_outside_any_overhead_line_is_questioned():
+    rec = synthetic.daq_record(fs_hz=1000, duration_s=10, f_hz=5.0, zeta=0.02, seed=1)
+    r = identify(rec.t * 1e-6, rec.y, diagnostics=False)  # seconds read as megaseconds…
+    assert any("check the time column's unit" in w for w in r.warnings)
+    assert not any("time column's unit" in w for w in identify(rec.t, rec.y, diagnostics=False).warnings)

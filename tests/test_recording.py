@@ -86,7 +86,7 @@ def test_a_few_nans_are_dropped_with_a_warning_many_are_refused(tmp_path):
     s = read_signal(write(tmp_path, table(rows)))
     assert s.t.size == 49 and any("dropped 1 row" in w and "line 12" in w for w in s.warnings)
     many = [(r[0], "nan" if i % 5 == 0 else r[1]) for i, r in enumerate(ROWS)]
-    with pytest.raises(InputError, match=r"10 of 50 rows have empty or NaN cells"):
+    with pytest.raises(InputError, match=r"10 of 50 rows have empty, NaN or infinite cells"):
         read_signal(write(tmp_path, table(many), "m.csv"))
 
 

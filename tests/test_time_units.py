@@ -150,3 +150,22 @@ def test_edge_values_of_the_options_are_accepted(run_cli):
     assert code == 0, err
     d = json.loads(out)
     assert d["mass_kg"] == 6.6 and d["window"]["start_s"] == 1.5 and d["time_unit"] == "s"
+
+
+def test_unitless_fractional_steps_of_one_or_more_are_refused(tmp_path):
+    # 0.5, 1.5, 2.5 …: milliseconds with half-sample stamps, not seconds (a 1 s step resolves no line)
+    from olident.recording import InputError, read_signal
+    p = tmp_path / "half.csv"
+    t = np.arange(2000) + 0.5
+    p.write_text("time,y\n" + "".join(f"{a},{np.sin(a / 50):.5f}\n" for a in t))
+    with pytest.raises(InputError, match="--time-unit"):
+        read_signal(p)
+    assert read_signal(p, time_unit="ms").t[1] - read_signal(p, time_unit="ms").t[0] == pytest.approx(1e-3)
+
+
+def test_a_trailing_delimiter_names_no_signal(tmp_path):
+    from olident.recording import read_signal
+    p = tmp_path / "trail.csv"
+    p.write_text("t_s,y_mm,\n" + "".join(f"{i / 100},{np.sin(i / 10):.5f},\n" for i in range(500)))
+    s = read_signal(p)
+    assert s.signal_column == "y_mm" and s.t.size == 500

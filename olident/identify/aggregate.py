@@ -22,7 +22,7 @@ def aggregate(results: list[FitResult], mass_kg: float | None = None, mass_sd_kg
         n = len(runs)
         if n == 0:
             out[name] = {"value": None, "stderr": None, "sd": None, "ci95": [None, None], "n": 0,
-                         "unit": results[0].params[name].unit}
+                         "unit": results[0].params[name].unit, "determined": False}
             continue
         v = np.array([r.params[name].value for r in runs])
         mean = float(v.mean())

@@ -22,7 +22,7 @@ class IdentificationError(ValueError):
 BIN_ABOVE = 20_000        # windows longer than this many samples are fitted on block means
 MIN_BLOCK = 4             # … when a block holds at least this many samples
 PER_CYCLE = 16            # block means per cycle when a record sampled far above its line is binned
-MAX_DEGREE = 3            # drift: the offset polynomial goes up to a cubic
+MAX_DEGREE = 5            # drift: the offset polynomial goes up to degree 5
 DRIFT_FAP = 1e-3          # … each degree kept only when significant at this level
 MIN_TIME_CONSTANTS = 0.3  # a window shorter than this many 1/α determines ωn but not ζ
 MAINS_HZ = (50.0, 60.0)
@@ -91,6 +91,12 @@ def identify(t: np.ndarray, y: np.ndarray, *, method: str = "nls", modes: int = 
         t_fit, y_fit = t[~clipped], y[~clipped]
     else:
         t_fit, y_fit = t, y
+    spikes = window.gross_spikes(y_fit)
+    n_glitch, first_glitch = int(spikes.sum()), None
+    if n_glitch:
+        i = int(np.flatnonzero(spikes)[0])
+        first_glitch = (float(t_fit[i]), float(y_fit[i]))
+        t_fit, y_fit = t_fit[~spikes], y_fit[~spikes]
     grid = spectral.uniform_grid(t_fit)
     dt = grid[0] if grid is not None else float(np.median(np.diff(t_fit)))
     span_steps = float(t_fit[-1] - t_fit[0]) / dt
@@ -146,6 +152,23 @@ def identify(t: np.ndarray, y: np.ndarray, *, method: str = "nls", modes: int = 
         raise _no_oscillation(t_fit, y_fit, unit, f"the best damped cosine ({f_fit:.3g} Hz) makes less "
                               "than one cycle in the window")
     _check_significance(b, fit, t_fit, y_fit, unit)
+    # glitches the first fit shows: isolated residuals far beyond the noise; out, and fit again
+    glitch = window.residual_spikes(win.y - _predict(win, fit))
+    if glitch.any():
+        t_bad = win.tau[glitch] + t0
+        if first_glitch is None:
+            first_glitch = (float(t_bad[0]), float(win.y[glitch][0]))
+        n_glitch += int(glitch.sum())
+        keep = ~np.isin(t_fit, t_bad)
+        t_fit, y_fit = t_fit[keep], y_fit[keep]
+        grid = spectral.uniform_grid(t_fit)
+        win = _window(t_fit, y_fit, t0, t_last, f_fit, dt)
+        fit = nls.fit_decay(win.b.tau, win.b.y, start=fit.theta, weights=win.b.w)
+        f_fit = float(fit.theta[3] / (2 * np.pi))
+    if n_glitch:
+        warnings.append(f"{n_glitch} isolated glitch sample(s) left out of the fit (first at t = "
+                        f"{first_glitch[0]:.6g} s, value {first_glitch[1]:.4g}{' ' + unit if unit else ''}: far "
+                        "from its neighbours and from the fit, a spike or a bit error)")
     err = too_short(f_fit)
     if err:
         raise err
@@ -163,8 +186,9 @@ def identify(t: np.ndarray, y: np.ndarray, *, method: str = "nls", modes: int = 
             f"the {f_fit:.3g} Hz oscillation grows over {t0:.3f}…{t_last:.3f} s (α = {alpha:.3g} ± "
             f"{np.sqrt(fit.cov[2, 2]):.2g} 1/s): not a free decay (is the line still being excited?)")
     # End of the window: where the envelope meets the noise floor (kept ≥ 3 cycles).
-    if end_s is None and amp0 > fit.sigma and alpha > 0:
-        t_end = t0 + max(np.log(amp0 / fit.sigma) / alpha, MIN_CYCLES * period)
+    floor = min(fit.sigma, _raw_sigma(win, fit)) if win.b.q > 1 else fit.sigma
+    if end_s is None and amp0 > floor and alpha > 0:
+        t_end = t0 + max(np.log(amp0 / floor) / alpha, MIN_CYCLES * period)
         if t_end < t_last - period:
             t_last = float(t_end)
             win = _window(t_fit, y_fit, t0, t_last, f_fit, dt)
@@ -205,14 +229,22 @@ def identify(t: np.ndarray, y: np.ndarray, *, method: str = "nls", modes: int = 
     b = win.b
     drift_curve = fit.offset_curve(b.tau)
     yb = b.y - drift_curve              # the binned window with the drift taken out
-    sigma = fit.sigma                   # per raw sample
-    sigma_b = sigma / np.sqrt(b.q)      # per block mean
+    # The noise: on a binned window two white-noise readings exist, the raw samples' residual sd
+    # and the block means' (per raw sample). Slow, coloured residue (wander) inflates the second,
+    # noise above the blocks' band the first; neither reaches the decay's own frequency, so the
+    # smaller one is used for the covariance and the bound, and the coloured-noise check on that
+    # same residual widens the errors where the density at f0 is higher still.
+    r_full = win.y - _predict(win, fit)
+    sigma_raw = _raw_sigma(win, fit, r_full)
+    use_raw = b.q > 1 and sigma_raw < fit.sigma
+    sigma = sigma_raw if use_raw else fit.sigma   # per raw sample
+    sigma_b = sigma / np.sqrt(b.q)                # per block mean
 
     # The chosen estimator
     try:
         if method == "nls":
-            est = methods.Estimate(float(fit.theta[2]), float(fit.theta[3]), fit.cov[2:4, 2:4],
-                                   fit.theta, sigma_b)
+            est = methods.Estimate(float(fit.theta[2]), float(fit.theta[3]),
+                                   fit.cov[2:4, 2:4] * (sigma / fit.sigma) ** 2, fit.theta, sigma_b)
         elif method == "logdec":
             est = methods.estimate_logdec(b.tau, yb, fdom, sigma_b)
         elif method == "hilbert":
@@ -224,8 +256,11 @@ def identify(t: np.ndarray, y: np.ndarray, *, method: str = "nls", modes: int = 
     except methods.NoOscillation as exc:
         raise IdentificationError(f"method {method}: {exc} ({t0:.3f}…{t_last:.3f} s)") from None
 
-    resid_b = (yb - decay.model(b.tau, fit.theta)) * (np.sqrt(b.w) if b.w is not None else 1.0)
-    inflate = _coloured_noise_factor(b.tau, resid_b, fdom, warnings, exclude=[h["f_hz"] for h in hum_lines])
+    if use_raw:
+        inflate = _coloured_noise_factor(win.tau, r_full, fdom, warnings, exclude=[h["f_hz"] for h in hum_lines])
+    else:
+        resid_b = (yb - decay.model(b.tau, fit.theta)) * (np.sqrt(b.w) if b.w is not None else 1.0)
+        inflate = _coloured_noise_factor(b.tau, resid_b, fdom, warnings, exclude=[h["f_hz"] for h in hum_lines])
     q = decay.modal_quantities(est.alpha, est.omega_d, est.cov * inflate ** 2)
     params = {name: Param(v, sd, UNITS[name]) for name, (v, sd) in q.items()}
     wn, sd_wn = q["omega_n"]
@@ -244,11 +279,13 @@ def identify(t: np.ndarray, y: np.ndarray, *, method: str = "nls", modes: int = 
     if not determined:
         undetermined = {"alpha_estimate": al, "alpha_stderr": sd_al, "time_constants_in_window": al * T_w,
                         "zeta_upper_95": up / wn, "zeta_crlb": bound["zeta"], "alpha_crlb": bound["alpha"]}
+        why = (f"α = {al:.3g} ± {sd_al:.2g} 1/s is not above 0" if al <= 0 else
+               f"the window holds {al * T_w:.2g} time constants, fewer than {MIN_TIME_CONSTANTS:g} even at α + 2 sd: "
+               "so small a fall of the envelope is as much drift, sensor gain or nonlinearity as damping")
         warnings.append(
-            f"the decay is far longer than the window ({al * T_w:.2g} time constants in {T_w:.3g} s, fewer "
-            f"than {MIN_TIME_CONSTANTS:g} even at α + 2 sd, or α = {al:.3g} ± {sd_al:.2g} 1/s not above 0): ωn is "
-            f"determined, ζ and c are not; ζ < {up / wn:.3g} at 95 % (the bound on ζ is "
-            f"{bound['zeta']:.2g}); record a longer decay for the damping")
+            f"the decay is far longer than the window ({T_w:.3g} s; {why}): ωn is determined, ζ and c are "
+            f"not; ζ < {up / wn:.3g} at 95 % (the bound on ζ is {bound['zeta']:.2g}); record a longer decay "
+            "for the damping")
         for name in ("zeta", "alpha"):
             params[name] = Param(float("nan"), float("nan"), UNITS[name], determined=False)
     if mass_kg is not None:
@@ -269,6 +306,9 @@ def identify(t: np.ndarray, y: np.ndarray, *, method: str = "nls", modes: int = 
         bound["c"] = 2 * mass_kg * bound["alpha"]
     amp_start = decay.amplitude(theta_raw)
     snr_db = float(10 * np.log10(amp_start ** 2 / (2 * sigma ** 2)))
+    if not 0.01 <= fdom <= 1000.0:
+        warnings.append(f"the line is at {fdom:.4g} Hz, far outside the 0.01–1000 Hz of overhead lines and "
+                        "their rigs: check the time column's unit (the header's, or --time-unit)")
     nyq = 0.5 / dt
     if fdom > ALIAS_FRACTION * nyq:
         warnings.append(
@@ -299,18 +339,26 @@ def identify(t: np.ndarray, y: np.ndarray, *, method: str = "nls", modes: int = 
     offset_model = {"kind": "polynomial", "degree": degree, "basis": "Legendre in 2τ/T − 1",
                     "span_s": fit.span, "constant": float(est.theta[-1]),
                     "coefficients": [float(c) for c in fit.poly],
-                    "test": f"each degree kept when its F-test false-alarm probability < {DRIFT_FAP:g}"
+                    "test": f"F-tests of each degree against the one chosen before it, false-alarm "
+                            f"probability < {DRIFT_FAP:g} in all"
                             if drift else "off (drift=False)"}
     return FitResult(
         method=method, params=params, crlb=bound,
         window=Window(t0, float(t_last), onset.release_s if automatic else t0,
                       onset.transient_s if automatic else 0.0, automatic),
-        snr_db=snr_db, noise_sd=sigma, unit=unit, n_samples=int(win.tau.size), warnings=tuple(warnings),
+        snr_db=snr_db, noise_sd=sigma_raw, unit=unit, n_samples=int(win.tau.size), warnings=tuple(warnings),
         amplitude_dependence=amp_dep, start_sweep=sweep,
         second_mode=None if second is None else {k: v for k, v in second.items() if k != "quantities"},
         stiffness=stiffness, extra=result_extra, offset_model=offset_model, hum=hum_lines,
         undetermined=undetermined,
         t=t_fit, y=y_fit, fitted=fitted, theta=np.array(theta_raw))
+
+
+def _raw_sigma(win: _Window, fit: nls.NLSFit, r: np.ndarray | None = None) -> float:
+    """Residual sd of the raw samples in the window (dof-corrected), O(N)."""
+    r = win.y - _predict(win, fit) if r is None else r
+    p = fit.theta.size + fit.poly.size
+    return float(np.sqrt(float(r @ r) / max(r.size - p, 1)))
 
 
 def _predict(win: _Window, fit: nls.NLSFit) -> np.ndarray:
@@ -321,12 +369,14 @@ def _predict(win: _Window, fit: nls.NLSFit) -> np.ndarray:
 # -- drift and hum ------------------------------------------------------------------------
 
 def _drift_degree(b: binning.Binned, fit: nls.NLSFit, warnings: list[str]) -> int:
-    """Degree of the offset polynomial: add P1, P2, P3 while each is significant (F-test).
+    """Degree of the offset polynomial (0…MAX_DEGREE), chosen by F-tests.
 
     With the poles fixed at the constant-offset fit the model is linear in the amplitudes, the
-    offset and the drift coefficients, so each degree costs one least-squares solve. A degree is
-    kept when the drop in the residual sum of squares it brings has an F(1, n − p) false-alarm
-    probability below DRIFT_FAP; the first degree that is not stops the search.
+    offset and the drift coefficients, so each degree costs one least-squares solve. Each degree
+    d is tested against the degree chosen so far: it is taken when the drop in the residual sum
+    of squares it brings has an F(d − chosen, n − p) false-alarm probability below DRIFT_FAP.
+    A degree that adds nothing does not stop the search, so a wander (no linear part, a strong
+    quadratic or quartic one) is still found.
     """
     from scipy.special import fdtrc  # F survival function (scipy.stats is slow to import)
 
@@ -341,14 +391,13 @@ def _drift_degree(b: binning.Binned, fit: nls.NLSFit, warnings: list[str]) -> in
             break
         _, _, rss_d = decay.linear_amplitudes(b.tau, b.y, poles, d, span, b.w, full=True)
         if rss_d <= 0 or rss <= rss_d:
-            break
-        F = (rss - rss_d) / (rss_d / (n - p))
-        if fdtrc(1, n - p, F) >= DRIFT_FAP:
-            break
-        degree, rss = d, rss_d
+            continue
+        F = (rss - rss_d) / (d - degree) / (rss_d / (n - p))
+        if fdtrc(d - degree, n - p, F) < DRIFT_FAP / MAX_DEGREE:  # 1e-3 over the whole search
+            degree, rss = d, rss_d
     if degree:
         warnings.append(f"the offset drifts over the window: fitted as a degree-{degree} polynomial "
-                        f"(each term significant, F-test p < {DRIFT_FAP:g}); see offset_model")
+                        f"(F-tests, false-alarm probability < {DRIFT_FAP:g}); see offset_model")
     return degree
 
 

@@ -208,6 +208,42 @@ def find_onset(t: np.ndarray, y: np.ndarray) -> Onset:
     return Onset(release, start, float(f0), transient)
 
 
+def isolated(far: np.ndarray, longest: int = 2) -> np.ndarray:
+    """The samples of ``far`` that come in runs of at most ``longest`` (a glitch, not a burst)."""
+    mask = np.zeros(far.size, bool)
+    idx = np.flatnonzero(far)
+    if idx.size == 0:
+        return mask
+    starts = np.r_[0, np.flatnonzero(np.diff(idx) > 1) + 1]
+    ends = np.r_[starts[1:], idx.size]
+    for a, b in zip(starts, ends):
+        if b - a <= longest:
+            mask[idx[a:b]] = True
+    return mask
+
+
+def gross_spikes(y: np.ndarray, factor: float = 10.0) -> np.ndarray:
+    """Isolated samples ``factor``× farther from the median than the record's 99.5th percentile.
+
+    Only gross glitches (a bit error, 1e300 from a broken driver), before anything is fitted: a
+    decay's own extremes sit at the top of that percentile, never ten times beyond it. Finer
+    glitches are found in the residuals of the first fit (``residual_spikes``).
+    """
+    dev = np.abs(y - np.median(y))
+    scale = float(np.percentile(dev, 99.5))
+    if not scale > 0:
+        return np.zeros(y.size, bool)
+    return isolated(dev > factor * scale)
+
+
+def residual_spikes(r: np.ndarray, k: float = 12.0) -> np.ndarray:
+    """Isolated residuals beyond k robust sd (1.4826·MAD): white noise never gets there."""
+    sd = 1.4826 * float(np.median(np.abs(r - np.median(r))))
+    if not sd > 0:
+        return np.zeros(r.size, bool)
+    return isolated(np.abs(r) > k * sd)
+
+
 def clipped_mask(y: np.ndarray) -> np.ndarray:
     """Samples sitting on the record's own rails (saturated sensor or ADC).
 
