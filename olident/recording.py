@@ -12,6 +12,7 @@ say which line and column are at fault.
 """
 from __future__ import annotations
 
+import csv
 import json
 import logging
 import os
@@ -212,7 +213,10 @@ def _read_recording(folder: Path, label: str, time, signal, time_unit=None) -> S
 # -- Delimited text ------------------------------------------------------------------------
 
 def _split(line: str, delim: str) -> list[str]:
-    return [x.strip() for x in line.split(delim)]
+    """Fields of one line, quotes respected (a header cell "time, ms" is one field)."""
+    if '"' not in line:
+        return [x.strip() for x in line.split(delim)]
+    return [x.strip() for x in next(csv.reader([line], delimiter=delim, skipinitialspace=True), [""])]
 
 
 def _is_number(x: str) -> bool:
@@ -226,7 +230,7 @@ def _is_number(x: str) -> bool:
 def _sniff(lines: list[str], skip_rows: int | None) -> tuple[str, int, bool]:
     """Delimiter, lines to skip, and whether a header row follows them."""
     def delim_of(line):
-        counts = {d: line.count(d) for d in DELIMITERS}
+        counts = {d: len(_split(line, d)) - 1 for d in DELIMITERS}
         d = max(counts, key=counts.get)
         return d if counts[d] else None
 

@@ -169,3 +169,11 @@ def test_a_trailing_delimiter_names_no_signal(tmp_path):
     p.write_text("t_s,y_mm,\n" + "".join(f"{i / 100},{np.sin(i / 10):.5f},\n" for i in range(500)))
     s = read_signal(p)
     assert s.signal_column == "y_mm" and s.t.size == 500
+
+
+def test_a_quoted_header_with_the_delimiter_inside_is_one_column(tmp_path):
+    # "time, s" holds a comma inside quotes: a header cell, not a preamble line (no sample lost)
+    p = tmp_path / "q.csv"
+    p.write_text('"time, s",y\n' + "".join(f"{i / 100},{np.sin(i / 10):.5f}\n" for i in range(400)))
+    s = read_signal(p)
+    assert s.time_column == "time, s" and s.t.size == 400 and s.t[0] == 0.0
