@@ -25,7 +25,7 @@ FIT_EXAMPLES = """\
 examples:
   olident fit data/free-vibration/*.csv --mass 6.6
   olident fit data/free-vibration/run1.csv --mass 6.6 --mass-sd 0.05 --sag 0.09 --plot fit.png
-  olident fit ../shared/real-data/seismometer/Q2_20.txt --json
+  olident fit data/seismometer/Q2_20.txt --json
   olident fit log.csv --time 0 --signal 3 --start 2.1 --end 9 --method logdec
 """
 

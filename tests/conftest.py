@@ -1,7 +1,6 @@
-"""Shared fixtures: the CLI runner, paths to bundled and shared data."""
+"""Shared fixtures: the CLI runner, paths to the bundled data."""
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import pytest
@@ -10,7 +9,6 @@ from olident.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
 SAMPLES = sorted((ROOT / "data" / "free-vibration").glob("run*.csv"))
-SHARED = ROOT.parent / "shared"
 
 
 @pytest.fixture
@@ -28,9 +26,7 @@ def run_cli(capsys):
 
 @pytest.fixture
 def seismometer_dir():
-    d = SHARED / "real-data" / "seismometer"
-    if not d.is_dir():
-        if os.environ.get("CI"):
-            pytest.fail(f"{d} is missing: CI lays shared/ beside the clone")
-        pytest.skip("shared/real-data is not beside this checkout")
+    """Real seismometer decays bundled in data/seismometer (MIT, see SOURCE.md there)."""
+    d = ROOT / "data" / "seismometer"
+    assert d.is_dir(), f"{d} is missing from the checkout"
     return d
