@@ -20,7 +20,7 @@ class IdentificationError(ValueError):
 
 
 BIN_ABOVE = 20_000        # windows longer than this many samples are fitted on block means
-MIN_BLOCK = 4             # … when a block holds at least this many samples
+MIN_BLOCK = 2             # … when a block holds at least this many samples
 PER_CYCLE = 16            # block means per cycle when a record sampled far above its line is binned
 MAX_DEGREE = 5            # drift: the offset polynomial goes up to degree 5
 DRIFT_FAP = 1e-3          # … each degree kept only when significant at this level
