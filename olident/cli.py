@@ -27,6 +27,8 @@ examples:
   olident fit data/free-vibration/run1.csv --mass 6.6 --mass-sd 0.05 --sag 0.09 --plot fit.png
   olident fit data/seismometer/Q2_20.txt --json
   olident fit log.csv --time 0 --signal 3 --start 2.1 --end 9 --method logdec
+  olident fit daq.csv --time-unit ms --signal accel_g      # kHz DAQ record, stamps in ms
+  olident fit drift.csv --offset constant --no-hum         # switch the drift and hum handling off
 """
 
 SYMBOLS = {"omega_n": "ωn", "omega_d": "ωd", "f_n": "fn", "zeta": "ζ", "alpha": "α", "k": "k", "c": "c",
