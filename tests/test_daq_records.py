@@ -378,3 +378,23 @@ def test_a_line_far_outside_any_overhead_line_is_questioned():
     r = identify(rec.t * 1e-6, rec.y, diagnostics=False)  # seconds read as megaseconds…
     assert any("check the time column's unit" in w for w in r.warnings)
     assert not any("time column's unit" in w for w in identify(rec.t, rec.y, diagnostics=False).warnings)
+
+
+def test_a_higher_mode_near_a_mains_multiple_is_neither_hum_nor_glitches():
+    """A cantilever-like accelerometer record: the second mode (6.27·f1 = 50.2 Hz, 39× the
+    acceleration gain) decays fast. It is the structure's, not the mains': it must not be
+    removed as hum (hum is steady between the window's halves), its crests must not be taken for
+    glitches (they are not sharp), and the fundamental stays the line that is fitted."""
+    fs = 2048
+    t = np.arange(20 * fs) / fs
+    tr = t - 1.0
+
+    def mode(f, a, z=0.01):
+        w = 2 * np.pi * f
+        return np.where(tr >= 0, a * np.exp(-z * w * tr) * np.cos(w * np.sqrt(1 - z * z) * tr), 0.0)
+
+    y = mode(8.0, 1.0) + mode(6.27 * 8.0, 3.9) + np.random.default_rng(0).normal(0, 0.02, t.size)
+    r = identify(t, y)
+    assert abs(r.params["f_n"].value - 8.0) < 0.01
+    assert r.hum == [] and not any("glitch" in w for w in r.warnings)
+    assert r.second_mode is not None and abs(r.second_mode["f_hz"] - 50.16) < 0.3

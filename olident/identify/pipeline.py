@@ -455,6 +455,11 @@ def _remove_hum(win: _Window, fit: nls.NLSFit, on_grid: bool, f0: float, warning
         return []
     for h in found:
         h["f_hz"] = _refine_line(tau, r, h["f_hz"])
+    # hum is steady: a line whose amplitude changes by 2× between the window's halves is a mode
+    # of the structure that happens to sit near a mains multiple (a cantilever's second mode)
+    found = [h for h in found if 0.5 < _half_ratio(tau, r, h["f_hz"]) < 2.0]
+    if not found:
+        return []
     cols = []
     for h in found:
         w = 2 * np.pi * h["f_hz"]
@@ -509,6 +514,15 @@ def _hum_on_line(tq: np.ndarray, yq: np.ndarray, f0: float, T_window: float, war
             fh = _refine_line(tq, r, spectral.refine_peak(f, p, i))
             out.append({"f_hz": fh, "harmonic": k, "mains_hz": base, "false_alarm": prob, "with_decay": True})
     return out
+
+
+def _half_ratio(tau: np.ndarray, r: np.ndarray, f: float) -> float:
+    """|amplitude at f over the window's second half| / |over its first half|."""
+    first = tau < 0.5 * (tau[0] + tau[-1])
+    ph = np.exp(-2j * np.pi * f * tau)
+    c1 = abs(complex(np.sum(r[first] * ph[first]))) / max(int(first.sum()), 1)
+    c2 = abs(complex(np.sum(r[~first] * ph[~first]))) / max(int((~first).sum()), 1)
+    return c2 / c1 if c1 > 0 else float("inf")
 
 
 def _refine_line(tau: np.ndarray, r: np.ndarray, f: float, iterations: int = 3) -> float:

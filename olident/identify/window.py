@@ -59,23 +59,30 @@ def dominant_line(t: np.ndarray, y: np.ndarray, despike_first: bool = True
         return tu, yu, dt, float("nan")
     if len(cands) == 1:
         return tu, yu, dt, cands[0]
-    # A free decay is a transient; mains hum and other steady lines are not. Of the strongest
-    # periodogram peaks keep the one with the most transient energy: the maximum-sum segment of
-    # its band power above 4× the band's median (a steady sinusoid never exceeds twice its median)
-    scores = [transient_energy(x, dt, f) for f in cands]
-    return tu, yu, dt, cands[int(np.argmax(scores))]
+    # A free decay is a transient; mains hum and other steady lines are not. The strongest
+    # periodogram peak is the line unless it is steady: then the strongest transient one is
+    # (transient: a fifth or more of its band energy lies in one stretch above 4× the band's
+    # median power, which a steady sinusoid never exceeds). The peak, not the transient energy,
+    # ranks them: a higher mode with a larger but broader, faster-dying line stays second.
+    for f in cands:
+        if transient_fraction(x, dt, f) >= 0.2:
+            return tu, yu, dt, f
+    return tu, yu, dt, cands[0]
 
 
-def transient_energy(x: np.ndarray, dt: float, f: float) -> float:
-    """Largest excess of band power over 4× its median, summed over one stretch (see above)."""
+def transient_fraction(x: np.ndarray, dt: float, f: float) -> float:
+    """Share of the band energy around ``f`` in its largest stretch above 4× the median power."""
     nyq = 0.5 / dt
     lo, hi = f / 1.25, min(f * 1.25, 0.95 * nyq)
     if not lo < hi:
         return 0.0
     sos = sps.butter(2, [lo, hi], btype="bandpass", fs=1.0 / dt, output="sos")
     e = sps.sosfiltfilt(sos, x, padtype="even") ** 2
+    total = float(e.sum())
+    if not total > 0:
+        return 0.0
     c = np.cumsum(e - 4.0 * np.median(e))
-    return float(np.max(c - np.minimum.accumulate(np.minimum(c, 0.0))))
+    return float(np.max(c - np.minimum.accumulate(np.minimum(c, 0.0)))) / total
 
 
 def despike(y: np.ndarray, width: int = 5, k: float = 8.0) -> np.ndarray:
@@ -237,11 +244,18 @@ def gross_spikes(y: np.ndarray, factor: float = 10.0) -> np.ndarray:
 
 
 def residual_spikes(r: np.ndarray, k: float = 12.0) -> np.ndarray:
-    """Isolated residuals beyond k robust sd (1.4826·MAD): white noise never gets there."""
-    sd = 1.4826 * float(np.median(np.abs(r - np.median(r))))
-    if not sd > 0:
+    """Isolated residuals beyond k robust sd (1.4826·MAD) that are also sharp: beyond k robust
+    sd of the second difference r_i − (r_(i−1) + r_(i+1))/2. White noise never gets there; the
+    crest of a smooth leftover oscillation (a second mode) is never sharp."""
+    if r.size < 5:
         return np.zeros(r.size, bool)
-    return isolated(np.abs(r) > k * sd)
+    sd = 1.4826 * float(np.median(np.abs(r - np.median(r))))
+    d2 = np.zeros(r.size)
+    d2[1:-1] = r[1:-1] - 0.5 * (r[:-2] + r[2:])
+    sd2 = 1.4826 * float(np.median(np.abs(d2[1:-1] - np.median(d2[1:-1]))))
+    if not (sd > 0 and sd2 > 0):
+        return np.zeros(r.size, bool)
+    return isolated((np.abs(r) > k * sd) & (np.abs(d2) > k * sd2))
 
 
 def clipped_mask(y: np.ndarray) -> np.ndarray:
