@@ -21,8 +21,8 @@ With ``--daq`` it runs instead one cell per DAQ condition of olident.synthetic.D
 (rates 100 Hz–10 kHz, ζ 5e-4–0.3, lines 0.5–50 Hz, no lead to 60 s, step/ramp/tap releases,
 hum, drift, 16/24-bit; ``--long`` adds the 10⁶-sample cells), nls with hum and drift handling on
 as the CLI runs, the bound evaluated with the true noise sd on each run's own window (and its
-drift terms), same columns. ``python benchmarks/fit_accuracy.py --daq --runs 100`` takes about
-10 minutes on 2 cores.
+drift terms), same columns. ``python benchmarks/fit_accuracy.py --daq --long --runs 100`` takes
+about 4 minutes on 2 cores (measured 2026-12-14: 227 s).
 """
 from __future__ import annotations
 
