@@ -398,3 +398,9 @@ def test_a_higher_mode_near_a_mains_multiple_is_neither_hum_nor_glitches():
     assert abs(r.params["f_n"].value - 8.0) < 0.01
     assert r.hum == [] and not any("glitch" in w for w in r.warnings)
     assert r.second_mode is not None and abs(r.second_mode["f_hz"] - 50.16) < 0.3
+
+
+def test_an_end_inside_the_first_cycles_says_too_few_cycles():
+    rec = synthetic.daq_record(fs_hz=500, duration_s=10, f_hz=0.5, zeta=0.02, lead_s=0.5, seed=1)
+    with pytest.raises(IdentificationError, match="cycles"):
+        identify(rec.t, rec.y, end_s=1.7)

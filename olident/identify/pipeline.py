@@ -137,6 +137,8 @@ def identify(t: np.ndarray, y: np.ndarray, *, method: str = "nls", modes: int = 
                 f"least {MIN_WINDOW_CYCLES:g} are needed (set an earlier start or a later end)")
         return None
 
+    if end_s is not None and too_short(onset.f_hz):  # a window the user cut too short: say so first
+        raise too_short(onset.f_hz)
     win = _window(t_fit, y_fit, t0, t_last, onset.f_hz, dt)
     b = win.b
     try:
