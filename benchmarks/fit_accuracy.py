@@ -153,15 +153,19 @@ def main_daq(args):
           "| fail | ms/fit |")
     print("|---|---|---|---|---|---|---|---|---|---|---|")
     for name, runs, rows, fails, ms, truth in results:
-        if len(rows) < 3:
-            print(f"| {name} | — | — | — | — | — | — | — | — | {fails / runs:.0%} | — |")
-            continue
-        a = stats(rows[:, 0], rows[:, 2], rows[:, 4], truth.omega_n)
-        b = stats(rows[:, 1], rows[:, 3], rows[:, 5], truth.zeta)
-        print(f"| {name} | {a['bias/sd']:+.2f} | {a['sd/CRLB']:.2f} | {a['worst']:.1f} | {a['cover']:.0%} | "
-              f"{b['bias/sd']:+.2f} | {b['sd/CRLB']:.2f} | {b['worst']:.1f} | {b['cover']:.0%} | "
-              f"{fails / runs:.1%} | {1e3 * ms:.1f} |")
+        print(f"| {name} | {table_cells(rows, fails, runs, ms, truth.omega_n, truth.zeta)}")
     print(f"\ntotal {time.perf_counter() - t_start:.0f} s", file=sys.stderr)
+
+
+def table_cells(rows, fails, runs, ms, omega_n, zeta) -> str:
+    """The statistics columns of one cell's table row (after its label columns)."""
+    if len(rows) < 3:
+        return f"— | — | — | — | — | — | — | — | {fails / runs:.0%} | — |"
+    a = stats(rows[:, 0], rows[:, 2], rows[:, 4], omega_n)
+    b = stats(rows[:, 1], rows[:, 3], rows[:, 5], zeta)
+    return (f"{a['bias/sd']:+.2f} | {a['sd/CRLB']:.2f} | {a['worst']:.1f} | {a['cover']:.0%} | "
+            f"{b['bias/sd']:+.2f} | {b['sd/CRLB']:.2f} | {b['worst']:.1f} | {b['cover']:.0%} | "
+            f"{fails / runs:.1%} | {1e3 * ms:.1f} |")
 
 
 def stats(est, se, bound, truth):
@@ -227,14 +231,7 @@ def main(argv=None):
           "| ζ worst | ζ cover | fail | ms/fit |")
     print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for method, fs, snr, runs, rows, fails, ms in results:
-        if len(rows) < 3:
-            print(f"| {method} | {fs:.0f} | {snr:.0f} | — | — | — | — | — | — | — | — | {fails / runs:.0%} | — |")
-            continue
-        a = stats(rows[:, 0], rows[:, 2], rows[:, 4], TRUTH.omega_n)
-        b = stats(rows[:, 1], rows[:, 3], rows[:, 5], TRUTH.zeta)
-        print(f"| {method} | {fs:.0f} | {snr:.0f} | {a['bias/sd']:+.2f} | {a['sd/CRLB']:.2f} | {a['worst']:.1f} | "
-              f"{a['cover']:.0%} | {b['bias/sd']:+.2f} | {b['sd/CRLB']:.2f} | {b['worst']:.1f} | {b['cover']:.0%} | "
-              f"{fails / runs:.1%} | {1e3 * ms:.1f} |")
+        print(f"| {method} | {fs:.0f} | {snr:.0f} | {table_cells(rows, fails, runs, ms, TRUTH.omega_n, TRUTH.zeta)}")
     times, n = timing()
     base = times["curve_fit baseline"]
     print(f"\n# time per fit of {n} samples (median of 30, this machine, same run)\n")

@@ -64,7 +64,7 @@ def identify(t: np.ndarray, y: np.ndarray, *, method: str = "nls", modes: int = 
     sag_m : static mid-span sag of the test weight; gives the static stiffness m·g/sag.
     diagnostics : run the amplitude-dependence, start-sweep and residual-mode checks.
     hum : look for mains hum (50/60 Hz and harmonics) in the residuals and remove it.
-    drift : let a significance test choose a polynomial offset (up to cubic) for slow drift.
+    drift : let significance tests choose a polynomial offset (degree 0–5) for slow drift.
 
     Cost: O(N log N) time and O(N) memory in the record length N. Records sampled far above
     their line are fitted on block means (exactly the same damped cosine, white noise of
@@ -165,7 +165,7 @@ def identify(t: np.ndarray, y: np.ndarray, *, method: str = "nls", modes: int = 
         t_fit, y_fit = t_fit[keep], y_fit[keep]
         grid = spectral.uniform_grid(t_fit)
         win = _window(t_fit, y_fit, t0, t_last, f_fit, dt)
-        fit = nls.fit_decay(win.b.tau, win.b.y, start=fit.theta, weights=win.b.w)
+        fit = _refit(win, fit)
         f_fit = float(fit.theta[3] / (2 * np.pi))
     if n_glitch:
         warnings.append(f"{n_glitch} isolated glitch sample(s) left out of the fit (first at t = "
@@ -176,11 +176,11 @@ def identify(t: np.ndarray, y: np.ndarray, *, method: str = "nls", modes: int = 
         raise err
     if abs(f_fit - onset.f_hz) > 0.25 * onset.f_hz:  # binned for another line: bin again for this one
         win = _window(t_fit, y_fit, t0, t_last, f_fit, dt)
-        fit = nls.fit_decay(win.b.tau, win.b.y, start=fit.theta, weights=win.b.w)
+        fit = _refit(win, fit)
         f_fit = float(fit.theta[3] / (2 * np.pi))
     degree = _drift_degree(win.b, fit, warnings) if drift else 0
     if degree:
-        fit = nls.fit_decay(win.b.tau, win.b.y, start=fit.theta, degree=degree, weights=win.b.w)
+        fit = _refit(win, fit, degree)
     period = 1.0 / f_fit
     amp0, alpha = decay.amplitude(decay.ungain(fit.theta, win.b.width, win.b.q)), float(fit.theta[2])
     if alpha < 0 and fit.cov[2, 2] > 0 and alpha < -3 * np.sqrt(fit.cov[2, 2]):
@@ -194,7 +194,7 @@ def identify(t: np.ndarray, y: np.ndarray, *, method: str = "nls", modes: int = 
         if t_end < t_last - period:
             t_last = float(t_end)
             win = _window(t_fit, y_fit, t0, t_last, f_fit, dt)
-            fit = nls.fit_decay(win.b.tau, win.b.y, start=fit.theta, degree=degree, weights=win.b.w)
+            fit = _refit(win, fit, degree)
 
     # Mains hum: lines at 50/60 Hz multiples in the full-rate residuals, removed and refitted;
     # a mains line on the decay's own frequency, seen in the record's quiet parts, fitted with it.
@@ -213,8 +213,7 @@ def identify(t: np.ndarray, y: np.ndarray, *, method: str = "nls", modes: int = 
         if hum_lines or on_line:
             win.b = binning.bin_means(win.tau, win.y, win.b.width)
             lines = tuple(h["f_hz"] for h in on_line)
-            fit = nls.fit_decay(win.b.tau, win.b.y, start=fit.theta, degree=degree, weights=win.b.w,
-                                poly0=None if lines else fit.poly, lines=lines)
+            fit = _refit(win, fit, degree, poly0=None if lines else fit.poly, lines=lines)
             for h, a in zip(on_line, fit.line_amplitudes()):
                 h.update(amplitude=a, unit=unit)
             if on_line:
@@ -326,8 +325,7 @@ def identify(t: np.ndarray, y: np.ndarray, *, method: str = "nls", modes: int = 
     if diagnostics:
         amp_dep = amplitude_dependence(b.tau, yb, fit, t0, unit, warnings, weights=b.w, q=b.q)
         sweep = start_sweep(b.tau, yb, fit, t0, warnings, weights=b.w)
-        if modes == 1:
-            r_full = win.y - _predict(win, fit)
+        if modes == 1:  # r_full: the residuals of this same fit, from above
             second = _residual_mode(win.tau, r_full, fit, unit, warnings, grid is not None,
                                     [h["f_hz"] for h in hum_lines])
     if sag_m is not None:
@@ -354,6 +352,11 @@ def identify(t: np.ndarray, y: np.ndarray, *, method: str = "nls", modes: int = 
         stiffness=stiffness, extra=result_extra, offset_model=offset_model, hum=hum_lines,
         undetermined=undetermined,
         t=t_fit, y=y_fit, fitted=fitted, theta=np.array(theta_raw))
+
+
+def _refit(win: _Window, fit: nls.NLSFit, degree: int = 0, **kw) -> nls.NLSFit:
+    """The damped-cosine fit of the window's blocks again, started from ``fit``."""
+    return nls.fit_decay(win.b.tau, win.b.y, start=fit.theta, degree=degree, weights=win.b.w, **kw)
 
 
 def _raw_sigma(win: _Window, fit: nls.NLSFit, r: np.ndarray | None = None) -> float:
@@ -422,7 +425,6 @@ def _remove_hum(win: _Window, fit: nls.NLSFit, on_grid: bool, f0: float, warning
     if f.size < 16:
         return []
     fmax = 0.98 * float(f[-1])  # the ordinates at Nyquist are not exponential (one real term)
-    df = float(f[1] - f[0])
     found = []
     for base in MAINS_HZ:
         bands = []
@@ -444,7 +446,7 @@ def _remove_hum(win: _Window, fit: nls.NLSFit, on_grid: bool, f0: float, warning
             if near.size < 8:
                 a, z = max(0, lo - 16), min(p.size, hi + 16)
                 near = np.r_[p[a:lo], p[hi:z]]
-            if near.size < 8 or df <= 0:
+            if near.size < 8:
                 continue
             level = float(np.median(near) / np.log(2.0))
             prob = spectral.false_alarm(p[i] / level, max(m, 1))
@@ -498,8 +500,6 @@ def _hum_on_line(tq: np.ndarray, yq: np.ndarray, f0: float, T_window: float, war
                         "quiet stretch to tell hum from decay: if hum is present ζ may be low")
         return out
     r = yq - np.median(yq)
-    if tq.size != np.unique(tq).size:
-        return out
     f, p = spectral.periodogram(tq, r)
     if f.size < 16:
         return out

@@ -204,7 +204,7 @@ def false_alarm(z: float, m: int) -> float:
 
 
 def residual_peak(t: np.ndarray, r: np.ndarray, exclude_hz: list[tuple[float, float]],
-                  fap: float = 1e-3, grid=True, spectrum=None) -> dict | None:
+                  fap: float = 1e-3, grid=True) -> dict | None:
     """Most significant line in the periodogram of residuals ``r`` (see :func:`periodogram`).
 
     Ordinates of white noise are exponential; with M independent frequencies the false-alarm
@@ -212,7 +212,7 @@ def residual_peak(t: np.ndarray, r: np.ndarray, exclude_hz: list[tuple[float, fl
     (robust to the line itself). Returns the peak (frequency in Hz, amplitude in the signal's
     unit, false-alarm probability) when that probability is below ``fap``.
     """
-    f, p = periodogram(t, r, grid=grid) if spectrum is None else spectrum
+    f, p = periodogram(t, r, grid=grid)
     keep = np.ones(f.size, bool)
     for lo, hi in exclude_hz:
         keep &= ~((f >= lo) & (f <= hi))
