@@ -284,6 +284,8 @@ def test_hum_on_the_decays_own_line_is_fitted_with_it():
         r = identify(rec.t, rec.y)
         on_line = [h for h in r.hum if h.get("with_decay")]
         assert len(on_line) == 1 and abs(on_line[0]["f_hz"] - 50.0) < 0.02
+        # the drift coefficients are the drift's alone, not the hum line's cos/sin
+        assert len(r.offset_model["coefficients"]) == r.offset_model["degree"]
         # the generator's hum: rms = noise sd, so amplitude √2·σ (to 25 %: ~9 s of quiet record)
         assert on_line[0]["amplitude"] == pytest.approx(np.sqrt(2) * rec.noise_sd, rel=0.25)
         check_at_bound(rec, r)

@@ -338,7 +338,7 @@ def identify(t: np.ndarray, y: np.ndarray, *, method: str = "nls", modes: int = 
     fitted = _predict(win, fit_view)
     offset_model = {"kind": "polynomial", "degree": degree, "basis": "Legendre in 2τ/T − 1",
                     "span_s": fit.span, "constant": float(est.theta[-1]),
-                    "coefficients": [float(c) for c in fit.poly],
+                    "coefficients": [float(c) for c in fit.poly[:fit.degree]],  # the rest: hum on the line
                     "test": f"F-tests of each degree against the one chosen before it, false-alarm "
                             f"probability < {DRIFT_FAP:g} in all"
                             if drift else "off (drift=False)"}
