@@ -199,7 +199,7 @@ def main(argv=None):
     ap.add_argument("--runs", type=int, default=200, help="Monte Carlo runs per cell (default 200)")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--methods", default=",".join(METHODS))
-    ap.add_argument("--daq", action="store_true", help="one cell per DAQ condition instead (issue 9)")
+    ap.add_argument("--daq", action="store_true", help="one cell per DAQ condition instead")
     ap.add_argument("--long", action="store_true", help="with --daq: include the 10⁶-sample cells")
     args = ap.parse_args(argv)
     if args.daq:

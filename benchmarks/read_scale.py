@@ -15,7 +15,7 @@ a read over its RSS just before it (on Linux the high-water mark is reset throug
 /proc/self/clear_refs before each read; elsewhere resource.getrusage's lifetime peak, a lower
 bound), so the readers' C allocations count too; and per reader the growth exponent: the slope of
 log time against log N over the sizes ≥ 10⁵ (1 is linear).
-Target (issue 9): olident reads 10⁶ rows in well under a second, at a peak of O(N) bytes.
+Target: olident reads 10⁶ rows in well under a second, at a peak of O(N) bytes.
 """
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Reading measured signals: Recording folders (ARCHITECTURE §3) and plain delimited text files.
+"""Reading measured signals: Recording folders (docs/formats.md) and plain delimited text files.
 
 This is the only module that knows file names and formats. Everything it returns is validated:
 times in seconds (from the unit the header names, ``t_ms``, ``Time (s)``, ``time [us]``, or the

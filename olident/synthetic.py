@@ -1,4 +1,4 @@
-"""A simulator of the paper's free-vibration test (MODEL.md §8), for sample data, tests and benchmarks.
+"""A simulator of the paper's free-vibration test (docs/model.md §8), for sample data, tests and benchmarks.
 
 A weight equal to the robot hangs at mid-span, settles, is removed at ``release_s``; the line then
 rings down as the SDOF m·ÿ + c·ẏ + k·y = 0 from rest at ``x0_m`` below its new equilibrium. The

@@ -1,4 +1,4 @@
-"""The analysis core: MODEL.md §9 geometry rebuilt exactly, metrics and the paper's own Table 3."""
+"""The analysis core: docs/model.md §9 geometry rebuilt exactly, metrics and the paper's own Table 3."""
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -62,7 +62,7 @@ def test_the_papers_table_3_gives_its_own_ratios():
     a2 = metrics.improvement(mean["original"], mean["adjust2"])
     assert round(a1["ratio"], 2) == 1.83 and round(a2["ratio"], 2) == 2.10
     assert round(a2["reduction_pct"], 2) == 52.43
-    # and its Table 4 "RMSE" column is √(mean error), impossible for an RMSE (MODEL.md §1)
+    # and its Table 4 "RMSE" column is √(mean error), impossible for an RMSE (docs/model.md §1)
     assert np.sqrt(14.45) == pytest.approx(3.80, abs=0.005) and np.sqrt(14.06) == pytest.approx(3.75, abs=0.005)
 
 

@@ -27,7 +27,7 @@ def test_json_schema_and_the_papers_case(run_cli):
         assert set(m) >= {"f0_peak_N", "y0_min_mm", "y0_final_mm", "y0_p2p_mm", "residual_mm", "end_error"}
         assert set(m["end_error"]) == {"max_mm", "mean_mm", "rmse_mm"}
     s = d["strategies"]
-    # the compensations bring the end closer to the desired path, strategy 2 the closest (MODEL.md §6)
+    # the compensations bring the end closer to the desired path, strategy 2 the closest (docs/model.md §6)
     assert s["adjust2"]["end_error"]["mean_mm"] < s["adjust1"]["end_error"]["mean_mm"] < s["original"]["end_error"]["mean_mm"]
     # newton forcing: the static sag m0·g/k = 10.0 mm sets the base, vibration is micrometres to tenths of mm
     assert s["original"]["y0_final_mm"] == pytest.approx(-6.6 * 9.80665 / 6468 * 1e3, rel=1e-3)

@@ -1,4 +1,4 @@
-"""`identify` on the records DAQs write (issue 9): rates, leads, releases, damping, hum, drift,
+"""`identify` on the records DAQs write: rates, leads, releases, damping, hum, drift,
 quantisation, records that start mid-decay, decays longer than the record, aliases — and a
 check, by counting work rather than timing it, that no stage is quadratic in the record length.
 

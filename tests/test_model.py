@@ -1,4 +1,4 @@
-"""The coupled model, each part checked by an independent route (MODEL.md §2–§6)."""
+"""The coupled model, each part checked by an independent route (docs/model.md §2–§6)."""
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
@@ -114,7 +114,7 @@ def test_naive_convolution_converges_to_the_exact_response():
         errs.append(np.max(np.abs(line_mod.response_naive(t, f, LINE) - line_mod.response(t, f, LINE))))
     # the rectangle rule is first order: ten times finer, ten times closer (within 20 %)
     assert errs[0] / errs[1] == pytest.approx(10, rel=0.2)
-    assert errs[0] > 5e-5  # about 0.1 mm at 1 kHz on the paper's case (MODEL.md §5)
+    assert errs[0] > 5e-5  # about 0.1 mm at 1 kHz on the paper's case (docs/model.md §5)
 
 
 def test_response_refuses_an_uneven_grid():

@@ -132,10 +132,10 @@ def test_trajectory_trial_from_the_simulated_rig(run_cli, tmp_path):
     assert np.allclose(j2.y[late], plan.y[-1], atol=0.011)
     early = j2.t < 0.9
     assert np.allclose(j2.y[early], plan.y[0], atol=0.011)
-    # desired.csv is the rigid path of the original plan (MODEL.md §9) with l1 = 0.1 m from the profile
+    # desired.csv is the rigid path of the original plan (docs/model.md §9) with l1 = 0.1 m from the profile
     des = read_signal(out / "desired.csv", signal="y_mm")
     assert des.y[0] == pytest.approx(200.0, abs=1e-6)  # l2·sin 0 + l3·sin 90°
-    # Y2 rebuilt from θ2, θ3 and the pitch β1 (MODEL.md §9) against the laser, before the motion
+    # Y2 rebuilt from θ2, θ3 and the pitch β1 (docs/model.md §9) against the laser, before the motion
     g = run["rig"]["geometry"]
     j3 = read_signal(out / "joints.csv", signal="theta3_deg")
     ly = read_signal(out / "laser_y.csv")

@@ -1,4 +1,4 @@
-"""WitMotion framings decoded to HARDWARE.md §1's documented values; streams with garbage and
+"""WitMotion framings decoded to docs/hardware.md §1's documented values; streams with garbage and
 arbitrary splits give back every valid frame; commands are the documented bytes."""
 import struct
 
@@ -81,7 +81,7 @@ def test_ble_frame():
 def test_commands_are_the_documented_bytes():
     assert wm.UNLOCK == bytes.fromhex("FFAA6988B5")
     assert wm.SAVE == bytes.fromhex("FFAA000000")
-    assert wm.wifi_rate(200) == bytes.fromhex("FFAA680500")      # HARDWARE.md: FF AA 68 05 00 = 200 Hz
+    assert wm.wifi_rate(200) == bytes.fromhex("FFAA680500")      # docs/hardware.md: FF AA 68 05 00 = 200 Hz
     assert wm.wired_rate(200) == bytes.fromhex("FFAA030B00") and wm.wired_rate(10) == bytes.fromhex("FFAA030600")
     assert wm.CALIBRATE_ACC_START == bytes.fromhex("FFAA010100")
     assert wm.read_register(0x03) == bytes.fromhex("FFAA270300")

@@ -1,4 +1,4 @@
-"""Joint angles over CAN (HARDWARE.md §3): MyActuator RMD requests and replies, CANopen 0x6064.
+"""Joint angles over CAN (docs/hardware.md §3): MyActuator RMD requests and replies, CANopen 0x6064.
 
 Frames are decoded as a separate layer from the bus: a python-can ``Bus`` chosen by interface name
 (``virtual`` in tests, ``socketcan``/``pcan``/``slcan`` on the bench) carries them, and raw traffic

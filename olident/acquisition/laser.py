@@ -1,4 +1,4 @@
-"""RS485 laser displacement sensors over Modbus RTU (HARDWARE.md §2), with minimalmodbus.
+"""RS485 laser displacement sensors over Modbus RTU (docs/hardware.md §2), with minimalmodbus.
 
 The register map is a **stand-in** (no vendor document for the JORMU BL-200NZ-485 was reachable):
 slave 1, function 0x03 from register 0x0000, two registers forming a signed int32, high word

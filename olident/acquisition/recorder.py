@@ -1,5 +1,5 @@
 """The recorder: one thread per device, one clock, appending CSV writers, and run.json telling how
-the run went (ARCHITECTURE §3). Samples are flushed as they arrive and fsynced about once a
+the run went (docs/formats.md). Samples are flushed as they arrive and fsynced about once a
 second, so a crash loses at most the last second; a device that vanishes is reported while the
 others go on."""
 from __future__ import annotations

@@ -1,5 +1,5 @@
 """Byte transports the drivers read from. The WT901WIFI is the network *client*: it sends UDP (or
-TCP) to the PC, so the PC listens (HARDWARE.md §1.2; default port 1399)."""
+TCP) to the PC, so the PC listens (docs/hardware.md §1.2; default port 1399)."""
 from __future__ import annotations
 
 import socket

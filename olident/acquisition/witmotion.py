@@ -1,4 +1,4 @@
-"""WitMotion angle sensors: incremental stream parsers and command builders (HARDWARE.md §1).
+"""WitMotion angle sensors: incremental stream parsers and command builders (docs/hardware.md §1).
 
 Three framings, each parsed as a byte stream that may start mid-frame, carry garbage, or be
 split anywhere between reads:

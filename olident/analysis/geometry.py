@@ -1,4 +1,4 @@
-"""Rebuilding the end position in the bench experiment (MODEL.md §9, the paper's Figure 27).
+"""Rebuilding the end position in the bench experiment (docs/model.md §9, the paper's Figure 27).
 
 Frame: origin at the forearm base's pitch pivot, X along the line, Y up, fixed to the ground (the
 laser baffles are). u(a) = (cos a, sin a). Angles in rad, lengths in m.

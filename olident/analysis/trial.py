@@ -1,4 +1,4 @@
-"""A trajectory trial read from its Recording and aligned on one time base (MODEL.md §9).
+"""A trajectory trial read from its Recording and aligned on one time base (docs/model.md §9).
 
 The base is the Y laser's own samples inside the planned motion. Every other stream is linearly
 interpolated onto it, never across a gap (two samples further apart than 3× the stream's median

@@ -28,7 +28,7 @@ METRICS = (("max_mm", "max |e| mm"), ("mean_mm", "mean |e| mm"), ("rmse_mm", "RM
 def add_parser(sub) -> None:
     p = sub.add_parser("analyze", help="trajectory trials: end error, model comparison, error budget",
                        description=EXAMPLES + "\nRebuild the end position from the lasers and the pitch geometry "
-                       "(MODEL.md §9), compare it with the desired path and with the coupled model's prediction.",
+                       "(docs/model.md §9), compare it with the desired path and with the coupled model's prediction.",
                        formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("recordings", nargs="+", type=Path, metavar="RECORDING")
     p.add_argument("--line", type=Path, metavar="FIT.json", help="k, c, mass from `olident fit --json`")

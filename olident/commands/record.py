@@ -1,4 +1,4 @@
-"""``olident record``: log the bench's devices into a Recording folder (ARCHITECTURE §3)."""
+"""``olident record``: log the bench's devices into a Recording folder (docs/formats.md)."""
 from __future__ import annotations
 
 import argparse
@@ -59,7 +59,7 @@ def read_plan(path: Path):
 
 
 def trajectory_files(args, cfg: dict) -> tuple[dict, tuple]:
-    """plan.csv and desired.csv into the Recording (ARCHITECTURE §3), and the plan itself."""
+    """plan.csv and desired.csv into the Recording (docs/formats.md), and the plan itself."""
     import numpy as np
 
     from ..recording import write_csv
@@ -74,7 +74,7 @@ def trajectory_files(args, cfg: dict) -> tuple[dict, tuple]:
     geo = cfg.get("rig", {}).get("geometry", {})
     l1, l2, l3 = geo.get("l1_m", 0.1), geo.get("l2_m", 0.2), geo.get("l3_m", 0.2)
     r2, r3 = np.radians(d2), np.radians(d3)
-    # MODEL.md §9: the ideal rigid path of the original plan with a level, unmoving base
+    # docs/model.md §9: the ideal rigid path of the original plan with a level, unmoving base
     x = l1 + l2 * np.cos(r2) + l3 * np.cos(r2 + r3)
     y = l2 * np.sin(r2) + l3 * np.sin(r2 + r3)
     write_csv(args.out / "plan.csv", {"t_s": t, "theta2_deg": th2, "theta3_deg": th3})

@@ -38,7 +38,7 @@ def add_parser(sub) -> None:
     p = sub.add_parser(
         "simulate", help="the rigid–flexible coupled model: trajectories, line response, compensation",
         description=EXAMPLES + "\nPredict the line's motion under the robot and the end effector's path for "
-        "the original cubic plan and the compensation strategies (MODEL.md §2–§7).",
+        "the original cubic plan and the compensation strategies (docs/model.md §2–§7).",
         formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--config", type=Path, metavar="FILE.toml",
                    help="[arm] m0_kg m2_kg m3_kg l2_m l3_m; [line] k_N_m c_Ns_m mass_kg; [plan] start_deg "
@@ -55,7 +55,7 @@ def add_parser(sub) -> None:
                    help="original: the cubic plan; adjust1/adjust2: the paper's strategies 1 and 2; zv/zvd: "
                         "shaped cubic to the compensated end; period: strategy 1 lasting whole line periods")
     p.add_argument("--forcing", choices=forcing.MODELS, default="paper",
-                   help="paper: Eq. (10) as published; newton: the physically consistent reaction (MODEL.md §4)")
+                   help="paper: Eq. (10) as published; newton: the physically consistent reaction (docs/model.md §4)")
     p.add_argument("--duration", type=float, metavar="S", help="motion duration T (default 5 s)")
     p.add_argument("--node", type=float, metavar="S",
                    help="strategy 2's node time (default the paper's: 4.3 s on 2 m, 3.5 s on 10 m, scaled with T)")
@@ -120,7 +120,7 @@ def make_setup(args) -> tuple[coupled.Setup, dict]:
     bench = Line(line["k"], line["c"], line["mass"])
     info = {"source": line["source"], "span_m": args.span}
     if args.span == 10:
-        # EI calibrated from the long line's mid-span sag under the robot (MODEL.md §7); the line
+        # EI calibrated from the long line's mid-span sag under the robot (docs/model.md §7); the line
         # under the robot is then the SDOF of the beam's mid-span stiffness, with the bench's ζ
         sag = _positive("--span-sag", args.span_sag) or SPAN10_SAG_M
         P = arm.m0 * arm.g

@@ -1,7 +1,7 @@
 """The free-decay signal model, its Jacobian and the Cramér–Rao bound.
 
 Every derivative of a linear SDOF free decay is again a damped cosine with the same pole
-s = -alpha ± i·omega_d (MODEL.md §8), so one model serves displacement and acceleration alike:
+s = -alpha ± i·omega_d (docs/model.md §8), so one model serves displacement and acceleration alike:
 
     y(τ) = Σ_m e^(−α_m τ) (a_m cos ω_m τ + b_m sin ω_m τ) + d,      τ = t − t_ref
 

@@ -842,5 +842,5 @@ def _static_check(params, mass_kg, sag_m, warnings) -> dict | None:
         warnings.append(
             f"dynamic k = {k_dyn:.0f} N/m and static m·g/sag = {k_static:.0f} N/m differ by a factor "
             f"{ratio:.2f}: the line stiffens as it deflects, so k is a tangent stiffness at the loaded "
-            "state, not the secant one (MODEL.md §1)")
+            "state, not the secant one (docs/model.md §1)")
     return {"dynamic_N_m": k_dyn, "static_N_m": k_static, "ratio": ratio, "sag_m": sag_m}

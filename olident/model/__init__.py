@@ -1,1 +1,1 @@
-"""The rigid–flexible coupled model of the line robot (MODEL.md §2–§7), as pure functions in SI units."""
+"""The rigid–flexible coupled model of the line robot (docs/model.md §2–§7), as pure functions in SI units."""

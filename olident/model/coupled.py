@@ -1,5 +1,5 @@
 """The coupled simulation: a joint plan drives the line through a forcing model; the end effector
-rides on the moving base (MODEL.md §4–§6). Strategies are built here from the original plan."""
+rides on the moving base (docs/model.md §4–§6). Strategies are built here from the original plan."""
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
@@ -14,7 +14,7 @@ STRATEGIES = ("original", "adjust1", "adjust2", "zv", "zvd", "period")
 
 @dataclass(frozen=True)
 class Setup:
-    """Everything one simulation needs; defaults reproduce the paper's 2 m case (MODEL.md §1–2, §6)."""
+    """Everything one simulation needs; defaults reproduce the paper's 2 m case (docs/model.md §1–2, §6)."""
     arm: Arm = field(default_factory=Arm)
     line: Line = field(default_factory=Line)
     start: tuple[float, float] = (0.0, np.pi / 2)          # θ2, θ3 at t = 0, rad
@@ -38,7 +38,7 @@ class Setup:
 
 
 def sag_correction(setup: Setup, z: float) -> float:
-    """ΔH = ΔHmax + tan α·z with tan α = ΔHmax/L (MODEL.md §6; z the horizontal reach)."""
+    """ΔH = ΔHmax + tan α·z with tan α = ΔHmax/L (docs/model.md §6; z the horizontal reach)."""
     return setup.dH_max + setup.dH_max / setup.L * z
 
 

@@ -1,4 +1,4 @@
-"""Rigid dynamics of the forearm with point masses at the link ends (MODEL.md §3).
+"""Rigid dynamics of the forearm with point masses at the link ends (docs/model.md §3).
 
 Derived from T = ½m2·|v2|² + ½m3·|v3|² and U = g·(m2·y2 + m3·y3); the paper's printed Eq. (7) has
 cos θ2 where cos θ3 belongs and a stray factor, so it is not used.
@@ -35,7 +35,7 @@ def energy(arm: Arm, th2, th3, dth2, dth3):
 
 
 def vertical_accelerations(arm: Arm, th2, th3, dth2, dth3, ddth2, ddth3):
-    """ÿ of the point masses m2 and m3 relative to the base (MODEL.md §4, newton forcing)."""
+    """ÿ of the point masses m2 and m3 relative to the base (docs/model.md §4, newton forcing)."""
     l2, l3 = arm.l2, arm.l3
     a2 = l2 * (np.cos(th2) * ddth2 - np.sin(th2) * dth2 ** 2)
     w = dth2 + dth3

@@ -1,4 +1,4 @@
-"""The force of the arm on the line (MODEL.md §4), in two labelled models.
+"""The force of the arm on the line (docs/model.md §4), in two labelled models.
 
 ``paper``  Eq. (10) as published: f0 = τ2·cos θ2 + τ3·cos(θ2+θ3) − m0·g. It adds N·m to N and
            applies the whole weight as a step at t = 0; kept to reproduce the paper's figures.

@@ -1,4 +1,4 @@
-"""Forward and inverse kinematics of the two-link forearm (MODEL.md §2)."""
+"""Forward and inverse kinematics of the two-link forearm (docs/model.md §2)."""
 from __future__ import annotations
 
 import numpy as np

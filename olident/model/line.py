@@ -1,4 +1,4 @@
-"""Response of the line, m·ÿ + c·ẏ + k·y = f(t) (MODEL.md §5), exactly and in O(N).
+"""Response of the line, m·ÿ + c·ẏ + k·y = f(t) (docs/model.md §5), exactly and in O(N).
 
 The input is taken as piecewise linear between uniform samples (first-order hold), which is exact
 for linearly interpolated samples: the augmented system z' = [[A, B, 0], [0, 0, 1], [0, 0, 0]]·z,

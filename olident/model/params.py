@@ -1,4 +1,4 @@
-"""Parameters of the arm and the line, with the paper's values as defaults (MODEL.md §1)."""
+"""Parameters of the arm and the line, with the paper's values as defaults (docs/model.md §1)."""
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -10,7 +10,7 @@ G = 9.80665  # m/s²
 
 @dataclass(frozen=True)
 class Arm:
-    """The planar forearm: point masses m2, m3 at the ends of links l2, l3 (MODEL.md §3)."""
+    """The planar forearm: point masses m2, m3 at the ends of links l2, l3 (docs/model.md §3)."""
     m0: float = 6.6    # total robot mass, kg
     m2: float = 0.7    # kg
     m3: float = 0.7    # kg

@@ -1,4 +1,4 @@
-"""Long spans (MODEL.md §7): the line as a simply supported beam under the robot's weight.
+"""Long spans (docs/model.md §7): the line as a simply supported beam under the robot's weight.
 
 A concentrated load P at a = v·t on a span L with bending stiffness EI deflects the line, for
 x ≤ a with b = L − a, by y = P·b·x·(L² − b² − x²)/(6·L·EI) (mirrored for x ≥ a); under the load

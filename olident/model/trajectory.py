@@ -1,5 +1,5 @@
 """Joint trajectories as exact piecewise polynomials: cubic plans, constant-velocity segments and
-input-shaped plans (MODEL.md §2, §6). Positions, rates and accelerations come from the polynomials
+input-shaped plans (docs/model.md §2, §6). Positions, rates and accelerations come from the polynomials
 themselves (never from differencing samples), and the velocity steps of constant-velocity segments
 are listed as kinks so the line model can treat them as impulses."""
 from __future__ import annotations

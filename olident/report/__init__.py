@@ -1,1 +1,1 @@
-"""PDF reports: every stage's results in one document (issue 6)."""
+"""PDF reports: every stage's results in one document."""

@@ -195,7 +195,7 @@ def write_pdf(data: dict, out: Path) -> dict:
                                  f"{a['ci95'][1]:.6g}] {a['unit']}")
             if "k" in agg and fits and fits[0].get("mass_kg"):
                 m = fits[0]["mass_kg"]
-                lines += ["", f"Consistency (MODEL.md §1): with a 0.09 m sag, m·g/sag = {m * 9.80665 / 0.09:.0f} N/m "
+                lines += ["", f"Consistency (docs/model.md §1): with a 0.09 m sag, m·g/sag = {m * 9.80665 / 0.09:.0f} N/m "
                           f"against the dynamic k = {agg['k']['value']:.0f} N/m: the line stiffens as it deflects."]
         _text_page(pdf, "1. Identification of the line", lines, plt)
         sections.append("identification")

@@ -19,7 +19,7 @@ from .devices import ModbusLaser, RmdMotors, Wt901WifiSender
 
 class TrajectoryMotion:
     """The bench during a trajectory trial: joints follow the plan from ``start_s`` on, the base
-    sags and rings as the line answers the arm (newton forcing, MODEL.md §4), and pitches by
+    sags and rings as the line answers the arm (newton forcing, docs/model.md §4), and pitches by
     ``pitch_rad_per_m`` per metre of the arm's centre-of-mass shift (a stand-in compliance)."""
 
     def __init__(self, cfg: dict, plan_t, plan_th2_deg, plan_th3_deg, start_s: float):
@@ -64,7 +64,7 @@ class TrajectoryMotion:
         return np.interp(tau, self.grid, self.base), np.interp(tau, self.grid, self.beta)
 
     def lasers_mm(self, t):
-        """X2 and Y2 (mm) from MODEL.md §9 with the pivot moved by the base motion."""
+        """X2 and Y2 (mm) from docs/model.md §9 with the pivot moved by the base motion."""
         th2, th3 = self.joint_angles_rad(t)
         yb, b1 = self.base_and_pitch(t)
         g = self.g
