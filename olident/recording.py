@@ -44,8 +44,7 @@ UNIT_SUFFIXES = {"g": "g", "mm": "mm", "m": "m", "s": "s", "deg": "deg", "dps": 
                  "mv": "mV", "c": "degC", "n": "N", "hz": "Hz"}
 
 
-class InputError(ValueError):
-    """An input that cannot be processed; the message names the file, row and column."""
+from .errors import InputError  # noqa: F401  (re-exported: the readers raise it)
 
 
 @dataclass(frozen=True)

@@ -12,8 +12,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-G = 9.80665  # m/s², standard gravity
-PAPER = {"mass_kg": 6.6, "k_N_m": 6468.0, "c_Ns_m": 12.54}
+from .constants import G, PAPER_C_NS_M, PAPER_K_N_M, PAPER_MASS_KG
+
+PAPER = {"mass_kg": PAPER_MASS_KG, "k_N_m": PAPER_K_N_M, "c_Ns_m": PAPER_C_NS_M}
 INT16_G = 16.0 / 32768.0  # WT901 acceleration LSB in g
 
 

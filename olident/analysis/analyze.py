@@ -28,7 +28,7 @@ def model_prediction(trial: Trial, line: Line, forcing: str = "newton", dt: floa
     """
     geo = trial.geometry
     m = trial.masses
-    arm = Arm(m0=m.get("m0_kg", 6.6), m2=m.get("m2_kg", 0.7), m3=m.get("m3_kg", 0.7), l2=geo.l2, l3=geo.l3)
+    arm = Arm(m0=m.get("m0_kg", Arm.m0), m2=m.get("m2_kg", Arm.m2), m3=m.get("m3_kg", Arm.m3), l2=geo.l2, l3=geo.l3)
     plan = trajectory.Plan("commanded", trajectory.JointPath(trajectory.linear_path(trial.plan_t, trial.plan_th2)),
                            trajectory.JointPath(trajectory.linear_path(trial.plan_t, trial.plan_th3)),
                            float(trial.plan_t[-1]))

@@ -12,14 +12,13 @@ from pathlib import Path
 import numpy as np
 
 from ..recording import InputError, read_run_json, read_signal
+from ..errors import AnalysisError
 from .geometry import Geometry
 
 GAP_FACTOR = 3.0
 MIN_COVERAGE = 0.9   # share of the planned motion the aligned samples must span
 
 
-class AnalysisError(ValueError):
-    """A trial that cannot be analysed; the message says why."""
 
 
 @dataclass(frozen=True)

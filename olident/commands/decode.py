@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from ..acquisition import witmotion
+from ..errors import DecodeError
 from ..recording import IMU_COLUMNS, write_csv
 
 EXAMPLES = """\
@@ -19,8 +20,6 @@ examples:
 """
 
 
-class DecodeError(ValueError):
-    pass
 
 
 def add_parser(sub) -> None:

@@ -5,6 +5,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from ..errors import RecordError
 from .common import load_toml
 
 EXAMPLES = """\
@@ -16,8 +17,6 @@ examples:
 DEFAULT_RIG = Path("acquisition/sim.toml")
 
 
-class RecordError(ValueError):
-    pass
 
 
 def add_parser(sub) -> None:

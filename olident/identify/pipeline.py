@@ -7,16 +7,15 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import binning, decay, methods, nls, spectral, window
+from ..constants import G
+from ..errors import IdentificationError
 from .result import UNITS, FitResult, Param, Window
 
 log = logging.getLogger(__name__)
-G = 9.80665
 MIN_CYCLES = 3.0          # a record must hold this many cycles after the release
 MIN_WINDOW_CYCLES = 2.0   # and the fit window at least this many
 
 
-class IdentificationError(ValueError):
-    """The record cannot be identified as a free decay; the message says why."""
 
 
 BIN_ABOVE = 20_000        # windows longer than this many samples are fitted on block means

@@ -5,26 +5,27 @@ from dataclasses import dataclass
 
 import numpy as np
 
-G = 9.80665  # m/s²
+from ..constants import (G, PAPER_C_NS_M, PAPER_K_N_M, PAPER_L2_M, PAPER_L3_M, PAPER_M2_KG,
+                         PAPER_M3_KG, PAPER_MASS_KG)
 
 
 @dataclass(frozen=True)
 class Arm:
     """The planar forearm: point masses m2, m3 at the ends of links l2, l3 (docs/model.md §3)."""
-    m0: float = 6.6    # total robot mass, kg
-    m2: float = 0.7    # kg
-    m3: float = 0.7    # kg
-    l2: float = 0.2    # m
-    l3: float = 0.2    # m
+    m0: float = PAPER_MASS_KG   # total robot mass, kg
+    m2: float = PAPER_M2_KG     # kg
+    m3: float = PAPER_M3_KG     # kg
+    l2: float = PAPER_L2_M      # m
+    l3: float = PAPER_L3_M      # m
     g: float = G
 
 
 @dataclass(frozen=True)
 class Line:
     """The line under the robot as one SDOF: m·ÿ + c·ẏ + k·y = f."""
-    k: float = 6468.0   # N/m
-    c: float = 12.54    # N·s/m
-    mass: float = 6.6   # kg
+    k: float = PAPER_K_N_M     # N/m
+    c: float = PAPER_C_NS_M    # N·s/m
+    mass: float = PAPER_MASS_KG  # kg
 
     @property
     def omega_n(self) -> float:

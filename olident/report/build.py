@@ -19,12 +19,11 @@ from pathlib import Path
 import numpy as np
 
 from .. import __version__
+from ..errors import ReportError
 
 LINES_PER_PAGE = 62
 
 
-class ReportError(ValueError):
-    pass
 
 
 def _sha(path: Path) -> str:

@@ -12,6 +12,7 @@ import uuid
 
 import numpy as np
 
+from ... import constants as C
 from ...synthetic import G, Truth, sdof_free
 from ..laser import LaserProfile
 from .devices import ModbusLaser, RmdMotors, Wt901WifiSender
@@ -29,16 +30,16 @@ class TrajectoryMotion:
         geo = cfg.get("rig", {}).get("geometry", {})
         masses = cfg.get("rig", {}).get("masses", {})
         ln = cfg.get("line", {})
-        self.g = {k: geo.get(k, d) for k, d in (("l1_m", 0.1), ("l2_m", 0.2), ("l3_m", 0.2), ("l4_m", 0.05),
+        self.g = {k: geo.get(k, d) for k, d in (("l1_m", C.PAPER_L1_M), ("l2_m", C.PAPER_L2_M), ("l3_m", C.PAPER_L3_M), ("l4_m", 0.05),
                                                  ("L1_m", 0.6), ("L2_m", 0.45), ("theta4_deg", 0.0),
                                                  ("theta4p_deg", -90.0))}
-        self.m2, self.m3 = masses.get("m2_kg", 0.7), masses.get("m3_kg", 0.7)
+        self.m2, self.m3 = masses.get("m2_kg", C.PAPER_M2_KG), masses.get("m3_kg", C.PAPER_M3_KG)
         self.start = start_s
         self.pitch_gain = cfg.get("trajectory", {}).get("pitch_rad_per_m", 0.05)
         self.pt = np.asarray(plan_t, float)
         self.p2 = np.radians(plan_th2_deg)
         self.p3 = np.radians(plan_th3_deg)
-        line = Line(ln.get("k_N_m", 6468.0), ln.get("c_Ns_m", 12.54), ln.get("mass_kg", 6.6))
+        line = Line(ln.get("k_N_m", C.PAPER_K_N_M), ln.get("c_Ns_m", C.PAPER_C_NS_M), ln.get("mass_kg", C.PAPER_MASS_KG))
         # the line's answer to the arm, on a 1 kHz grid over the whole trial (the plan's own samples,
         # linearly interpolated, differentiated twice: a simulation input, not a measurement)
         self.grid = np.arange(0.0, self.pt[-1] + 5.0, 1e-3)
@@ -50,7 +51,7 @@ class TrajectoryMotion:
         f = -(self.m2 * acc(y2) + self.m3 * acc(y3))
         # relative to the ground-fixed frame of the lasers, whose desired path assumes an unloaded,
         # rigid line: the robot sits at the static sag −m0·g/k and moves about it
-        sag = masses.get("m0_kg", 6.6) * 9.80665 / line.k
+        sag = masses.get("m0_kg", C.PAPER_MASS_KG) * C.G / line.k
         self.base = -sag + line_mod.response(self.grid, f, line)
         x_com = self.m2 * l2 * np.cos(th2) + self.m3 * (l2 * np.cos(th2) + l3 * np.cos(th2 + th3))
         self.beta = self.pitch_gain * (x_com - x_com[0])
@@ -89,7 +90,7 @@ class SimRig:
         self.seed = int(seed)
         line = cfg.get("line", {})
         test = cfg.get("free_vibration", {})
-        self.truth = Truth(line.get("mass_kg", 6.6), line.get("k_N_m", 6468.0), line.get("c_Ns_m", 12.54))
+        self.truth = Truth(line.get("mass_kg", C.PAPER_MASS_KG), line.get("k_N_m", C.PAPER_K_N_M), line.get("c_Ns_m", C.PAPER_C_NS_M))
         self.release_s = test.get("release_s", 1.0)
         self.x0 = test.get("x0_m", 0.003)
         self.t0 = time.monotonic()
