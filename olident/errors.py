@@ -13,6 +13,10 @@ class OlidentError(ValueError):
     """Base of every error olident raises about its inputs."""
 
 
+class ParameterError(OlidentError):
+    """An argument outside its range (a negative mass, an end before the start, an unknown method)."""
+
+
 class InputError(OlidentError):
     """A file or array that cannot be read as a signal; the message names the file, row and column."""
 

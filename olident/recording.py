@@ -23,9 +23,11 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from .errors import InputError
+from .schemas import RECORDING as SCHEMA
+
 log = logging.getLogger(__name__)
 
-SCHEMA = "olident.recording/1"
 RUN_JSON = "run.json"
 STREAMS = ("imu.csv", "laser_y.csv", "laser_x.csv", "joints.csv")
 IMU_COLUMNS = ("t_s", "device_time_s", "acc_x_g", "acc_y_g", "acc_z_g", "gyro_x_dps", "gyro_y_dps",
@@ -44,7 +46,6 @@ UNIT_SUFFIXES = {"g": "g", "mm": "mm", "m": "m", "s": "s", "deg": "deg", "dps": 
                  "mv": "mV", "c": "degC", "n": "N", "hz": "Hz"}
 
 
-from .errors import InputError  # noqa: F401  (re-exported: the readers raise it)
 
 
 @dataclass(frozen=True)

@@ -20,12 +20,11 @@ import can
 from .. import __version__
 from . import can_joints, witmotion
 from .laser import LaserProfile, LaserSensor
+from ..recording import IMU_COLUMNS, RUN_JSON
+from ..schemas import RECORDING as SCHEMA
 from .transports import UdpListener
 
 log = logging.getLogger(__name__)
-SCHEMA = "olident.recording/1"
-IMU_COLUMNS = ("t_s", "device_time_s", "acc_x_g", "acc_y_g", "acc_z_g", "gyro_x_dps", "gyro_y_dps",
-               "gyro_z_dps", "roll_deg", "pitch_deg", "yaw_deg", "temp_c")
 
 
 def utc_now() -> str:
@@ -241,9 +240,9 @@ class Recorder:
                                       "rejected": d.state.rejected, **{k: round(v, 3) for k, v in d.state.stats.items()}}
                            for d in self.devices if d.stream in self.writers},
                **extra}
-        tmp = self.folder / "run.json.tmp"
+        tmp = self.folder / (RUN_JSON + ".tmp")
         tmp.write_text(json.dumps(doc, indent=2, ensure_ascii=False))
-        os.replace(tmp, self.folder / "run.json")
+        os.replace(tmp, self.folder / RUN_JSON)
 
     def run(self, duration_s: float | None, status_line: bool | None = None, t0: float | None = None) -> str:
         """Record until ``duration_s`` passes or Ctrl-C; returns the final status.
