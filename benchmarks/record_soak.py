@@ -2,7 +2,7 @@
 
 Run by hand:  python benchmarks/record_soak.py [--minutes 10]
 
-Starts `olident record` on a copy of acquisition/sim.toml with IMU 200 Hz, lasers 100 Hz, two
+Starts `olident record` on a copy of the bundled sim profile with IMU 200 Hz, lasers 100 Hz, two
 motors polled at 200 Hz and no simulated datagram loss, samples the recorder process's CPU time
 and resident memory from /proc every 5 s, then compares what was written with what the
 simulated devices delivered. Note: the simulated devices run inside the recorder's process (the
@@ -56,7 +56,9 @@ def toml_dump(d: dict, prefix="") -> str:
 
 
 def soak(minutes: float) -> None:
-    cfg = tomllib.loads((ROOT / "acquisition" / "sim.toml").read_text())
+    from olident import rigs
+    cfg = rigs.load("sim")
+    cfg.pop("_source")
     cfg["joints"]["rate_hz"] = 200
     cfg["noise"]["udp_drop_every"] = 0
     work = Path(tempfile.mkdtemp(prefix="olident-soak-"))

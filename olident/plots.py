@@ -1,61 +1,128 @@
-"""Figures of an identification: the decay with its fit, the residuals, the envelope."""
+"""Figures of results, as matplotlib ``Figure`` objects.
+
+Figures are built with ``matplotlib.figure.Figure`` directly, never through pyplot: no backend is
+chosen or changed (a notebook keeps its own), nothing stays open in a global figure list, and
+``fig.savefig("x.pdf")`` writes any format. Long records are drawn with every k-th sample, at most
+``MAX_POINTS`` per line: a screen or a page shows no more, and drawing stays fast.
+"""
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-import matplotlib
+import numpy as np
 
-matplotlib.use("Agg")  # files only; never needs a display
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+if TYPE_CHECKING:
+    from matplotlib.axes import Axes
+    from matplotlib.figure import Figure
 
-from .identify import FitResult  # noqa: E402
-from .identify.result import format_pm  # noqa: E402
-
-MAX_POINTS = 20_000  # samples drawn per panel
+MAX_POINTS = 20_000  # samples drawn per line
 
 
-def plot_fit(result: FitResult, title: str, out: Path) -> Path:
-    """Three panels: signal and fit over the window, residuals, envelope on a log scale."""
+def new_figure(figsize=(9, 5)) -> "Figure":
+    from matplotlib.figure import Figure
+    return Figure(figsize=figsize, layout="constrained")
+
+
+def thin(*arrays, max_points: int = MAX_POINTS):
+    """Every k-th sample of each array, k chosen so at most ``max_points`` remain."""
+    n = len(arrays[0])
+    k = max(1, int(np.ceil(n / max_points)))
+    return tuple(np.asarray(a)[::k] for a in arrays)
+
+
+def save(fig: "Figure", path: str | Path, dpi: int = 110) -> Path:
+    """Write ``fig`` to ``path`` (format from the extension), creating the folder."""
+    p = Path(path)
+    p.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(p, dpi=dpi)
+    return p
+
+
+def signal_figure(signal, ax: "Axes | None" = None) -> "Figure":
+    """A read signal against time (thinned for long records)."""
+    fig = ax.figure if ax is not None else new_figure((9, 3.5))
+    ax = ax if ax is not None else fig.subplots()
+    t, y = thin(signal.t, signal.y)
+    ax.plot(t, y, lw=0.6, color="C0")
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel(f"{signal.signal_column} [{signal.unit or '?'}]")
+    ax.set_title(f"{signal.source}", fontsize=9)
+    return fig
+
+
+def fit_figure(result, title: str | None = None, ax: "Axes | None" = None) -> "Figure":
+    """The decay and its fit; on a new figure also the residuals and the envelope on a log scale.
+
+    With ``ax`` only the first panel (signal, fit, window, release) is drawn, into that axes.
+    """
+    from .identify.result import format_pm
+
     w = result.window
-    t, y = result.t, result.y
-    in_win = (t >= w.start_s) & (t <= w.end_s)
-    tw = t[in_win]
-    fitted = result.fitted
-    # a long record is drawn with every k-th sample: a screen shows no more, and it stays fast
-    k = max(1, int(np.ceil(t.size / MAX_POINTS)))
-    kw = max(1, int(np.ceil(tw.size / MAX_POINTS)))
-    t, y = t[::k], y[::k]
-    yw = result.y[in_win][::kw]
-    tw, fitted = tw[::kw], fitted[::kw]
+    in_win = (result.t >= w.start_s) & (result.t <= w.end_s)
+    t, y = thin(result.t, result.y)
+    tw, yw, fitted = thin(result.t[in_win], result.y[in_win], result.fitted)
     unit = f" [{result.unit}]" if result.unit else ""
     th = result.theta
     offset = th[-1]
     alpha = float(th[2])  # the fitted decay rate, also when ζ is not determined
     amp = float(np.hypot(th[0], th[1]))
-    fig, ax = plt.subplots(3, 1, figsize=(9, 8), sharex=True, constrained_layout=True)
-    ax[0].plot(t, y, ".", ms=2, color="0.6", label="measured")
-    ax[0].plot(tw, fitted, "-", lw=1, color="C0", label=f"fit ({result.method})")
-    ax[0].axvline(w.release_s, color="C3", ls=":", lw=1, label="release")
-    ax[0].axvspan(w.start_s, w.end_s, color="C0", alpha=0.06, label="window")
-    ax[0].set_ylabel(f"signal{unit}")
-    ax[0].legend(loc="upper right", fontsize=8)
+    if ax is not None:
+        fig, axes = ax.figure, [ax]
+    else:
+        fig = new_figure((9, 8))
+        axes = fig.subplots(3, 1, sharex=True)
+    a0 = axes[0]
+    a0.plot(t, y, ".", ms=2, color="0.6", label="measured")
+    a0.plot(tw, fitted, "-", lw=1, color="C0", label=f"fit ({result.method})")
+    a0.axvline(w.release_s, color="C3", ls=":", lw=1, label="release")
+    a0.axvspan(w.start_s, w.end_s, color="C0", alpha=0.06, label="window")
+    a0.set_ylabel(f"signal{unit}")
+    a0.legend(loc="upper right", fontsize=8)
     p = result.params
-    ax[0].set_title(f"{title}\nωn = {format_pm(p['omega_n'].value, p['omega_n'].stderr)} rad/s, "
-                    f"ζ = {format_pm(p['zeta'].value, p['zeta'].stderr)}, SNR {result.snr_db:.1f} dB",
-                    fontsize=10)
-    ax[1].plot(tw, yw - fitted, ".", ms=2, color="C1")
-    ax[1].axhline(0, color="k", lw=0.5)
-    ax[1].set_ylabel(f"residual{unit}")
+    head = f"{title}\n" if title else (f"{result.input}\n" if getattr(result, "input", None) else "")
+    a0.set_title(f"{head}ωn = {format_pm(p['omega_n'].value, p['omega_n'].stderr)} rad/s, "
+                 f"ζ = {format_pm(p['zeta'].value, p['zeta'].stderr)}, SNR {result.snr_db:.1f} dB", fontsize=10)
+    if ax is not None:
+        a0.set_xlabel("time [s]")
+        return fig
+    axes[1].plot(tw, yw - fitted, ".", ms=2, color="C1")
+    axes[1].axhline(0, color="k", lw=0.5)
+    axes[1].set_ylabel(f"residual{unit}")
     env = amp * np.exp(-alpha * (tw - w.start_s))
-    ax[2].semilogy(tw, np.abs(yw - offset), ".", ms=2, color="0.6", label="|signal − offset|")
-    ax[2].semilogy(tw, env, "-", color="C0", label="fitted envelope A·e^(−αt)")
-    ax[2].axhline(result.noise_sd, color="C3", ls="--", lw=1, label="noise sd")
-    ax[2].set_ylim(result.noise_sd / 10, amp * 3)
-    ax[2].set_xlabel("time [s]")
-    ax[2].set_ylabel(f"envelope{unit}")
-    ax[2].legend(loc="upper right", fontsize=8)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
-    return out
+    axes[2].semilogy(tw, np.abs(yw - offset), ".", ms=2, color="0.6", label="|signal − offset|")
+    axes[2].semilogy(tw, env, "-", color="C0", label="fitted envelope A·e^(−αt)")
+    axes[2].axhline(result.noise_sd, color="C3", ls="--", lw=1, label="noise sd")
+    axes[2].set_ylim(result.noise_sd / 10, amp * 3)
+    axes[2].set_xlabel("time [s]")
+    axes[2].set_ylabel(f"envelope{unit}")
+    axes[2].legend(loc="upper right", fontsize=8)
+    return fig
+
+
+def amplitude_figure(results, ax: "Axes | None" = None) -> "Figure":
+    """ζ (and, on a new figure, ωn) against the envelope amplitude, from each run's sliding windows."""
+    fig = ax.figure if ax is not None else new_figure((8, 6.5))
+    axes = [ax] if ax is not None else fig.subplots(2, 1, sharex=True)
+    unit = ""
+    for i, r in enumerate(results):
+        a = r.amplitude_dependence or {}
+        w = a.get("windows") or []
+        if len(w) < 2:
+            continue
+        unit = r.unit
+        A = [x["amplitude"] for x in w]
+        label = Path(r.input).name if getattr(r, "input", None) else f"run {i + 1}"
+        axes[0].errorbar(A, [x["zeta"] for x in w], [x["zeta_stderr"] for x in w], fmt="o-", ms=3,
+                         color=f"C{i % 10}", label=label)
+        if len(axes) > 1:
+            axes[1].errorbar(A, [x["omega_n"] for x in w], [x["omega_n_stderr"] for x in w], fmt="o-", ms=3,
+                             color=f"C{i % 10}")
+    axes[0].set_ylabel("ζ")
+    axes[0].set_title("ζ and ωn against amplitude (sliding windows): a linear line is flat", fontsize=10)
+    if axes[0].get_legend_handles_labels()[0]:
+        axes[0].legend(fontsize=7)
+    if len(axes) > 1:
+        axes[1].set_ylabel("ωn [rad/s]")
+    axes[-1].set_xlabel(f"envelope amplitude [{unit}]")
+    return fig

@@ -50,7 +50,23 @@ UNIT_SUFFIXES = {"g": "g", "mm": "mm", "m": "m", "s": "s", "deg": "deg", "dps": 
 
 @dataclass(frozen=True)
 class Signal:
-    """One time series picked from an input, with what is known about the test."""
+    """One time series picked from an input, with what is known about the test: what :func:`olident.read` returns.
+
+    Attributes
+    ----------
+    source : str
+        The file (or ``folder/stream.csv``) it was read from.
+    t : numpy.ndarray
+        Times [s], strictly increasing, whatever unit the file used.
+    y : numpy.ndarray
+        Samples, in ``unit``.
+    time_column, signal_column, unit, time_unit : str
+        The columns read, the samples' unit (from the header) and the time column's unit.
+    meta : dict
+        From a Recording's run.json: ``mass_kg``, ``sag_m``, ``status``.
+    warnings : tuple of str
+        What the reader had to do (skipped a preamble, dropped empty cells …).
+    """
     source: str
     t: np.ndarray
     y: np.ndarray
@@ -60,6 +76,34 @@ class Signal:
     meta: dict = field(default_factory=dict)   # mass_kg, sag_m, status… from run.json
     warnings: tuple[str, ...] = ()
     time_unit: str = "s"    # the unit the time column was written in; ``t`` is always in seconds
+
+    def summary(self) -> dict:
+        """Where the signal came from and what it holds, as plain data (no samples)."""
+        n = int(self.t.size)
+        return {"source": self.source, "time_column": self.time_column, "signal": self.signal_column,
+                "unit": self.unit, "time_unit": self.time_unit, "n_samples": n,
+                "start_s": float(self.t[0]) if n else None, "end_s": float(self.t[-1]) if n else None,
+                "median_rate_hz": float(1 / np.median(np.diff(self.t))) if n > 1 else None,
+                "meta": dict(self.meta), "warnings": list(self.warnings)}
+
+    def report(self) -> str:
+        """A few lines saying what was read."""
+        d = self.summary()
+        lines = [f"{d['source']}: {d['signal']} [{d['unit'] or '?'}] against {d['time_column']} "
+                 f"(read as {d['time_unit']}), {d['n_samples']} samples"]
+        if d["n_samples"] > 1:
+            lines.append(f"  {d['start_s']:.6g} … {d['end_s']:.6g} s, median rate {d['median_rate_hz']:.6g} Hz")
+        lines += [f"  ! {w}" for w in self.warnings]
+        return "\n".join(lines)
+
+    def plot(self, ax=None):
+        """The signal against time. Returns a matplotlib Figure."""
+        from .plots import signal_figure
+        return signal_figure(self, ax)
+
+    def _repr_html_(self) -> str:
+        import html
+        return "<pre>" + html.escape(self.report()) + "</pre>"
 
 
 def unit_of(column: str) -> str:
@@ -207,7 +251,7 @@ def _read_recording(folder: Path, label: str, time, signal, time_unit=None) -> S
                 return _signal(table, f"{label}/{s}", time, want, warnings + list(table.warnings), meta,
                                time_unit)
     raise InputError(f"{label}: no column {' or '.join(wanted)} in {', '.join(candidates)}; "
-                     f"name one with --signal STREAM:COLUMN")
+                     f"name one with signal=STREAM:COLUMN")
 
 
 # -- Delimited text ------------------------------------------------------------------------
@@ -236,7 +280,7 @@ def _sniff(lines: list[str], skip_rows: int | None) -> tuple[str, int, bool]:
 
     if skip_rows is not None:
         if skip_rows >= len(lines):
-            raise InputError(f"--skip-rows {skip_rows} skips the whole file ({len(lines)} lines)")
+            raise InputError(f"skip_rows {skip_rows} skips the whole file ({len(lines)} lines)")
         first = lines[skip_rows]
         d = delim_of(first) or delim_of(lines[min(skip_rows + 1, len(lines) - 1)])
         if d is None:
@@ -462,7 +506,7 @@ def _choose(columns, label, time, signal) -> tuple[str, str]:
         elif len(others) == 1:
             ycol = others[0]
         else:
-            raise InputError(f"{label}: several signal columns and none named; choose one with --signal "
+            raise InputError(f"{label}: several signal columns and none named; choose one with signal= "
                              "from " + ", ".join(f"{j}: {c!r}" for j, c in enumerate(cols) if c != tcol))
     if ycol == tcol:
         raise InputError(f"{label}: the time and the signal are the same column {tcol!r}")
@@ -486,7 +530,7 @@ def _validate(label, first_line, t, y, tcol, ycol, warnings, meta, time_unit) ->
     named = time_unit_of(tcol)
     unit = time_unit_alias(time_unit) if time_unit is not None else (named or "s")
     if time_unit is not None and named is not None and named != unit:
-        warnings.append(f"{label}: column {tcol!r} names {named}, read as {unit} as asked (--time-unit)")
+        warnings.append(f"{label}: column {tcol!r} names {named}, read as {unit} as asked (time_unit)")
     t = to_seconds(t, unit)
     gone = ~(np.isfinite(t) & np.isfinite(y))
     if gone.any():
@@ -522,7 +566,7 @@ def _validate(label, first_line, t, y, tcol, ycol, warnings, meta, time_unit) ->
         kind = "whole numbers" if np.all(t == np.round(t)) else "values"
         raise InputError(f"{label}: time column {tcol!r} names no unit and holds {kind} stepping by "
                          f"{np.median(dt):g}: a sample counter or milliseconds rather than seconds? Give "
-                         f"the unit with --time-unit ({', '.join(TIME_UNITS)}), or name it in the header "
+                         f"the unit with time_unit ({', '.join(TIME_UNITS)}), or name it in the header "
                          f"(t_ms, 'time [us]', 'Time (s)')")
     return Signal(label, t, y, tcol, ycol, unit_of(ycol), dict(meta or {}), tuple(warnings), unit)
 

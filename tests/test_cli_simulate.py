@@ -77,14 +77,14 @@ def test_span_10(run_cli):
     assert code == 1 and "the forearm reaches" in err
 
 
-@pytest.mark.parametrize("args,match", [
-    (["--line", "nope.json"], "no such file"),
-    (["--k", "-5"], "--k must be a positive number"),
-    (["--duration", "0"], "--duration must be a positive number"),
+@pytest.mark.parametrize("args,match,exit_code", [
+    (["--line", "nope.json"], "no such file", 1),        # an input that cannot be read
+    (["--k", "-5"], "--k must be a positive number", 2),  # an option out of range: usage
+    (["--duration", "0"], "--duration must be a positive number", 2),
 ])
-def test_bad_input(run_cli, args, match):
+def test_bad_input(run_cli, args, match, exit_code):
     code, _, err = run_cli("simulate", *args)
-    assert code == 1 and match in err and "Traceback" not in err
+    assert code == exit_code and match in err and "Traceback" not in err
 
 
 def test_fit_json_without_mass_is_refused(run_cli, tmp_path):

@@ -103,7 +103,7 @@ def test_two_modes_recovers_a_weak_second_mode():
     d = synthetic.free_vibration_imu(seed=3, second_mode=(13.0, 0.01, 0.02))
     one = identify(d["t_s"], d["acc_z_g"], unit="g")
     assert one.second_mode is not None and one.second_mode["f_hz"] == pytest.approx(13.0, abs=0.2)
-    assert any("--modes 2" in w for w in one.warnings)
+    assert any("modes=2" in w for w in one.warnings)
     two = identify(d["t_s"], d["acc_z_g"], unit="g", modes=2)
     f2 = two.params["f_n_2"]
     assert abs(f2.value - 13.0 / np.sqrt(1 - 0.01 ** 2)) < 4 * f2.stderr

@@ -1,16 +1,17 @@
-"""The rig profiles in acquisition/ parse and name every field the recorder reads."""
+"""The bundled rig profiles parse and name every field the recorder reads; they are found by name."""
 import tomllib
 
 import pytest
 
+from olident import rigs
 from olident.acquisition.laser import LaserProfile
 
 from .conftest import ROOT
 
 
-@pytest.mark.parametrize("name", ["sim.toml", "bench-2m.toml"])
+@pytest.mark.parametrize("name", ["sim", "bench-2m"])
 def test_profiles_parse_and_are_complete(name):
-    cfg = tomllib.loads((ROOT / "acquisition" / name).read_text())
+    cfg = rigs.load(name)
     geo = cfg["rig"]["geometry"]
     assert set(geo) == {"l1_m", "l2_m", "l3_m", "l4_m", "L1_m", "L2_m", "theta4_deg", "theta4p_deg"}
     assert set(cfg["rig"]["masses"]) == {"m0_kg", "m2_kg", "m3_kg"}

@@ -166,7 +166,7 @@ def test_sniffing_reads_the_head_only(tmp_path, base_rows, monkeypatch):
     q.write_text("".join(f"note {i}\n" for i in range(300)) + "t_s,acc_z_g\n"
                  + "".join(",".join(r) + "\n" for r in rows[:1000]))
     assert read_signal(q, skip_rows=300).t.size == 1000
-    with pytest.raises(InputError, match=r"--skip-rows 5000 skips the whole file \(1301 lines\)"):
+    with pytest.raises(InputError, match=r"skip_rows 5000 skips the whole file \(1301 lines\)"):
         read_signal(q, skip_rows=5000)
 
 

@@ -14,7 +14,7 @@ from olident.recording import read_signal
 
 from .conftest import ROOT
 
-RIG = ROOT / "acquisition" / "sim.toml"
+RIG = "sim"   # the bundled simulated rig, by name
 
 
 def test_record_then_fit_recovers_the_simulated_line(run_cli, tmp_path):
@@ -46,10 +46,11 @@ def test_record_refuses_a_non_empty_folder(run_cli, tmp_path):
 
 
 def test_a_vanished_laser_is_reported_and_the_others_keep_recording(tmp_path):
-    from olident.commands.record import build_devices, load_profile
+    from olident import rigs
+    from olident.acquisition.session import build_devices
     from olident.acquisition.recorder import Recorder
 
-    cfg = load_profile(RIG)
+    cfg = rigs.load(RIG)
     devices, sim = build_devices(cfg, tmp_path)
     threading.Timer(1.0, sim.lasers["laser_x"].link.cut).start()  # the adapter is pulled out
     try:

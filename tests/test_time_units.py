@@ -84,16 +84,16 @@ def test_seconds_are_recorded_in_the_json(run_cli):
 def test_a_unitless_counter_is_refused_as_ambiguous(tmp_path, run_cli):
     t, y = decay()
     p = write(tmp_path, ("time", "acc_z_g"), np.arange(t.size), y, fmt="{:d}")
-    with pytest.raises(InputError, match=r"time column 'time' names no unit.*--time-unit"):
+    with pytest.raises(InputError, match=r"time column 'time' names no unit.*time_unit"):
         read_signal(p)
     code, _, err = run_cli("fit", p)
     assert code == 1 and "--time-unit" in err and "'time'" in err and "Traceback" not in err
     # the same counter without a header (column "0"), and one under a name that is no unit
     headerless = tmp_path / "h.csv"
     headerless.write_text("".join(f"{i},{v:.6f}\n" for i, v in enumerate(y)))
-    with pytest.raises(InputError, match=r"time column '0' names no unit.*--time-unit"):
+    with pytest.raises(InputError, match=r"time column '0' names no unit.*time_unit"):
         read_signal(headerless)
-    with pytest.raises(InputError, match="--time-unit"):
+    with pytest.raises(InputError, match="time_unit"):
         read_signal(write(tmp_path, ("t_foo", "acc_z_g"), np.arange(t.size), y, "f.csv", fmt="{:d}"))
 
 
@@ -158,7 +158,7 @@ def test_unitless_fractional_steps_of_one_or_more_are_refused(tmp_path):
     p = tmp_path / "half.csv"
     t = np.arange(2000) + 0.5
     p.write_text("time,y\n" + "".join(f"{a},{np.sin(a / 50):.5f}\n" for a in t))
-    with pytest.raises(InputError, match="--time-unit"):
+    with pytest.raises(InputError, match="time_unit"):
         read_signal(p)
     assert read_signal(p, time_unit="ms").t[1] - read_signal(p, time_unit="ms").t[0] == pytest.approx(1e-3)
 

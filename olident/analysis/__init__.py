@@ -1,5 +1,7 @@
-"""Experiment analysis: X2/Y2 rebuilt from the pitch geometry, error metrics, tables.
+"""Experiment analysis: the end position rebuilt from the lasers and the pitch geometry, the end
+error against the desired path and against the coupled model, the error budget, Tables 3 and 4.
 
-So far the pure core: ``geometry`` (docs/model.md §9) and ``metrics`` (Table 3/4 quantities). Reading
-trajectory Recordings, stream alignment, the model comparison and ``olident analyze`` follow.
+``geometry`` (docs/model.md §9), ``trial`` (reading and aligning a trajectory Recording),
+``analyze`` (one trial against the path and the model), ``metrics`` (the tables' quantities) and
+``result`` (:func:`olident.analyze` and its :class:`Analysis`).
 """

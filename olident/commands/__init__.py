@@ -1,1 +1,8 @@
-"""One module per sub-command that outgrew cli.py: argument parsing, running, output."""
+"""One module per sub-command: its arguments, one library call, the output.
+
+Nothing outside ``olident.cli`` and this package imports these modules (tests/test_architecture.py
+holds the rule).
+"""
+from . import analyze, decode, demo, fit, record, report, rigs, simulate
+
+COMMANDS = (fit, simulate, record, analyze, report, demo, decode, rigs)

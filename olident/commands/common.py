@@ -1,15 +1,30 @@
 """Small pieces the sub-commands share."""
 from __future__ import annotations
 
-import tomllib
-from pathlib import Path
+import re
+
+# The library's parameter names and the flags that set them: messages name parameters, and the
+# command line says them as flags. ``name=`` forms are for names too common to replace bare.
+FLAGS = {"mass_kg": "--mass", "mass_sd_kg": "--mass-sd", "sag_m": "--sag", "start_s": "--start", "end_s": "--end",
+         "skip_rows": "--skip-rows", "time_unit": "--time-unit", "duration_s": "--duration",
+         "plan_start_s": "--plan-start", "load_kg": "--load-kg", "span_sag_m": "--span-sag", "node_s": "--node",
+         "rate_hz": "--rate", "fmt": "--format", "k_N_m": "--k", "c_Ns_m": "--c"}
+KEYWORDS = {"signal": "--signal", "modes": "--modes", "method": "--method", "offset": "--offset",
+            "time": "--time", "rig": "--rig", "forcing": "--forcing", "plan": "--plan", "experiment": "--experiment"}
+LITERALS = {"force=True": "--force", "overwrite=True": "--force"}
+_BARE = re.compile(r"\b(" + "|".join(FLAGS) + r")\b(=)?")
+_KW = re.compile(r"\b(" + "|".join(KEYWORDS) + r")=")
 
 
-def load_toml(path: Path, error: type[Exception], what: str = "file") -> dict:
-    """Parse a TOML file, turning a missing or malformed one into ``error`` with a clear message."""
-    try:
-        return tomllib.loads(path.read_text())
-    except FileNotFoundError:
-        raise error(f"{path}: no such {what}") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise error(f"{path}: not valid TOML ({exc})") from None
+def flagify(message: str, overrides: dict | None = None) -> str:
+    """A library message with its parameter names said as the command line's flags.
+
+    ``overrides`` maps a parameter to a command's own spelling of it (``olident record --sag-m``).
+    """
+    for lib, flag in (overrides or {}).items():
+        message = re.sub(rf"\b{lib}\b=?", flag + " ", message).replace(flag + "  ", flag + " ")
+    for lib, flag in LITERALS.items():
+        message = message.replace(lib, flag)
+    message = _BARE.sub(lambda m: FLAGS[m.group(1)] + (" " if m.group(2) else ""), message)
+    return _KW.sub(lambda m: KEYWORDS[m.group(1)] + ("" if m.end() == len(message) or message[m.end()] in " ),;"
+                                                     else " "), message)

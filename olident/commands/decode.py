@@ -2,15 +2,10 @@
 from __future__ import annotations
 
 import argparse
-import math
 import sys
 from pathlib import Path
 
-import numpy as np
-
 from ..acquisition import witmotion
-from ..errors import DecodeError
-from ..recording import IMU_COLUMNS, write_csv
 
 EXAMPLES = """\
 examples:
@@ -18,8 +13,6 @@ examples:
   olident decode --format wt901wifi capture.bin --out imu.csv
   olident decode --format wt901 serial.bin --rate 100 --out imu.csv
 """
-
-
 
 
 def add_parser(sub) -> None:
@@ -36,39 +29,14 @@ def add_parser(sub) -> None:
 
 
 def cmd_decode(args) -> int:
-    try:
-        data = args.raw.read_bytes()
-    except FileNotFoundError:
-        raise DecodeError(f"{args.raw}: no such file") from None
-    parser = witmotion.PARSERS[args.format]()
-    samples = []
-    for i in range(0, len(data), 4096):  # as a stream, the way the driver sees it
-        samples += parser.feed(data[i:i + 4096])
-    if not samples:
-        raise DecodeError(f"{args.raw}: no {args.format} frame in {len(data)} bytes "
-                          f"({parser.rejected_bytes} rejected); is --format right?")
-    dev = np.array([np.nan if s.device_time_s is None else s.device_time_s for s in samples])
-    clock_ok = np.all(np.isfinite(dev)) and np.ptp(dev) > 0
-    if clock_ok:
-        dev = np.where(np.diff(dev, prepend=dev[0]) < -43200, dev + 86400, dev)  # midnight wrap
-        t = dev - dev[0]
-        if np.any(np.diff(t) <= 0):
-            clock_ok = False
-    if not clock_ok:
-        if not args.rate:
-            raise DecodeError("the capture has no usable device clock (not set, or not streamed): "
-                              "give the sample rate with --rate HZ")
-        t = np.arange(len(samples)) / args.rate
-    cols = {"t_s": t, "device_time_s": dev if clock_ok else np.full(len(samples), np.nan)}
-    arr = lambda get: np.array([get(s) for s in samples], float)  # noqa: E731
-    for i, ax in enumerate("xyz"):
-        cols[f"acc_{ax}_g"] = arr(lambda s: s.acc_g[i])
-    for i, ax in enumerate("xyz"):
-        cols[f"gyro_{ax}_dps"] = arr(lambda s: s.gyro_dps[i])
-    for i, name in enumerate(("roll", "pitch", "yaw")):
-        cols[f"{name}_deg"] = arr(lambda s: s.angle_deg[i])
-    cols["temp_c"] = arr(lambda s: math.nan if s.temp_c is None else s.temp_c)
-    write_csv(args.out, {k: cols[k] for k in IMU_COLUMNS})
-    print(f"olident decode: {len(samples)} samples from {len(data)} bytes "
-          f"({parser.rejected_bytes} rejected) written to {args.out}", file=sys.stderr)
+    from ..acquisition.decode import decode_capture
+    from ..errors import DecodeError
+    from ..recording import write_csv
+
+    cols, n = decode_capture(args.raw, args.format, args.rate)
+    if args.out.is_dir():
+        raise DecodeError(f"--out {args.out} is a folder; give the imu.csv file to write")
+    write_csv(args.out, cols)
+    print(f"olident decode: {n['samples']} samples from {n['bytes']} bytes "
+          f"({n['rejected_bytes']} rejected) written to {args.out}", file=sys.stderr)
     return 0

@@ -308,7 +308,7 @@ def identify(t: np.ndarray, y: np.ndarray, *, method: str = "nls", modes: int = 
     snr_db = float(10 * np.log10(amp_start ** 2 / (2 * sigma ** 2)))
     if not 0.01 <= fdom <= 1000.0:
         warnings.append(f"the line is at {fdom:.4g} Hz, far outside the 0.01–1000 Hz of overhead lines and "
-                        "their rigs: check the time column's unit (the header's, or --time-unit)")
+                        "their rigs: check the time column's unit (the header's, or time_unit)")
     nyq = 0.5 / dt
     if fdom > ALIAS_FRACTION * nyq:
         warnings.append(
@@ -781,7 +781,7 @@ def start_sweep(tau, y, fit, t0, warnings, step_cycles=0.5, n_steps=6, weights=N
     stable = zmax <= 4.0
     if not stable:
         warnings.append(f"the estimates move with the window start (up to {zmax:.1f} sd over "
-                        f"{len(rows) - 1} half-period shifts): check the release transient or try --start")
+                        f"{len(rows) - 1} half-period shifts): check the release transient or try a later start_s")
     spread = {n: float(np.ptp([r[n] for r in rows])) for n in ("omega_n", "zeta")} if rows else {}
     return {"shifts": rows, "max_z": zmax, "stable": stable, "spread": spread}
 
@@ -798,7 +798,7 @@ def _residual_mode(tau, r, fit, unit, warnings, on_grid=True, hum_hz=()) -> dict
     pk["below_main_db"] = float(20 * np.log10(amp1 / max(pk["amplitude"], 1e-300)))
     warnings.append(f"a second line at {pk['f_hz']:.3g} Hz stands in the residuals (amplitude "
                     f"{pk['amplitude']:.3g}{' ' + unit if unit else ''}, {pk['below_main_db']:.0f} dB below the main mode, "
-                    f"false-alarm probability {pk['false_alarm']:.1e}): fit it with --modes 2")
+                    f"false-alarm probability {pk['false_alarm']:.1e}): fit it with modes=2")
     return pk
 
 
@@ -832,7 +832,7 @@ def _two_modes(win, fit1, t_fit, y_fit, t0, dt, degree, unit, hum_lines):
 
 def _static_check(params, mass_kg, sag_m, warnings) -> dict | None:
     if mass_kg is None:
-        warnings.append("--sag needs a mass (--mass or run.json) for the static stiffness m·g/sag")
+        warnings.append("sag_m needs a mass (mass_kg or run.json's load) for the static stiffness m·g/sag")
         return None
     k_static = mass_kg * G / sag_m
     k_dyn = params["k"].value

@@ -74,7 +74,29 @@ class Window:
 
 @dataclass(frozen=True)
 class FitResult:
-    """One identified free decay. Times are on the input's own time axis (s)."""
+    """One identified free decay: what :func:`olident.fit` returns.
+
+    Times are on the input's own time axis, in seconds.
+
+    Attributes
+    ----------
+    params : dict of str to Param
+        ``omega_n`` [rad/s], ``omega_d`` [rad/s], ``f_n`` [Hz], ``zeta`` [1], ``alpha`` [1/s], and
+        with a mass ``k`` [N/m] and ``c`` [N·s/m]; each a value with its standard error.
+    crlb : dict of str to float
+        The Cramér–Rao bound (the smallest standard error any unbiased estimator can reach on this
+        record) of each parameter, in its unit.
+    window : Window
+        The fitted window, the release found and whether the window was chosen automatically.
+    snr_db, noise_sd : float
+        Signal-to-noise ratio at the window's start [dB] and the noise standard deviation [unit].
+    warnings : tuple of str
+        Everything that changes how the numbers should be read.
+    input, signal, time_column, time_unit : str or None
+        Where the record came from (None for arrays).
+    mass_kg, mass_sd_kg : float or None
+        The vibrating mass k and c were computed with, and its standard uncertainty.
+    """
     method: str
     params: dict[str, Param]
     crlb: dict[str, float]
@@ -92,6 +114,12 @@ class FitResult:
     offset_model: dict | None = None        # the offset polynomial chosen for drift
     hum: list = field(default_factory=list)  # mains lines found and removed
     undetermined: dict | None = None        # why ζ and c are not given, when they are not
+    input: str | None = None                 # where the record came from (None: arrays)
+    signal: str | None = None
+    time_column: str | None = None
+    time_unit: str = "s"
+    mass_kg: float | None = None
+    mass_sd_kg: float | None = None
     # for plots; not serialised
     t: np.ndarray = field(default=None, repr=False, compare=False)
     y: np.ndarray = field(default=None, repr=False, compare=False)
@@ -99,7 +127,37 @@ class FitResult:
     theta: np.ndarray = field(default=None, repr=False, compare=False)
 
     def value(self, name: str) -> float:
+        """The value of parameter ``name`` (``"k"``, ``"zeta"`` …) in its unit."""
         return self.params[name].value
+
+    def summary(self) -> dict:
+        """The result as plain data: the ``olident.fit/1`` document ``olident fit --json`` prints."""
+        from .. import __version__
+        from ..schemas import FIT
+        doc = {"schema": FIT, "kind": "run", "olident_version": __version__, "input": self.input,
+               "signal": self.signal, "time_column": self.time_column, "time_unit": self.time_unit,
+               "mass_kg": _num(self.mass_kg), "mass_sd_kg": _num(self.mass_sd_kg) if self.mass_kg is not None else None}
+        doc.update(self.to_dict())
+        return doc
+
+    def report(self) -> str:
+        """The text ``olident fit`` prints for one run."""
+        from .text import format_single
+        return format_single(self)
+
+    def plot(self, ax=None, title: str | None = None):
+        """The decay with its fit, residuals and envelope (only the first panel when ``ax`` is given).
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+        """
+        from ..plots import fit_figure
+        return fit_figure(self, title, ax)
+
+    def _repr_html_(self) -> str:
+        from .text import html_table
+        return html_table(self)
 
     def to_dict(self) -> dict:
         return {

@@ -1,5 +1,5 @@
 """Assemble the report: gather the stages (from JSON files, or computed from Recordings on the fly)
-and write one PDF with matplotlib.
+and write one PDF with matplotlib. :func:`report` is ``olident.report``.
 
 Why matplotlib alone: the figures are matplotlib's already, its PDF backend embeds TrueType
 (Type 42) fonts so the text and the monospaced tables are real, extractable text, DejaVu renders
@@ -8,18 +8,20 @@ identical inputs. A layout engine (ReportLab, fpdf2) would add a dependency for 
 """
 from __future__ import annotations
 
-import argparse
 import hashlib
+import html
 import json
 import os
 import platform
+from dataclasses import dataclass, field
 from datetime import datetime, timezone
 from pathlib import Path
 
 import numpy as np
 
 from .. import __version__
-from ..errors import ReportError
+from .. import constants as C
+from ..errors import OlidentError, ReportError
 
 LINES_PER_PAGE = 62
 
@@ -37,8 +39,7 @@ def _sha(path: Path) -> str:
 
 def gather(inputs: list[Path], forcing_models=("paper", "newton")) -> dict:
     """Classify the inputs and compute the missing stages."""
-    from ..cli import fit_one
-    from ..commands import simulate as sim_cmd
+    from ..fitting import fit
     from ..identify import aggregate
     from ..analysis.analyze import analyze_trial, summarize
     from ..analysis.trial import AnalysisError, load_trial
@@ -65,14 +66,11 @@ def gather(inputs: list[Path], forcing_models=("paper", "newton")) -> dict:
             if kind == "trajectory":
                 trials.append(p)
                 continue
-            args = argparse.Namespace(time=None, signal=None, skip_rows=None, mass=6.6 if not p.is_dir() else None,
-                                      mass_sd=0.0, sag=None,
-                                      method="nls", modes=1, start=None, end=None, no_diagnostics=False)
             try:
-                doc, res = fit_one(str(p), args)
-            except ValueError as exc:
-                raise ReportError(f"{p}: {exc}") from None
-            fits.append(doc)
+                res = fit(str(p), mass_kg=C.PAPER_MASS_KG if not p.is_dir() else None)
+            except OlidentError as exc:
+                raise ReportError(str(exc) if str(exc).startswith(str(p)) else f"{p}: {exc}") from None
+            fits.append(res.summary())
             fit_results.append(res)
         else:
             try:
@@ -103,9 +101,10 @@ def gather(inputs: list[Path], forcing_models=("paper", "newton")) -> dict:
                          "unit": runs[0]["params"][name]["unit"], "n": int(v.size)}
     line = Line()
     if agg and "k" in agg:
-        line = Line(agg["k"]["value"], agg["c"]["value"], runs[0].get("mass_kg") or 6.6)
+        line = Line(agg["k"]["value"], agg["c"]["value"], runs[0].get("mass_kg") or C.PAPER_MASS_KG)
     elif runs and "k" in runs[0]["params"]:
-        line = Line(runs[0]["params"]["k"]["value"], runs[0]["params"]["c"]["value"], runs[0].get("mass_kg") or 6.6)
+        line = Line(runs[0]["params"]["k"]["value"], runs[0]["params"]["c"]["value"],
+                    runs[0].get("mass_kg") or C.PAPER_MASS_KG)
     for model in forcing_models:
         if model not in sims:
             setup = coupled.Setup(line=line, forcing=model)
@@ -130,30 +129,31 @@ def _creation_date() -> datetime:
     return datetime.fromtimestamp(epoch, tz=timezone.utc)
 
 
-def _text_page(pdf, title: str, lines: list[str], plt):
+def _page(figsize=(8.27, 11.69)):
+    from matplotlib.figure import Figure
+    return Figure(figsize=figsize)
+
+
+def _text_page(pdf, title: str, lines: list[str]):
     for start in range(0, max(len(lines), 1), LINES_PER_PAGE):
-        fig = plt.figure(figsize=(8.27, 11.69))
+        fig = _page()
         fig.text(0.06, 0.965, title, fontsize=13, weight="bold", va="top")
         fig.text(0.06, 0.93, "\n".join(lines[start:start + LINES_PER_PAGE]), fontsize=7.2, family="DejaVu Sans Mono",
                  va="top")
         pdf.savefig(fig)
-        plt.close(fig)
 
 
 def write_pdf(data: dict, out: Path) -> dict:
     import matplotlib
-    matplotlib.use("Agg")
-    matplotlib.rcParams["pdf.fonttype"] = 42  # TrueType: the text stays text
-    matplotlib.rcParams["svg.hashsalt"] = "olident"
-    import matplotlib.pyplot as plt
     from matplotlib.backends.backend_pdf import PdfPages
 
     from ..identify.result import format_pm
-    from ..plots import plot_fit
+    from ..plots import fit_figure
 
     out.parent.mkdir(parents=True, exist_ok=True)
     sections = []
-    with PdfPages(out, metadata={"Title": "olident report", "Creator": f"olident {__version__}",
+    # TrueType fonts (the text stays text), only for this document: a notebook's settings are left alone
+    with matplotlib.rc_context({"pdf.fonttype": 42, "svg.hashsalt": "olident"}), PdfPages(out, metadata={"Title": "olident report", "Creator": f"olident {__version__}",
                                  "CreationDate": _creation_date(), "ModDate": _creation_date()}) as pdf:
         # title page
         import lmfit
@@ -166,14 +166,15 @@ def write_pdf(data: dict, out: Path) -> dict:
         dates = sorted(i["start_utc"] for i in data["inputs"] if i.get("start_utc"))
         lines += ["", "Rig: " + (", ".join(rigs) if rigs else "not stated by the inputs (plain CSV or JSON)"),
                   "Recorded: " + (f"{dates[0]} … {dates[-1]} (UTC)" if dates else "no Recording among the inputs")]
-        _text_page(pdf, "olident report: overhead-line robot experiment", lines, plt)
+        _text_page(pdf, "olident report: overhead-line robot experiment", lines)
         sections.append("title")
 
         # identification
         fits, agg = data["fits"], data["aggregate"]
         lines = []
         if not fits:
-            lines.append("No free-vibration input: the line below is the paper's (k = 6468 N/m, c = 12.54 N·s/m).")
+            lines.append(f"No free-vibration input: the line below is the paper's (k = {C.PAPER_K_N_M:g} N/m, "
+                         f"c = {C.PAPER_C_NS_M:g} N·s/m).")
         for d in fits:
             p = d["params"]
             lines.append(f"{Path(d['input']).name}: window {d['window']['start_s']:.3f}–{d['window']['end_s']:.3f} s, "
@@ -194,26 +195,22 @@ def write_pdf(data: dict, out: Path) -> dict:
                                  f"{a['ci95'][1]:.6g}] {a['unit']}")
             if "k" in agg and fits and fits[0].get("mass_kg"):
                 m = fits[0]["mass_kg"]
-                lines += ["", f"Consistency (docs/model.md §1): with a 0.09 m sag, m·g/sag = {m * 9.80665 / 0.09:.0f} N/m "
+                lines += ["", f"Consistency (docs/model.md §1): with a {C.PAPER_SAG_M:g} m sag, "
+                          f"m·g/sag = {m * C.G / C.PAPER_SAG_M:.0f} N/m "
                           f"against the dynamic k = {agg['k']['value']:.0f} N/m: the line stiffens as it deflects."]
-        _text_page(pdf, "1. Identification of the line", lines, plt)
+        _text_page(pdf, "1. Identification of the line", lines)
         sections.append("identification")
         for res, d in list(zip(data["fit_results"], fits))[:2]:
-            tmp = out.with_suffix(".fit.png")
-            plot_fit(res, Path(d["input"]).name, tmp)
-            img = plt.imread(tmp)
-            tmp.unlink()
-            fig = plt.figure(figsize=(8.27, 11.69))
-            ax = fig.add_axes([0.05, 0.25, 0.9, 0.7])
-            ax.imshow(img)
-            ax.axis("off")
+            fig = fit_figure(res, Path(d["input"]).name)   # vector graphics, not a picture of one
+            fig.set_size_inches(8.27, 9)
             pdf.savefig(fig)
-            plt.close(fig)
 
         amp = [(Path(d["input"]).name, d.get("amplitude_dependence") or {}) for d in fits]
         amp = [(n, a) for n, a in amp if len(a.get("windows", [])) >= 2]
         if amp:
-            fig, ax = plt.subplots(2, 1, figsize=(8.27, 8), constrained_layout=True)
+            fig = _page((8.27, 8))
+            fig.set_layout_engine("constrained")
+            ax = fig.subplots(2, 1)
             for i, (name, a) in enumerate(amp):
                 w = a["windows"]
                 A = [x["amplitude"] for x in w]
@@ -227,7 +224,6 @@ def write_pdf(data: dict, out: Path) -> dict:
             ax[0].set_title("ζ and ωn against amplitude (sliding windows): a linear line is flat", fontsize=10)
             ax[0].legend(fontsize=7)
             pdf.savefig(fig)
-            plt.close(fig)
         # model
         lines = []
         for model, doc in data["simulations"].items():
@@ -240,10 +236,12 @@ def write_pdf(data: dict, out: Path) -> dict:
                 lines.append(f"  {name:<10}{m['f0_peak_N']:>12.4g}{m['y0_min_mm']:>12.4g}{m['y0_p2p_mm']:>12.4g}"
                              f"{m['residual_mm']:>13.4g}{e['mean_mm']:>11.4g}{e['rmse_mm']:>11.4g}")
             lines.append("")
-        _text_page(pdf, "2. The rigid–flexible coupled model", lines, plt)
+        _text_page(pdf, "2. The rigid–flexible coupled model", lines)
         sections.append("model")
         from ..model import coupled
-        fig, ax = plt.subplots(len(data["simulations"]), 1, figsize=(8.27, 10), constrained_layout=True, squeeze=False)
+        fig = _page((8.27, 10))
+        fig.set_layout_engine("constrained")
+        ax = fig.subplots(len(data["simulations"]), 1, squeeze=False)
         for row, model in enumerate(data["simulations"]):
             setup = coupled.Setup(line=data["line"], forcing=model)
             computed = data["simulation_runs"].get(model, {})  # stages given as JSON carry no series
@@ -257,7 +255,6 @@ def write_pdf(data: dict, out: Path) -> dict:
             ax[row, 0].legend(fontsize=7)
         ax[-1, 0].set_xlabel("time [s]")
         pdf.savefig(fig)
-        plt.close(fig)
 
         # experiment
         an = data["analysis"]
@@ -284,10 +281,11 @@ def write_pdf(data: dict, out: Path) -> dict:
             for t in an["trials"]:
                 lines.append(f"  {Path(t['recording']).name:<22}" + ", ".join(
                     f"{k} {v:.2f}" for k, v in t["budget_mean_abs_mm"].items() if k != "closure_mm"))
-        _text_page(pdf, "3. The experiment", lines, plt)
+        _text_page(pdf, "3. The experiment", lines)
         sections.append("experiment")
         if an is not None and an.get("_series"):
-            fig, ax = plt.subplots(2, 1, figsize=(8.27, 11.69))
+            fig = _page()
+            ax = fig.subplots(2, 1)
             for i, r in enumerate(an["_series"]):
                 s = r["series"]
                 ax[0].plot(s["tau_s"], s["y_measured_mm"], color=f"C{i}", lw=0.8, label=Path(r["recording"]).name)
@@ -299,11 +297,82 @@ def write_pdf(data: dict, out: Path) -> dict:
             ax[1].set_ylabel("base motion [mm] (dashed: model y0)")
             ax[1].set_xlabel("time since the plan started [s]")
             pdf.savefig(fig)
-            plt.close(fig)
 
         # appendix
         cfg = {"line": {"k": data["line"].k, "c": data["line"].c, "mass": data["line"].mass},
                "inputs": data["inputs"], "forcing_models": list(data["simulations"])}
-        _text_page(pdf, "Appendix: configuration", json.dumps(cfg, indent=2, ensure_ascii=False).splitlines(), plt)
+        _text_page(pdf, "Appendix: configuration", json.dumps(cfg, indent=2, ensure_ascii=False).splitlines())
         sections.append("appendix")
     return {"sections": sections, "pdf": str(out)}
+
+
+@dataclass(frozen=True)
+class Report:
+    """A written PDF report: what :func:`report` returns.
+
+    Attributes
+    ----------
+    path : Path
+        The PDF.
+    sections : list of str
+        The sections it holds.
+    inputs : list of dict
+        Each input with its hash (sha256, first 16 hex digits) and, for a Recording, its rig and date.
+    """
+    path: Path
+    sections: list
+    inputs: list = field(default_factory=list)
+    data: dict = field(default_factory=dict, repr=False, compare=False)
+
+    def summary(self) -> dict:
+        """The PDF's path, its sections and its inputs, as plain data."""
+        return {"pdf": str(self.path), "sections": list(self.sections), "inputs": list(self.inputs)}
+
+    def report(self) -> str:
+        """A few lines naming the PDF, its sections and inputs."""
+        lines = [f"olident report — {self.path}: {', '.join(self.sections)}"]
+        lines += [f"  {i['sha256_16']}  {i['input']}" for i in self.inputs]
+        return "\n".join(lines)
+
+    def plot(self, ax=None):
+        """The model's end trajectories for the report's line (its model section's figure).
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+        """
+        from ..simulation import simulate
+        line = self.data.get("line")
+        return simulate(strategies=("original", "adjust1", "adjust2"), line=line, forcing="newton").plot(ax)
+
+    def _repr_html_(self) -> str:
+        return "<pre>" + html.escape(self.report()) + "</pre>"
+
+
+def report(inputs, out: str | Path = "report.pdf") -> Report:
+    """Write one PDF from Recordings (free-vibration or trajectory) and stage JSON documents.
+
+    Parameters
+    ----------
+    inputs : iterable of path
+        Recording folders, CSV records, and the JSON of ``olident fit``, ``simulate`` and ``analyze``;
+        stages missing among them are computed.
+    out : path
+        The PDF to write (its folder is created).
+
+    Returns
+    -------
+    Report
+
+    Raises
+    ------
+    ReportError
+        An input is missing or of no known kind.
+    """
+    inputs = [Path(p) for p in inputs]
+    if not inputs:
+        from ..errors import ParameterError
+        raise ParameterError("inputs: give at least one Recording, CSV or stage JSON")
+    data = gather(inputs)
+    info = write_pdf(data, Path(out))
+    return Report(Path(out), info["sections"], data["inputs"], data)

@@ -1,0 +1,228 @@
+"""Recording a bench run: a rig profile's devices (or the simulated rig) into one Recording folder.
+
+:func:`record` is what ``olident record`` calls: it builds the profile's devices, starts the
+simulated rig when the profile says so, runs the recorder until the duration is up (or Ctrl-C) and
+returns the Recording with its status. The Recording format is in docs/formats.md.
+"""
+from __future__ import annotations
+
+import html
+import json
+import math
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+from .. import constants as C
+from ..errors import InputError, ParameterError, RecordError
+
+EXPERIMENTS = ("free-vibration", "trajectory")
+
+
+def read_plan(path: Path):
+    from ..recording import read_signal
+    try:
+        a = read_signal(path, time="t_s", signal="theta2_deg")
+        b = read_signal(path, time="t_s", signal="theta3_deg")
+    except InputError as exc:
+        raise RecordError(f"plan: {exc}") from None
+    return a.t, a.y, b.y
+
+
+def trajectory_files(out: Path, cfg: dict, plan, desired_from, strategy, plan_start_s) -> tuple[dict, tuple]:
+    """plan.csv and desired.csv into the Recording (docs/formats.md), and the plan itself."""
+    import numpy as np
+
+    from ..recording import write_csv
+
+    if plan is None:
+        raise RecordError("a trajectory experiment needs a plan (plan=PLAN.csv, e.g. from `olident simulate --out`)")
+    plan = Path(plan)
+    t, th2, th3 = read_plan(plan)
+    src = Path(desired_from) if desired_from else (plan.parent / "original.csv")
+    if not src.exists():
+        src = plan
+    dt_, d2, d3 = read_plan(src)
+    geo = cfg.get("rig", {}).get("geometry", {})
+    l1, l2, l3 = geo.get("l1_m", C.PAPER_L1_M), geo.get("l2_m", C.PAPER_L2_M), geo.get("l3_m", C.PAPER_L3_M)
+    r2, r3 = np.radians(d2), np.radians(d3)
+    # docs/model.md §9: the ideal rigid path of the original plan with a level, unmoving base
+    x = l1 + l2 * np.cos(r2) + l3 * np.cos(r2 + r3)
+    y = l2 * np.sin(r2) + l3 * np.sin(r2 + r3)
+    write_csv(out / "plan.csv", {"t_s": t, "theta2_deg": th2, "theta3_deg": th3})
+    write_csv(out / "desired.csv", {"t_s": dt_, "x_mm": 1e3 * x, "y_mm": 1e3 * y})
+    exp = {"kind": "trajectory", "strategy": strategy or plan.stem, "plan": "plan.csv",
+           "desired": "desired.csv", "plan_start_s": plan_start_s, "plan_source": str(plan),
+           "desired_source": str(src)}
+    return exp, (t, th2, th3)
+
+
+def build_devices(cfg: dict, folder: Path, trajectory=None):
+    """Devices of the profile, with the simulated rig started when the profile says so.
+
+    ``trajectory``: (plan_t, θ2°, θ3°, start_s) for a simulated trajectory trial.
+    """
+    from .laser import LaserProfile
+    from .recorder import ImuStream, JointsCan, LaserPoll
+
+    sim = None
+    devices = []
+    imu = cfg.get("imu")
+    if imu:
+        transport = imu.get("transport", "udp")
+        try:
+            devices.append(ImuStream("imu", transport, imu.get("format", "wt901wifi"), imu.get("host", "0.0.0.0"),
+                                     int(imu.get("port", 1399)), imu.get("device"), int(imu.get("baudrate", 115200))))
+        except (ValueError, OSError) as exc:
+            raise RecordError(f"imu: {exc}") from None
+        if transport != "udp" and cfg.get("rig", {}).get("simulated"):
+            raise RecordError("the simulated WT901WIFI sends UDP: set [imu] transport = \"udp\"")
+    if cfg.get("rig", {}).get("simulated"):
+        from .sim.rig import SimRig, TrajectoryMotion
+        motion = TrajectoryMotion(cfg, *trajectory) if trajectory is not None else None
+        sim = SimRig(cfg, imu_port=devices[0].source.port if imu else 9, trajectory=motion)
+    for axis in ("laser_x", "laser_y"):
+        lc = cfg.get(axis)
+        if not lc:
+            continue
+        fields = {k: v for k, v in lc.items() if k in LaserProfile.__dataclass_fields__ and k != "port"}
+        port = sim.lasers[axis].port if sim and lc.get("port") == "sim" else lc["port"]
+        try:
+            devices.append(LaserPoll(axis, LaserProfile(port=port, **fields)))
+        except OSError as exc:
+            raise RecordError(f"{axis}: cannot open {port} ({exc})") from None
+    jc = cfg.get("joints")
+    if jc:
+        channel = sim.can_channel if sim and jc.get("channel") == "sim" else jc["channel"]
+        devices.append(JointsCan("joints", jc.get("interface", "socketcan"), channel, dict(jc["motors"]),
+                                 float(jc.get("rate_hz", 100)), folder, int(jc.get("protocol_version", 4)),
+                                 protocol=jc.get("protocol", "rmd"), counts_per_rev=int(jc.get("counts_per_rev", 4096))))
+    return devices, sim
+
+
+@dataclass(frozen=True)
+class RecordedRun:
+    """A finished recording: what :func:`record` returns.
+
+    Attributes
+    ----------
+    folder : Path
+        The Recording folder.
+    status : str
+        ``complete``, ``interrupted`` (Ctrl-C) or why the run ended early.
+    run : dict
+        The Recording's run.json as written at the end.
+    """
+    folder: Path
+    status: str
+    run: dict
+
+    def summary(self) -> dict:
+        """run.json, the ``olident.recording/1`` document."""
+        return dict(self.run)
+
+    def report(self) -> str:
+        """What was recorded, stream by stream."""
+        lines = [f"olident record — {self.folder}: {self.status}"]
+        for name, st in (self.run.get("streams") or {}).items():
+            if isinstance(st, dict):
+                lines.append(f"  {name:<12} {st.get('rows', '?')} rows" +
+                             (f", {st['rate_hz']:.4g} Hz" if isinstance(st.get("rate_hz"), (int, float)) else "") +
+                             (f", {st['errors']} errors" if st.get("errors") else ""))
+        return "\n".join(lines)
+
+    def plot(self, ax=None, signal: str | None = None):
+        """The recorded signal (default: the IMU's vertical axis, else the first laser) against time.
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+        """
+        from ..recording import read_signal
+        return read_signal(self.folder, signal=signal).plot(ax)
+
+    def _repr_html_(self) -> str:
+        return "<pre>" + html.escape(self.report()) + "</pre>"
+
+
+def record(out: str | Path, *, rig: str | Path = "sim", experiment: str = "free-vibration",
+           duration_s: float | None = None, plan: str | Path | None = None, desired_from: str | Path | None = None,
+           strategy: str | None = None, plan_start_s: float = 1.0, load_kg: float | None = None,
+           sag_m: float | None = None, force: bool = False) -> RecordedRun:
+    """Record every device of a rig profile into one Recording folder.
+
+    Parameters
+    ----------
+    out : path
+        The Recording folder to create (it must be new or empty unless ``force``).
+    rig : str or path
+        A bundled profile (``"sim"``: the simulated bench, no hardware; ``"bench-2m"``) or a TOML file.
+    experiment : {"free-vibration", "trajectory"}
+    duration_s : float, optional
+        Stop after this many seconds [s]; default: until interrupted (Ctrl-C).
+    plan : path, optional
+        Trajectory: the commanded plan (``t_s``, ``theta2_deg``, ``theta3_deg``).
+    desired_from : path, optional
+        Trajectory: the original plan whose rigid path is the desired one (default ``original.csv``
+        beside the plan, else the plan itself).
+    strategy : str, optional
+        Trajectory: the strategy's name (default the plan file's stem).
+    plan_start_s : float
+        Trajectory: when the plan starts on the recording's clock [s].
+    load_kg, sag_m : float, optional
+        Free vibration: the test weight [kg] (default the rig's m0) and its static mid-span sag [m].
+    force : bool
+        Write into a folder that is not empty.
+
+    Returns
+    -------
+    RecordedRun
+    """
+    from .. import rigs
+    from .recorder import Recorder
+
+    if experiment not in EXPERIMENTS:
+        raise ParameterError(f"experiment must be one of {', '.join(EXPERIMENTS)}, not {experiment!r}")
+    if duration_s is not None and not (isinstance(duration_s, (int, float)) and math.isfinite(duration_s)
+                                       and duration_s > 0):
+        raise ParameterError(f"duration_s must be a positive number of seconds, not {duration_s!r}")
+    for name, v in (("load_kg", load_kg), ("sag_m", sag_m)):
+        if v is not None and not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+            raise ParameterError(f"{name} must be a positive number, not {v!r}")
+    if not (isinstance(plan_start_s, (int, float)) and math.isfinite(plan_start_s) and plan_start_s >= 0):
+        raise ParameterError(f"plan_start_s must be a finite time of 0 s or more, not {plan_start_s!r}")
+    cfg = rigs.load(rig)
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise RecordError(f"{out} exists and is not a folder")
+    if out.exists() and any(out.iterdir()) and not force:
+        raise RecordError(f"{out} is not empty; choose a new folder (or force=True)")
+    out.mkdir(parents=True, exist_ok=True)
+    rig_cfg = cfg.get("rig", {})
+    masses = rig_cfg.get("masses", {})
+    motion = None
+    if experiment == "trajectory":
+        exp, plan_arrays = trajectory_files(out, cfg, plan, desired_from, strategy, plan_start_s)
+        motion = (*plan_arrays, plan_start_s)
+    else:
+        exp = {"kind": "free-vibration", "load_kg": load_kg or masses.get("m0_kg"), "sag_m": sag_m}
+    devices, sim = build_devices(cfg, out, motion)
+    info = {"rig": {"profile": cfg["_source"], **rig_cfg,
+                    "devices": {k: cfg[k] for k in ("imu", "laser_x", "laser_y", "joints") if k in cfg}},
+            "experiment": exp}
+    if sim:
+        info["simulation"] = {k: cfg.get(k) for k in ("line", "free_vibration", "noise")}
+    try:
+        status = Recorder(out, devices, info).run(duration_s, t0=sim.t0 if sim else None)
+    finally:
+        if sim:
+            sim.stop()
+    run_json = out / "run.json"
+    doc = json.loads(run_json.read_text())
+    if sim:  # what the fakes delivered, so a reader can check that nothing delivered was lost
+        doc["simulated_devices"] = {"imu_frames_sent": sim.imu.sent, "imu_frames_dropped": sim.imu.dropped,
+                                    "motor_replies": sim.motors.answered, "noise_seed": sim.seed}
+        tmp = out / "run.json.tmp"
+        tmp.write_text(json.dumps(doc, indent=2, ensure_ascii=False))
+        os.replace(tmp, run_json)
+    return RecordedRun(out, status, doc)

@@ -1,0 +1,189 @@
+"""``olident.analyze``: trajectory trials against the desired path and the model, as one result."""
+from __future__ import annotations
+
+import html
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Iterable
+
+import numpy as np
+
+from .. import constants as C
+from ..errors import ParameterError
+from ..model.forcing import MODELS as FORCING_MODELS
+from ..model.params import Line
+
+METRICS = (("max_mm", "max |e| mm"), ("mean_mm", "mean |e| mm"), ("rmse_mm", "RMSE mm"),
+           ("velocity_change_mm_s", "Δv mm/s"))
+
+
+@dataclass(frozen=True)
+class Analysis:
+    """Trials analysed: what :func:`analyze` returns.
+
+    Attributes
+    ----------
+    line : Line
+        The line the model predictions were made with.
+    line_source : str
+        Where it came from (``paper``, ``fit``, a path, ``arguments``).
+    forcing : str
+        The model's forcing (``newton`` or ``paper``).
+    trials : list of dict
+        Per trial: its error metrics, the model's, the base motion, the error budget and the
+        alignment counts; ``series`` holds the aligned time series (mm, deg).
+    strategies, improvement : dict
+        Per strategy, the metrics over its trials (mean ± sd), and each strategy's improvement
+        over the original, measured and modelled (Tables 3 and 4).
+    """
+    line: Line
+    line_source: str
+    forcing: str
+    trials: list
+    strategies: dict
+    improvement: dict
+
+    def summary(self) -> dict:
+        """The ``olident.analyze/1`` document ``olident analyze --json`` prints (no series)."""
+        from .. import __version__
+        from ..identify.result import plain
+        from ..schemas import ANALYZE
+        return plain({"schema": ANALYZE, "olident_version": __version__,
+                      "line": {"k": self.line.k, "c": self.line.c, "mass": self.line.mass,
+                               "source": self.line_source},
+                      "forcing": self.forcing,
+                      "trials": [{k: v for k, v in r.items() if k != "series"} for r in self.trials],
+                      "strategies": self.strategies, "improvement": self.improvement})
+
+    def report(self) -> str:
+        """Tables 3 and 4 and the error budget, as ``olident analyze`` prints them."""
+        return format_tables(self.summary())
+
+    def plot(self, ax=None):
+        """End trajectories (measured, model, desired); on a new figure also the base motion.
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+        """
+        from ..plots import new_figure
+        fig = ax.figure if ax is not None else new_figure((9, 7))
+        axes = [ax] if ax is not None else fig.subplots(2, 1, sharex=True)
+        for i, r in enumerate(self.trials):
+            name = Path(r["recording"]).name
+            s = r["series"]
+            axes[0].plot(s["tau_s"], s["y_measured_mm"], color=f"C{i}", lw=1, label=f"{name} measured")
+            axes[0].plot(s["tau_s"], s["y_model_mm"], color=f"C{i}", lw=1, ls="--")
+            if len(axes) > 1:
+                axes[1].plot(s["tau_s"], s["base_measured_mm"], color=f"C{i}", lw=1, label=name)
+                axes[1].plot(s["tau_s"], s["base_model_mm"], color=f"C{i}", lw=1, ls="--")
+        if self.trials:
+            s0 = self.trials[0]["series"]
+            axes[0].plot(s0["tau_s"], s0["y_desired_mm"], "k:", lw=1.5, label="desired")
+        axes[0].set_ylabel("end Y [mm]")
+        axes[0].set_title("end trajectories: measured (solid), model (dashed), desired (dotted)", fontsize=10)
+        axes[0].legend(fontsize=7)
+        if len(axes) > 1:
+            axes[1].set_ylabel("base motion [mm]")
+            axes[1].set_title("base motion: measured (rebuilt − laser, solid) vs the model's y0 (dashed)", fontsize=10)
+        axes[-1].set_xlabel("time since the plan started [s]")
+        return fig
+
+    def write(self, out: str | Path) -> Path:
+        """The aligned series of each trial (CSV) and the trajectories figure, into folder ``out``."""
+        from ..plots import save
+        from ..recording import write_csv
+        out = Path(out)
+        out.mkdir(parents=True, exist_ok=True)
+        for r in self.trials:
+            write_csv(out / f"{Path(r['recording']).name}.csv", r["series"])
+        save(self.plot(), out / "trajectories.png")
+        return out
+
+    def _repr_html_(self) -> str:
+        head = "".join(f"<th>{html.escape(h)}</th>" for _, h in METRICS)
+        rows = "".join(f"<tr><td>{html.escape(Path(t['recording']).name)}</td><td>{html.escape(t['strategy'])}</td>"
+                       + "".join(f"<td>{t['error'][k]:.2f}</td>" for k, _ in METRICS) + "</tr>" for t in self.trials)
+        return f"<table><tr><th>trial</th><th>strategy</th>{head}</tr>{rows}</table>"
+
+
+def analyze(recordings: Iterable, *, line=None, k_N_m: float | None = None, c_Ns_m: float | None = None,
+            mass_kg: float | None = None, forcing: str = "newton") -> Analysis:
+    """Rebuild the end position of trajectory trials and compare it with the desired path and the model.
+
+    Parameters
+    ----------
+    recordings : iterable of path
+        Trajectory Recording folders (from ``olident record --experiment trajectory``).
+    line : Line, FitResult, FitSet, dict or path, optional
+        The line for the model's prediction (as for :func:`simulate`); default the paper's.
+    k_N_m, c_Ns_m, mass_kg : float, optional
+        Override the line's stiffness [N/m], damping [N·s/m] and mass [kg].
+    forcing : {"newton", "paper"}
+        The model's force on the line.
+
+    Returns
+    -------
+    Analysis
+
+    Raises
+    ------
+    AnalysisError
+        A trial cannot be read or aligned (the message names it).
+    """
+    from ..simulation import _line_of
+    from .analyze import analyze_trial, summarize
+    from .trial import load_trial
+
+    if forcing not in FORCING_MODELS:
+        raise ParameterError(f"forcing must be one of {', '.join(FORCING_MODELS)}, not {forcing!r}")
+    recordings = [Path(r) for r in recordings]
+    if not recordings:
+        raise ParameterError("recordings: give at least one trajectory Recording")
+    chosen = {"k": C.PAPER_K_N_M, "c": C.PAPER_C_NS_M, "mass": C.PAPER_MASS_KG, "source": "paper"}
+    from_line = _line_of(line)
+    if from_line:
+        chosen = from_line
+    for name, key, v in (("k_N_m", "k", k_N_m), ("c_Ns_m", "c", c_Ns_m), ("mass_kg", "mass", mass_kg)):
+        if v is not None:
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise ParameterError(f"{name} must be a positive number, not {v!r}")
+            chosen[key] = float(v)
+            chosen["source"] = "arguments"
+    L = Line(chosen["k"], chosen["c"], chosen["mass"])
+    results = [analyze_trial(load_trial(rec), L, forcing) for rec in recordings]
+    strategies, improvements = summarize(results)
+    return Analysis(L, str(chosen["source"]), forcing, results, strategies, improvements)
+
+
+def _pm(s):
+    return f"{s['mean']:.2f}" + (f" ± {s['sd']:.2f}" if s["n"] > 1 and s["sd"] is not None and np.isfinite(s["sd"]) else "")
+
+
+def format_tables(doc) -> str:
+    """Tables 3 and 4 of an ``olident.analyze/1`` document."""
+    lines = ["Table 3 — measured end error against the desired path (Y, over the planned motion)", ""]
+    head = f"{'trial':<28}{'strategy':<10}" + "".join(f"{h:>14}" for _, h in METRICS)
+    lines.append(head)
+    for t in doc["trials"]:
+        lines.append(f"{Path(t['recording']).name:<28}{t['strategy']:<10}"
+                     + "".join(f"{t['error'][k]:>14.2f}" for k, _ in METRICS))
+    lines += ["", f"{'strategy (mean ± sd)':<38}" + "".join(f"{h:>14}" for _, h in METRICS)]
+    for s, v in doc["strategies"].items():
+        lines.append(f"{s + ' (' + str(v['trials']) + ')':<38}" + "".join(f"{_pm(v['error'][k]):>14}" for k, _ in METRICS))
+    lines += ["", f"Table 4 — model ({doc['forcing']} forcing, k = {doc['line']['k']:.0f} N/m) vs experiment, mean |e| "
+              "and RMSE in mm", "", f"{'strategy':<12}{'model mean':>12}{'exp. mean':>12}{'model RMSE':>12}{'exp. RMSE':>12}"]
+    for s, v in doc["strategies"].items():
+        lines.append(f"{s:<12}{v['model_error']['mean_mm']['mean']:>12.2f}{v['error']['mean_mm']['mean']:>12.2f}"
+                     f"{v['model_error']['rmse_mm']['mean']:>12.2f}{v['error']['rmse_mm']['mean']:>12.2f}")
+    if doc["improvement"]:
+        lines.append("")
+        for s, v in doc["improvement"].items():
+            e, m = v["error"], v["model_error"]
+            lines.append(f"{s}: mean error {e['ratio']:.2f}× smaller than the original ({e['reduction_pct']:.2f} % "
+                         f"reduction); the model predicts {m['ratio']:.2f}× ({m['reduction_pct']:.2f} %)")
+    lines.append("\nbudget (mean |part|, mm): " + "; ".join(
+        f"{Path(t['recording']).name}: " + ", ".join(f"{k} {v:.2f}" for k, v in t["budget_mean_abs_mm"].items()
+                                                    if k != "closure_mm") for t in doc["trials"]))
+    return "\n".join(lines)

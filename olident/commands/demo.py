@@ -1,0 +1,35 @@
+"""``olident demo``: the whole chain on the simulated rig, ending in a PDF."""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+EXAMPLES = """\
+examples:
+  olident demo                         # about a minute; ends by printing where the PDF is
+  olident demo --out reports/demo.pdf --work /tmp/olident-demo
+"""
+
+
+def add_parser(sub) -> None:
+    d = sub.add_parser("demo", help="the whole chain on the simulated rig, ending in a PDF",
+                       description=EXAMPLES + "\nFive free-vibration recordings, fit, simulate, three trajectory "
+                       "trials, analyze and report, all on the simulated rig: no hardware needed.",
+                       formatter_class=argparse.RawDescriptionHelpFormatter)
+    d.add_argument("--out", type=Path, default=Path("reports/demo.pdf"), metavar="FILE.pdf")
+    d.add_argument("--work", type=Path, default=Path("reports/demo-work"), metavar="DIR",
+                   help="where the recordings and JSON go (a folder the demo made is replaced on each run; "
+                        "another non-empty folder is refused)")
+    d.add_argument("--rig", default="sim", metavar="NAME|FILE.toml", help="a simulated rig profile (default sim)")
+    d.set_defaults(func=cmd_demo)
+
+
+def cmd_demo(args) -> int:
+    from ..report.demo import demo
+
+    rep = demo(args.out, args.work, args.rig, progress=lambda msg: print(f"olident demo {msg}", file=sys.stderr))
+    (args.work / "sections.json").write_text(json.dumps(rep.summary()))
+    print(rep.path)
+    return 0

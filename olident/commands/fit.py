@@ -1,0 +1,101 @@
+"""``olident fit``: free-vibration decays to ωn, ζ, k and c, as a table, JSON and figures."""
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import sys
+from pathlib import Path
+
+from ..identify.methods import METHODS
+from ..schemas import FIT as FIT_SCHEMA
+from .common import flagify
+
+log = logging.getLogger("olident")
+
+FIT_EXAMPLES = """\
+examples:
+  olident fit data/free-vibration/*.csv --mass 6.6
+  olident fit data/free-vibration/run1.csv --mass 6.6 --mass-sd 0.05 --sag 0.09 --plot fit.png
+  olident fit data/seismometer/Q2_20.txt --json
+  olident fit log.csv --time 0 --signal 3 --start 2.1 --end 9 --method logdec
+  olident fit daq.csv --time-unit ms --signal accel_g      # kHz DAQ record, stamps in ms
+  olident fit drift.csv --offset constant --no-hum         # switch the drift and hum handling off
+"""
+
+
+def add_parser(sub) -> None:
+    fit = sub.add_parser(
+        "fit", help="identify ωn, ζ, k and c from free-vibration decays",
+        description=FIT_EXAMPLES + "\nIdentify the natural frequency, damping ratio and (given a mass) "
+        "stiffness and damping of one or more free decays. INPUT is a Recording folder or a delimited "
+        "text file (comma, tab or semicolon) with a header row.",
+        formatter_class=argparse.RawDescriptionHelpFormatter)
+    fit.add_argument("inputs", nargs="+", metavar="INPUT", help="Recording folder(s) or CSV file(s)")
+    g = fit.add_argument_group("input")
+    g.add_argument("--time", metavar="COL", help="time column, name or 0-based index (default t_s, or the first)")
+    g.add_argument("--signal", metavar="COL",
+                   help="signal column, name or index; in a Recording STREAM:COLUMN (default acc_z_g, "
+                        "then distance_mm, or the only other column)")
+    g.add_argument("--skip-rows", type=int, metavar="N", help="preamble lines before the header (default: found)")
+    g.add_argument("--time-unit", choices=("s", "ms", "us", "ns", "min", "h"),
+                   help="unit of the time column (default: the header's, as in t_ms, 'Time (s)', 'time [us]'; "
+                        "seconds when it names none, but whole-number stamps stepping by 1 or more are refused "
+                        "as ambiguous). Times are converted to seconds")
+    g = fit.add_argument_group("identification")
+    g.add_argument("--method", choices=METHODS, default="nls",
+                   help="nls: damped-cosine least squares (default, at the Cramér–Rao bound); logdec: peak "
+                        "log-decrement; hilbert: envelope and phase; ode: the paper's ODE tuning")
+    g.add_argument("--modes", type=int, choices=(1, 2), default=1, help="fit a second mode too (2)")
+    g.add_argument("--start", type=float, metavar="S",
+                   help="window start on the input's time axis [s], in seconds whatever the file's time unit")
+    g.add_argument("--end", type=float, metavar="S", help="window end [s]")
+    g.add_argument("--mass", type=float, metavar="KG", help="vibrating mass [kg] (default: run.json's load)")
+    g.add_argument("--mass-sd", type=float, default=0.0, metavar="KG", help="standard uncertainty of the mass [kg]")
+    g.add_argument("--sag", type=float, metavar="M", help="static mid-span sag of the test weight [m]")
+    g.add_argument("--no-diagnostics", action="store_true",
+                   help="skip the amplitude, start-sweep and second-mode checks")
+    g.add_argument("--no-hum", action="store_true",
+                   help="do not look for mains hum (50/60 Hz and harmonics) to remove")
+    g.add_argument("--offset", choices=("auto", "constant"), default="auto",
+                   help="auto (default): an F-test chooses a polynomial offset of degree 0–3 for slow drift; "
+                        "constant: a constant offset only")
+    g = fit.add_argument_group("output")
+    g.add_argument("--json", action="store_true", help=f"print JSON ({FIT_SCHEMA}) instead of a table")
+    g.add_argument("--plot", metavar="FILE.png", type=Path,
+                   help="decay, fit, residuals and envelope; several inputs get -1, -2 … suffixes")
+    fit.set_defaults(func=cmd_fit)
+
+
+def cmd_fit(args) -> int:
+    from ..fitting import check_options, fit_many
+    from ..plots import save
+
+    check_options(mass_kg=args.mass, mass_sd_kg=args.mass_sd, sag_m=args.sag, start_s=args.start, end_s=args.end,
+                  skip_rows=args.skip_rows)
+
+    def progress(i, n, path):
+        if n > 1:
+            log.info("fitting %s (%d/%d)", path, i + 1, n)
+
+    fs = fit_many(args.inputs, progress=progress, time=args.time, signal=args.signal, skip_rows=args.skip_rows,
+                  time_unit=args.time_unit, method=args.method, modes=args.modes, start_s=args.start,
+                  end_s=args.end, mass_kg=args.mass, mass_sd_kg=args.mass_sd, sag_m=args.sag,
+                  diagnostics=not args.no_diagnostics, hum=not args.no_hum, offset=args.offset)
+    for _, msg in fs.errors:
+        print(f"olident fit: error: {flagify(msg)}", file=sys.stderr)
+    if args.plot:
+        for i, r in enumerate(fs.runs):
+            out = args.plot if len(args.inputs) == 1 else \
+                args.plot.with_name(f"{args.plot.stem}-{args.inputs.index(r.input) + 1}{args.plot.suffix or '.png'}")
+            save(r.plot(title=f"{r.input} ({r.signal})"), out)
+            print(f"olident fit: plot written to {out}", file=sys.stderr)
+    if args.json:
+        docs = fs.documents()
+        print(json.dumps(docs[0] if len(args.inputs) == 1 else docs, indent=2, ensure_ascii=False))
+    elif fs.runs:
+        print(flagify(fs.report()))
+    if fs.errors:
+        print(f"olident fit: {len(fs.errors)} of {len(args.inputs)} input(s) could not be fitted", file=sys.stderr)
+        return 1
+    return 0

@@ -1,0 +1,274 @@
+"""Fitting records: from a file, a Recording folder or arrays to a :class:`FitResult`.
+
+This is where a record's own knowledge (run.json's load and sag, the reader's warnings) meets the
+identification: :func:`fit` reads, fits and tags the result with where it came from; :func:`fit_many`
+does that for several records of one test and aggregates them.
+"""
+from __future__ import annotations
+
+import html
+import logging
+import math
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Iterable, Sequence
+
+import numpy as np
+
+from .errors import OlidentError, ParameterError
+from .identify import FitResult, aggregate, identify
+from .identify.methods import METHODS
+from .recording import Signal, read_signal
+
+log = logging.getLogger(__name__)
+OFFSETS = ("auto", "constant")
+
+Source = "str | Path | Signal | tuple[np.ndarray, np.ndarray]"
+
+
+def _positive(name: str, v: float | None) -> None:
+    if v is not None and not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+        raise ParameterError(f"{name} must be a positive number (finite, > 0), not {v!r}")
+
+
+def check_options(*, mass_kg=None, mass_sd_kg=0.0, sag_m=None, method="nls", modes=1, start_s=None, end_s=None,
+                  offset="auto", skip_rows=None) -> None:
+    """Refuse option values outside their range, naming the parameter."""
+    _positive("mass_kg", mass_kg)
+    _positive("sag_m", sag_m)
+    if not (isinstance(mass_sd_kg, (int, float)) and math.isfinite(mass_sd_kg) and mass_sd_kg >= 0):
+        raise ParameterError(f"mass_sd_kg must be a finite number, 0 or more, not {mass_sd_kg!r}")
+    if method not in METHODS:
+        raise ParameterError(f"method must be one of {', '.join(METHODS)}, not {method!r}")
+    if modes not in (1, 2):
+        raise ParameterError(f"modes must be 1 or 2, not {modes!r}")
+    if offset not in OFFSETS:
+        raise ParameterError(f"offset must be one of {', '.join(OFFSETS)}, not {offset!r}")
+    if skip_rows is not None and (not isinstance(skip_rows, int) or skip_rows < 0):
+        raise ParameterError(f"skip_rows must be 0 or more, not {skip_rows!r}")
+    for name, v in (("start_s", start_s), ("end_s", end_s)):
+        if v is not None and not (isinstance(v, (int, float)) and math.isfinite(v)):
+            raise ParameterError(f"{name} must be a finite time in seconds, not {v!r}")
+    if start_s is not None and end_s is not None and end_s <= start_s:
+        raise ParameterError(f"end_s {end_s:g} must be after start_s {start_s:g}")
+
+
+def _as_signal(source, time, signal, skip_rows, time_unit, unit) -> Signal:
+    if isinstance(source, Signal):
+        return source
+    if isinstance(source, (str, Path)):
+        return read_signal(source, time=time, signal=signal, skip_rows=skip_rows, time_unit=time_unit)
+    if isinstance(source, tuple) and len(source) == 2:
+        t, y = (np.asarray(a, dtype=float) for a in source)
+        if t.ndim != 1 or y.shape != t.shape:
+            raise ParameterError(f"source: t and y must be 1-D arrays of one length, not {t.shape} and {y.shape}")
+        if not (np.all(np.isfinite(t)) and np.all(np.isfinite(y))):
+            raise ParameterError("source: t and y must be finite (no NaN or infinity)")
+        if t.size > 1 and np.any(np.diff(t) <= 0):
+            i = int(np.flatnonzero(np.diff(t) <= 0)[0]) + 1
+            raise ParameterError(f"source: t must increase strictly (sample {i}: {t[i - 1]!r} then {t[i]!r})")
+        return Signal("arrays", t, y, "t", "y", unit or "")
+    raise ParameterError(f"source must be a path, a Signal or a (t, y) pair of arrays, not {type(source).__name__}")
+
+
+def fit(source, *, signal: str | None = None, time: str | None = None, time_unit: str | None = None,
+        skip_rows: int | None = None, unit: str | None = None, mass_kg: float | None = None,
+        mass_sd_kg: float = 0.0, sag_m: float | None = None, method: str = "nls", modes: int = 1,
+        start_s: float | None = None, end_s: float | None = None, diagnostics: bool = True,
+        hum: bool = True, offset: str = "auto") -> FitResult:
+    """Identify ωn, ζ and, given a mass, k and c of one free decay.
+
+    Parameters
+    ----------
+    source : str, Path, Signal or (t, y)
+        A delimited text file (comma, tab or semicolon, with a header row), a Recording folder, a
+        :class:`Signal` from :func:`read`, or two arrays: times [s] and samples.
+    signal, time : str, optional
+        Column names or 0-based indices (in a Recording ``signal`` may be ``STREAM:COLUMN``).
+        Default: ``acc_z_g``, then ``distance_mm``, or the only other column; time ``t_s`` or the first.
+    time_unit : str, optional
+        Unit of the time column (s, ms, us, ns, min, h) when its header does not name one.
+    skip_rows : int, optional
+        Preamble lines before the header (found when not given).
+    unit : str, optional
+        Unit of the samples when ``source`` is arrays.
+    mass_kg : float, optional
+        The vibrating mass [kg]. Default: the load in the Recording's run.json. Without a mass
+        only ωn and ζ are given.
+    mass_sd_kg : float
+        Standard uncertainty of the mass [kg], propagated into k and c.
+    sag_m : float, optional
+        Static mid-span sag of the test weight [m], for the static-stiffness check.
+    method : {"nls", "logdec", "hilbert", "ode"}
+        ``nls`` (default) fits a damped cosine by least squares and reaches the Cramér–Rao bound.
+    modes : {1, 2}
+        Fit a second mode too with 2.
+    start_s, end_s : float, optional
+        The fit window on the record's time axis [s]; found automatically when not given.
+    diagnostics : bool
+        Run the amplitude, start-sweep and second-mode checks.
+    hum : bool
+        Look for mains hum (50/60 Hz and harmonics) and remove it.
+    offset : {"auto", "constant"}
+        ``auto`` chooses a polynomial offset for slow drift by F-tests; ``constant`` does not.
+
+    Returns
+    -------
+    FitResult
+
+    Raises
+    ------
+    InputError
+        The source cannot be read.
+    IdentificationError
+        The record holds no usable free decay (the message says why).
+    ParameterError
+        An option is out of range.
+
+    Examples
+    --------
+    >>> r = olident.fit("data/free-vibration/run1.csv", mass_kg=6.6)      # doctest: +SKIP
+    >>> r.summary()["params"]["k"]                                         # doctest: +SKIP
+    {'value': 6467.3, 'stderr': 2.8, 'unit': 'N/m'}
+    """
+    check_options(mass_kg=mass_kg, mass_sd_kg=mass_sd_kg, sag_m=sag_m, method=method, modes=modes,
+                  start_s=start_s, end_s=end_s, offset=offset, skip_rows=skip_rows)
+    sig = _as_signal(source, time, signal, skip_rows, time_unit, unit)
+    mass = mass_kg if mass_kg is not None else sig.meta.get("mass_kg")
+    extra_warnings = []
+    if mass is None and mass_sd_kg:
+        extra_warnings.append("mass_sd_kg given without a mass (mass_kg or run.json's load): k and c are not computed")
+    sag = sag_m if sag_m is not None else sig.meta.get("sag_m")
+    res = identify(sig.t, sig.y, method=method, modes=modes, start_s=start_s, end_s=end_s, mass_kg=mass,
+                   mass_sd_kg=mass_sd_kg, sag_m=sag, unit=sig.unit, diagnostics=diagnostics, hum=hum,
+                   drift=offset == "auto")
+    where = str(source) if isinstance(source, (str, Path)) else (None if sig.source == "arrays" else sig.source)
+    return replace(res, input=where, signal=sig.signal_column,
+                   time_column=sig.time_column, time_unit=sig.time_unit, mass_kg=mass,
+                   mass_sd_kg=mass_sd_kg if mass is not None else None,
+                   warnings=tuple(sig.warnings) + tuple(extra_warnings) + tuple(res.warnings))
+
+
+@dataclass(frozen=True)
+class FitSet:
+    """Several runs of one test, fitted, and their aggregate: what :func:`fit_many` returns.
+
+    Attributes
+    ----------
+    runs : list of FitResult
+        The runs that could be fitted, in input order.
+    errors : list of (str, str)
+        The inputs that could not, each with the reason.
+    aggregate : dict or None
+        Per parameter: mean ``value``, ``stderr``, run-to-run ``sd``, Student-t 95 % interval ``ci95``
+        and the number of runs ``n`` (None with fewer than two runs).
+    mass_kg, mass_sd_kg : float or None
+        The mass shared by every run (None when they differ) and its uncertainty.
+    """
+    runs: list[FitResult]
+    errors: list[tuple[str, str]] = field(default_factory=list)
+    aggregate: dict | None = None
+    mass_kg: float | None = None
+    mass_sd_kg: float = 0.0
+    order: tuple = field(default=(), repr=False)   # ("run" | "error", index) in input order
+
+    def documents(self) -> list[dict]:
+        """Every input's ``olident.fit/1`` document (a run, or an error) in input order, then the
+        aggregate: what ``olident fit --json`` prints for several inputs."""
+        from .schemas import FIT
+        order = self.order or tuple(("run", i) for i in range(len(self.runs))) + \
+            tuple(("error", i) for i in range(len(self.errors)))
+        docs = [self.runs[i].summary() if kind == "run" else
+                {"schema": FIT, "kind": "error", "input": self.errors[i][0], "error": self.errors[i][1]}
+                for kind, i in order]
+        agg = self.summary()
+        return docs + ([agg] if agg["params"] is not None else [])
+
+    def summary(self) -> dict:
+        """The aggregate as an ``olident.fit/1`` document of kind ``aggregate``."""
+        from . import __version__
+        from .schemas import FIT
+        return {"schema": FIT, "kind": "aggregate", "olident_version": __version__,
+                "inputs": [r.input for r in self.runs], "n_runs": len(self.runs), "mass_kg": self.mass_kg,
+                "params": self.aggregate}
+
+    def report(self) -> str:
+        """The table ``olident fit`` prints for several runs."""
+        from .identify.text import format_runs, format_single
+        if len(self.runs) == 1 and not self.errors:
+            return format_single(self.runs[0])
+        return format_runs(self.runs, self.aggregate) if self.runs else "no run could be fitted"
+
+    def plot(self, ax=None):
+        """ζ and ωn against amplitude for every run (the sliding windows of the amplitude check).
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+        """
+        from .plots import amplitude_figure
+        return amplitude_figure(self.runs, ax)
+
+    def _repr_html_(self) -> str:
+        from .identify.result import format_pm
+        names = [n for n in ("f_n", "omega_n", "zeta", "k", "c") if self.runs and all(n in r.params for r in self.runs)]
+        head = "".join(f"<th>{n} [{html.escape(self.runs[0].params[n].unit)}]</th>" for n in names)
+        rows = "".join(
+            f"<tr><td>{html.escape(Path(r.input).name if r.input else str(i + 1))}</td>"
+            + "".join(f"<td>{html.escape(format_pm(r.params[n].value, r.params[n].stderr))}</td>" for n in names)
+            + "</tr>" for i, r in enumerate(self.runs))
+        if self.aggregate:
+            rows += "<tr><th>mean</th>" + "".join(
+                f"<th>{html.escape(format_pm(self.aggregate[n]['value'], self.aggregate[n]['stderr']))}</th>"
+                for n in names) + "</tr>"
+        errs = "".join(f"<li>{html.escape(i)}: {html.escape(e)}</li>" for i, e in self.errors)
+        return f"<table><tr><th>run</th>{head}</tr>{rows}</table>" + (f"<ul>{errs}</ul>" if errs else "")
+
+
+def fit_many(sources: Iterable, *, progress=None, **options) -> FitSet:
+    """Fit several records of one test and aggregate them.
+
+    Parameters
+    ----------
+    sources : iterable of str, Path, Signal or (t, y)
+        The records; each as for :func:`fit`.
+    progress : callable, optional
+        Called as ``progress(i, n, source)`` before each record.
+    **options
+        Passed to :func:`fit` for every record (``mass_kg``, ``method`` …).
+
+    Returns
+    -------
+    FitSet
+        A record that cannot be fitted is listed in ``errors`` with its reason; the others go on.
+    """
+    sources = list(sources)
+    check_options(**{k: v for k, v in options.items() if k in
+                     ("mass_kg", "mass_sd_kg", "sag_m", "method", "modes", "start_s", "end_s", "offset", "skip_rows")})
+    runs, errors, order = [], [], []
+    for i, src in enumerate(sources):
+        if progress is not None:
+            progress(i, len(sources), src)
+        label = str(src) if isinstance(src, (str, Path)) else f"source {i + 1}"
+        try:
+            runs.append(fit(src, **options))
+            order.append(("run", len(runs) - 1))
+            continue
+        except OlidentError as exc:
+            msg = str(exc)
+            errors.append((label, msg if msg.startswith(label) else f"{label}: {msg}"))
+        except Exception as exc:  # a bug of ours: say so plainly, keep going with the other records
+            log.debug("internal error on %s", label, exc_info=True)
+            errors.append((label, f"{label}: internal error ({type(exc).__name__}: {exc}); please report it "
+                                  "with this input"))
+        order.append(("error", len(errors) - 1))
+    masses = {r.mass_kg for r in runs}
+    mass = masses.pop() if len(masses) == 1 else None
+    sd = float(options.get("mass_sd_kg", 0.0))
+    agg = aggregate(runs, mass, sd) if len(runs) > 1 else None
+    return FitSet(runs, errors, agg, mass, sd, tuple(order))
+
+
+def labels(results: Sequence[FitResult]) -> list[str]:
+    """Short names of runs for tables and legends."""
+    return [Path(r.input).name if r.input else f"run {i + 1}" for i, r in enumerate(results)]
