@@ -162,12 +162,25 @@ def read_signal(path: str | Path, time: str | None = None, signal: str | None = 
 
     Parameters
     ----------
-    path : a Recording folder or a CSV/TSV/semicolon file with a header row.
-    time, signal : column names or 0-based indices; in a Recording ``signal`` may be
-        ``STREAM:COLUMN`` (``laser_x:distance_mm``).
-    skip_rows : preamble lines before the header; found automatically when None.
-    time_unit : the time column's unit (s, ms, us, µs, ns, min, h), overriding the one its header
-        names (``t_ms``, ``Time (s)``, ``time [us]``). Times are returned in seconds.
+    path : str or Path
+        A Recording folder or a CSV/TSV/semicolon file with a header row.
+    time, signal : str, optional
+        Column names or 0-based indices; in a Recording ``signal`` may be ``STREAM:COLUMN``
+        (``laser_x:distance_mm``).
+    skip_rows : int, optional
+        Preamble lines before the header; found automatically when None.
+    time_unit : str, optional
+        The time column's unit (s, ms, us, µs, ns, min, h), overriding the one its header names
+        (``t_ms``, ``Time (s)``, ``time [us]``). Times are returned in seconds.
+
+    Returns
+    -------
+    Signal
+
+    Raises
+    ------
+    InputError
+        The file cannot be read as a signal; the message names the file, line and column.
     """
     p = Path(path)
     if skip_rows is not None and skip_rows < 0:
