@@ -589,7 +589,10 @@ def _check_significance(b, fit, t_all, y_all, unit):
     Fitting a damped cosine to white noise explains about 2(ln M + …)σ² of energy, the largest of
     M ≈ N/2 exponential periodogram ordinates; ask for a false-alarm probability below 1e-3.
     """
-    sigma = max(fit.sigma, 1e-12 * float(np.ptp(y_all)))  # a noiseless record is no division by zero
+    spread = float(np.ptp(y_all))
+    if spread == 0.0:
+        raise _no_oscillation(t_all, y_all, unit, "the record is constant")
+    sigma = max(fit.sigma, 1e-12 * spread)  # a noiseless record is no division by zero
     w = b.w if b.w is not None else 1.0
     expl = float(np.sum(w * (decay.model(b.tau, fit.theta) - fit.theta[-1]) ** 2)) / sigma ** 2
     M = max(b.tau.size / 2, 2)
