@@ -14,7 +14,7 @@ The Python API, one call per stage::
 
 Every result has ``summary()`` (plain data, the JSON the CLI writes), ``report()`` (the text it
 prints), ``plot(ax=None)`` (a matplotlib Figure) and an HTML view for notebooks. Errors about
-inputs derive from :class:`OlidentError`.
+inputs derive from ``OlidentError``.
 """
 __version__ = "0.1.0"
 

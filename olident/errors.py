@@ -1,4 +1,4 @@
-"""Every error olident raises on purpose derives from :class:`OlidentError`.
+"""Every error olident raises on purpose derives from ``OlidentError``.
 
 A caller can catch ``OlidentError`` for "this input or option cannot be processed" and let
 anything else through as a bug. The subclasses say which stage refused. All are also

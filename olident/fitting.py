@@ -1,7 +1,7 @@
-"""Fitting records: from a file, a Recording folder or arrays to a :class:`FitResult`.
+"""Fitting records: from a file, a Recording folder or arrays to a ``FitResult``.
 
 This is where a record's own knowledge (run.json's load and sag, the reader's warnings) meets the
-identification: :func:`fit` reads, fits and tags the result with where it came from; :func:`fit_many`
+identification: ``fit`` reads, fits and tags the result with where it came from; ``fit_many``
 does that for several records of one test and aggregates them.
 """
 from __future__ import annotations
@@ -82,7 +82,7 @@ def fit(source, *, signal: str | None = None, time: str | None = None, time_unit
     ----------
     source : str, Path, Signal or (t, y)
         A delimited text file (comma, tab or semicolon, with a header row), a Recording folder, a
-        :class:`Signal` from :func:`read`, or two arrays: times [s] and samples.
+        ``Signal`` from ``read``, or two arrays: times [s] and samples.
     signal, time : str, optional
         Column names or 0-based indices (in a Recording ``signal`` may be ``STREAM:COLUMN``).
         Default: ``acc_z_g``, then ``distance_mm``, or the only other column; time ``t_s`` or the first.
@@ -151,7 +151,7 @@ def fit(source, *, signal: str | None = None, time: str | None = None, time_unit
 
 @dataclass(frozen=True)
 class FitSet:
-    """Several runs of one test, fitted, and their aggregate: what :func:`fit_many` returns.
+    """Several runs of one test, fitted, and their aggregate: what ``fit_many`` returns.
 
     Attributes
     ----------
@@ -231,11 +231,11 @@ def fit_many(sources: Iterable, *, progress=None, **options) -> FitSet:
     Parameters
     ----------
     sources : iterable of str, Path, Signal or (t, y)
-        The records; each as for :func:`fit`.
+        The records; each as for ``fit``.
     progress : callable, optional
         Called as ``progress(i, n, source)`` before each record.
     **options
-        Passed to :func:`fit` for every record (``mass_kg``, ``method`` …).
+        Passed to ``fit`` for every record (``mass_kg``, ``method`` …).
 
     Returns
     -------

@@ -3,7 +3,7 @@
 This is the only module that knows file names and formats. Everything it returns is validated:
 times in seconds (from the unit the header names, ``t_ms``, ``Time (s)``, ``time [us]``, or the
 caller gives) and strictly increasing, values numeric, a few empty cells dropped with a warning.
-What it cannot accept raises :class:`InputError` with a message that says what is wrong and where.
+What it cannot accept raises ``InputError`` with a message that says what is wrong and where.
 
 Reading is fast and O(N) in memory: the delimiter, preamble and header are sniffed from the file's
 head, the two columns wanted are parsed as float64 by pandas' C parser, and only when that fails
@@ -50,7 +50,7 @@ UNIT_SUFFIXES = {"g": "g", "mm": "mm", "m": "m", "s": "s", "deg": "deg", "dps": 
 
 @dataclass(frozen=True)
 class Signal:
-    """One time series picked from an input, with what is known about the test: what :func:`olident.read` returns.
+    """One time series picked from an input, with what is known about the test: what ``olident.read`` returns.
 
     Attributes
     ----------

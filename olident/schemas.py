@@ -1,9 +1,9 @@
 """The JSON documents olident writes and reads: their names, and the one reader of each kind.
 
-``olident.fit/1``       :meth:`olident.FitResult.summary` (one run), :meth:`olident.FitSet.summary`
+``olident.fit/1``       ``olident.FitResult.summary`` (one run), ``olident.FitSet.summary``
                         (the aggregate), the CLI's ``fit --json``
-``olident.simulate/1``  :meth:`olident.Simulation.summary`
-``olident.analyze/1``   :meth:`olident.Analysis.summary`
+``olident.simulate/1``  ``olident.Simulation.summary``
+``olident.analyze/1``   ``olident.Analysis.summary``
 ``olident.recording/1`` a Recording's ``run.json`` (written by the recorder)
 
 docs/formats.md lists their fields.

@@ -1,7 +1,7 @@
-"""Running the coupled model over the compensation strategies: :func:`simulate` and its result.
+"""Running the coupled model over the compensation strategies: ``simulate`` and its result.
 
 The physics lives in ``olident.model``; this module turns a caller's numbers (a line from a fit, a
-config file, explicit values, the paper's by default) into a :class:`~olident.model.coupled.Setup`,
+config file, explicit values, the paper's by default) into a ``olident.model.coupled.Setup``,
 runs the strategies and presents the result.
 """
 from __future__ import annotations
@@ -123,7 +123,7 @@ def make_setup(*, line=None, k_N_m=None, c_Ns_m=None, mass_kg=None, forcing="pap
 
 @dataclass(frozen=True)
 class Simulation:
-    """The coupled model over one or more strategies: what :func:`simulate` returns.
+    """The coupled model over one or more strategies: what ``simulate`` returns.
 
     Attributes
     ----------
@@ -255,7 +255,7 @@ def simulate(*, strategies="all", line=None, k_N_m: float | None = None, c_Ns_m:
         Among ``original`` (the cubic plan), ``adjust1``, ``adjust2`` (the paper's strategies 1 and 2),
         ``zv``, ``zvd`` (input-shaped) and ``period`` (strategy 1 lasting whole line periods).
     line : Line, FitResult, FitSet, dict or path, optional
-        The line: a :class:`Line`, a fit, an ``olident.fit/1`` document or its JSON file.
+        The line: a ``Line``, a fit, an ``olident.fit/1`` document or its JSON file.
         Default: the config's ``[line]``, else the paper's (6468 N/m, 12.54 N·s/m, 6.6 kg).
     k_N_m, c_Ns_m, mass_kg : float, optional
         Override the line's stiffness [N/m], damping [N·s/m] and vibrating mass [kg].

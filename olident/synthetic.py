@@ -75,7 +75,7 @@ def free_vibration_imu(*, mass_kg=PAPER["mass_kg"], k_N_m=PAPER["k_N_m"], c_Ns_m
     Returns
     -------
     dict with ``t_s`` (sample times, uneven), ``device_time_s`` (the sensor clock, ms resolution),
-    ``acc_z_g``, and ``truth`` (a :class:`Truth`).
+    ``acc_z_g``, and ``truth`` (a ``Truth``).
     """
     rng = np.random.default_rng(seed)
     truth = Truth(mass_kg, k_N_m, c_Ns_m)
@@ -176,7 +176,7 @@ class DaqTruth:
 
 @dataclass(frozen=True, eq=False)
 class DaqRecord:
-    """One simulated DAQ record of a free-vibration test (see :func:`daq_record`).
+    """One simulated DAQ record of a free-vibration test (see ``daq_record``).
 
     ``t`` are the true sampling instants (s, strictly increasing, jittered when asked), ``y`` what
     the DAQ wrote there. ``theta`` = [a, b, α, ωd, d] is the olident decay model referred to

@@ -3,7 +3,7 @@
 The register map is a **stand-in** (no vendor document for the JORMU BL-200NZ-485 was reachable):
 slave 1, function 0x03 from register 0x0000, two registers forming a signed int32, high word
 first, 0.01 mm per count, an out-of-range sentinel. Every one of these is a field of
-:class:`LaserProfile`, to be checked on the real sensor. The framing and CRC are minimalmodbus's.
+``LaserProfile``, to be checked on the real sensor. The framing and CRC are minimalmodbus's.
 """
 from __future__ import annotations
 

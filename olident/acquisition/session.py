@@ -1,6 +1,6 @@
 """Recording a bench run: a rig profile's devices (or the simulated rig) into one Recording folder.
 
-:func:`record` is what ``olident record`` calls: it builds the profile's devices, starts the
+``record`` is what ``olident record`` calls: it builds the profile's devices, starts the
 simulated rig when the profile says so, runs the recorder until the duration is up (or Ctrl-C) and
 returns the Recording with its status. The Recording format is in docs/formats.md.
 """
@@ -102,7 +102,7 @@ def build_devices(cfg: dict, folder: Path, trajectory=None):
 
 @dataclass(frozen=True)
 class RecordedRun:
-    """A finished recording: what :func:`record` returns.
+    """A finished recording: what ``record`` returns.
 
     Attributes
     ----------

@@ -3,5 +3,5 @@ error against the desired path and against the coupled model, the error budget, 
 
 ``geometry`` (docs/model.md §9), ``trial`` (reading and aligning a trajectory Recording),
 ``analyze`` (one trial against the path and the model), ``metrics`` (the tables' quantities) and
-``result`` (:func:`olident.analyze` and its :class:`Analysis`).
+``result`` (``olident.analyze`` and its ``Analysis``).
 """

@@ -20,7 +20,7 @@ METRICS = (("max_mm", "max |e| mm"), ("mean_mm", "mean |e| mm"), ("rmse_mm", "RM
 
 @dataclass(frozen=True)
 class Analysis:
-    """Trials analysed: what :func:`analyze` returns.
+    """Trials analysed: what ``analyze`` returns.
 
     Attributes
     ----------
@@ -117,7 +117,7 @@ def analyze(recordings: Iterable, *, line=None, k_N_m: float | None = None, c_Ns
     recordings : iterable of path
         Trajectory Recording folders (from ``olident record --experiment trajectory``).
     line : Line, FitResult, FitSet, dict or path, optional
-        The line for the model's prediction (as for :func:`simulate`); default the paper's.
+        The line for the model's prediction (as for ``simulate``); default the paper's.
     k_N_m, c_Ns_m, mass_kg : float, optional
         Override the line's stiffness [N/m], damping [N·s/m] and mass [kg].
     forcing : {"newton", "paper"}

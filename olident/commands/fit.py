@@ -58,7 +58,7 @@ def add_parser(sub) -> None:
     g.add_argument("--no-hum", action="store_true",
                    help="do not look for mains hum (50/60 Hz and harmonics) to remove")
     g.add_argument("--offset", choices=("auto", "constant"), default="auto",
-                   help="auto (default): an F-test chooses a polynomial offset of degree 0–3 for slow drift; "
+                   help="auto (default): an F-test chooses a polynomial offset of degree 0–5 for slow drift; "
                         "constant: a constant offset only")
     g = fit.add_argument_group("output")
     g.add_argument("--json", action="store_true", help=f"print JSON ({FIT_SCHEMA}) instead of a table")

@@ -68,7 +68,7 @@ def linear_amplitudes(tau: np.ndarray, y: np.ndarray, poles: list[tuple[float, f
                       full: bool = False, lines=()):
     """Least-squares (a, b) per mode and offset d for fixed poles [(alpha, omega), …].
 
-    With ``degree`` > 0 the offset is a polynomial (see :func:`poly_columns`); ``full`` returns
+    With ``degree`` > 0 the offset is a polynomial (see ``poly_columns``); ``full`` returns
     ``(theta, poly, rss)`` instead of ``theta``. ``weights`` are per-sample weights (counts of a
     binned record).
     """

@@ -1,6 +1,6 @@
 """The estimators behind ``--method``: nls (default), logdec, hilbert, ode.
 
-Each returns an :class:`Estimate` of the main pole (α, ωd) with a covariance, and a full
+Each returns an ``Estimate`` of the main pole (α, ωd) with a covariance, and a full
 damped-cosine parameter vector at that pole (for the plot, the residuals and the bound).
 """
 from __future__ import annotations

@@ -74,7 +74,7 @@ class Window:
 
 @dataclass(frozen=True)
 class FitResult:
-    """One identified free decay: what :func:`olident.fit` returns.
+    """One identified free decay: what ``olident.fit`` returns.
 
     Times are on the input's own time axis, in seconds.
 

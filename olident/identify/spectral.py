@@ -205,7 +205,7 @@ def false_alarm(z: float, m: int) -> float:
 
 def residual_peak(t: np.ndarray, r: np.ndarray, exclude_hz: list[tuple[float, float]],
                   fap: float = 1e-3, grid=True) -> dict | None:
-    """Most significant line in the periodogram of residuals ``r`` (see :func:`periodogram`).
+    """Most significant line in the periodogram of residuals ``r`` (see ``periodogram``).
 
     Ordinates of white noise are exponential; with M independent frequencies the false-alarm
     probability of the largest is 1 − (1 − e^(−z))^M, the level taken from the median ordinate

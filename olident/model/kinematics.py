@@ -27,7 +27,7 @@ def end_velocity(theta2, theta3, dtheta2, dtheta3, l2, l3):
 def inverse(x: float, y: float, l2: float, l3: float, near: tuple[float, float] | None = None):
     """Joint angles (θ2, θ3) reaching (x, y); of the two elbow branches, the one nearer ``near``.
 
-    Raises :class:`Unreachable` with the reach limits when no solution exists.
+    Raises ``Unreachable`` with the reach limits when no solution exists.
     """
     r2 = x * x + y * y
     c3 = (r2 - l2 * l2 - l3 * l3) / (2 * l2 * l3)

@@ -1,5 +1,5 @@
 """Assemble the report: gather the stages (from JSON files, or computed from Recordings on the fly)
-and write one PDF with matplotlib. :func:`report` is ``olident.report``.
+and write one PDF with matplotlib. ``report`` is ``olident.report``.
 
 Why matplotlib alone: the figures are matplotlib's already, its PDF backend embeds TrueType
 (Type 42) fonts so the text and the monospaced tables are real, extractable text, DejaVu renders
@@ -308,7 +308,7 @@ def write_pdf(data: dict, out: Path) -> dict:
 
 @dataclass(frozen=True)
 class Report:
-    """A written PDF report: what :func:`report` returns.
+    """A written PDF report: what ``report`` returns.
 
     Attributes
     ----------
