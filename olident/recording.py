@@ -24,7 +24,6 @@ import numpy as np
 import pandas as pd
 
 from .errors import InputError
-from .schemas import RECORDING as SCHEMA
 
 log = logging.getLogger(__name__)
 

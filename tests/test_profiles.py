@@ -1,12 +1,8 @@
 """The bundled rig profiles parse and name every field the recorder reads; they are found by name."""
-import tomllib
-
 import pytest
 
 from olident import rigs
 from olident.acquisition.laser import LaserProfile
-
-from .conftest import ROOT
 
 
 @pytest.mark.parametrize("name", ["sim", "bench-2m"])

@@ -6,6 +6,8 @@ import json
 import sys
 from pathlib import Path
 
+from .common import describe
+
 from .. import constants as C
 from ..model.forcing import MODELS as FORCING_MODELS
 from ..schemas import ANALYZE as SCHEMA
@@ -19,8 +21,8 @@ examples:
 
 def add_parser(sub) -> None:
     p = sub.add_parser("analyze", help="trajectory trials: end error, model comparison, error budget",
-                       description=EXAMPLES + "\nRebuild the end position from the lasers and the pitch geometry "
-                       "(docs/model.md §9), compare it with the desired path and with the coupled model's prediction.",
+                       description=describe(EXAMPLES, "Rebuild the end position from the lasers and the pitch geometry "
+                       "(docs/model.md §9), compare it with the desired path and with the coupled model's prediction."),
                        formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("recordings", nargs="+", type=Path, metavar="RECORDING")
     p.add_argument("--line", type=Path, metavar="FIT.json", help="k, c, mass from `olident fit --json`")

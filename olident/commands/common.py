@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import re
+import textwrap
 
 # The library's parameter names and the flags that set them: messages name parameters, and the
 # command line says them as flags. ``name=`` forms are for names too common to replace bare.
@@ -28,3 +29,9 @@ def flagify(message: str, overrides: dict | None = None) -> str:
     message = _BARE.sub(lambda m: FLAGS[m.group(1)] + (" " if m.group(2) else ""), message)
     return _KW.sub(lambda m: KEYWORDS[m.group(1)] + ("" if m.end() == len(message) or message[m.end()] in " ),;"
                                                      else " "), message)
+
+
+def describe(examples: str, text: str, width: int = 100) -> str:
+    """A sub-command's description: its examples verbatim, then the prose wrapped (argparse's raw
+    formatter keeps the examples' layout but would not wrap the prose)."""
+    return examples + "\n" + textwrap.fill(text, width)

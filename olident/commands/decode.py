@@ -5,6 +5,8 @@ import argparse
 import sys
 from pathlib import Path
 
+from .common import describe
+
 from ..acquisition import witmotion
 
 EXAMPLES = """\
@@ -17,8 +19,8 @@ examples:
 
 def add_parser(sub) -> None:
     p = sub.add_parser("decode", help="turn a raw WitMotion capture into imu.csv",
-                       description=EXAMPLES + "\nParse a raw byte capture of a WitMotion sensor and write the "
-                       "samples in the imu.csv schema of a Recording.",
+                       description=describe(EXAMPLES, "Parse a raw byte capture of a WitMotion sensor and write the "
+                       "samples in the imu.csv schema of a Recording."),
                        formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("raw", type=Path, metavar="RAW", help="the captured bytes")
     p.add_argument("--format", required=True, choices=sorted(witmotion.PARSERS), help="the sensor's framing")

@@ -6,6 +6,8 @@ import json
 import sys
 from pathlib import Path
 
+from .common import describe
+
 EXAMPLES = """\
 examples:
   olident demo                         # about a minute; ends by printing where the PDF is
@@ -15,8 +17,8 @@ examples:
 
 def add_parser(sub) -> None:
     d = sub.add_parser("demo", help="the whole chain on the simulated rig, ending in a PDF",
-                       description=EXAMPLES + "\nFive free-vibration recordings, fit, simulate, three trajectory "
-                       "trials, analyze and report, all on the simulated rig: no hardware needed.",
+                       description=describe(EXAMPLES, "Five free-vibration recordings, fit, simulate, three trajectory "
+                       "trials, analyze and report, all on the simulated rig: no hardware needed."),
                        formatter_class=argparse.RawDescriptionHelpFormatter)
     d.add_argument("--out", type=Path, default=Path("reports/demo.pdf"), metavar="FILE.pdf")
     d.add_argument("--work", type=Path, default=Path("reports/demo-work"), metavar="DIR",

@@ -9,7 +9,7 @@ from pathlib import Path
 
 from ..identify.methods import METHODS
 from ..schemas import FIT as FIT_SCHEMA
-from .common import flagify
+from .common import describe, flagify
 
 log = logging.getLogger("olident")
 
@@ -27,9 +27,9 @@ examples:
 def add_parser(sub) -> None:
     fit = sub.add_parser(
         "fit", help="identify ωn, ζ, k and c from free-vibration decays",
-        description=FIT_EXAMPLES + "\nIdentify the natural frequency, damping ratio and (given a mass) "
+        description=describe(FIT_EXAMPLES, "Identify the natural frequency, damping ratio and (given a mass) "
         "stiffness and damping of one or more free decays. INPUT is a Recording folder or a delimited "
-        "text file (comma, tab or semicolon) with a header row.",
+        "text file (comma, tab or semicolon) with a header row."),
         formatter_class=argparse.RawDescriptionHelpFormatter)
     fit.add_argument("inputs", nargs="+", metavar="INPUT", help="Recording folder(s) or CSV file(s)")
     g = fit.add_argument_group("input")

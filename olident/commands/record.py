@@ -5,6 +5,8 @@ import argparse
 import sys
 from pathlib import Path
 
+from .common import describe
+
 from .. import rigs
 from ..acquisition.session import EXPERIMENTS
 
@@ -21,8 +23,8 @@ FLAG_NAMES = {"sag_m": "--sag-m"}   # this command's spelling of the library's p
 
 def add_parser(sub) -> None:
     p = sub.add_parser("record", help="log the IMU, lasers and joints (or the simulated rig) into a Recording",
-                       description=EXAMPLES + "\nRecord every device of a rig profile into one Recording folder: "
-                       "one CSV per stream on one clock, run.json saying how the run went. Ctrl-C ends cleanly.",
+                       description=describe(EXAMPLES, "Record every device of a rig profile into one Recording folder: "
+                       "one CSV per stream on one clock, run.json saying how the run went. Ctrl-C ends cleanly."),
                        formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--rig", default=DEFAULT_RIG, metavar="NAME|FILE.toml",
                    help=f"a bundled rig profile by name ({', '.join(rigs.names())}; see `olident rigs`) or the path "

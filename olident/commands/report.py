@@ -5,6 +5,8 @@ import argparse
 import sys
 from pathlib import Path
 
+from .common import describe
+
 EXAMPLES = """\
 examples:
   olident report data/trajectory/* --out reports/bench.pdf            # computes fit/simulate/analyze as needed
@@ -14,8 +16,8 @@ examples:
 
 def add_parser(sub) -> None:
     p = sub.add_parser("report", help="one PDF: identification, model, experiment",
-                       description=EXAMPLES + "\nINPUTS are Recording folders (free-vibration or trajectory) and "
-                       "the JSON of `olident fit`, `simulate` and `analyze`; missing stages are computed.",
+                       description=describe(EXAMPLES, "INPUTS are Recording folders (free-vibration or trajectory) and "
+                       "the JSON of `olident fit`, `simulate` and `analyze`; missing stages are computed."),
                        formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("inputs", nargs="+", type=Path, metavar="INPUT")
     p.add_argument("--out", type=Path, default=Path("reports/report.pdf"), metavar="FILE.pdf")

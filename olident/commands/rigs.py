@@ -5,6 +5,8 @@ import argparse
 import sys
 from pathlib import Path
 
+from .common import describe
+
 EXAMPLES = """\
 examples:
   olident rigs                                   # the bundled profiles
@@ -16,8 +18,8 @@ examples:
 
 def add_parser(sub) -> None:
     p = sub.add_parser("rigs", help="list the bundled rig profiles, or copy one to edit",
-                       description=EXAMPLES + "\nRig profiles are TOML files naming a bench's devices, their "
-                       "ports and the geometry. The bundled ones are used by name (--rig sim); a lab's own by path.",
+                       description=describe(EXAMPLES, "Rig profiles are TOML files naming a bench's devices, their "
+                       "ports and the geometry. The bundled ones are used by name (--rig sim); a lab's own by path."),
                        formatter_class=argparse.RawDescriptionHelpFormatter)
     g = p.add_mutually_exclusive_group()
     g.add_argument("--copy", nargs=2, metavar=("NAME", "DEST.toml"), help="write an editable copy of a bundled profile")

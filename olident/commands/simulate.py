@@ -6,6 +6,8 @@ import json
 import sys
 from pathlib import Path
 
+from .common import describe
+
 from .. import constants as C
 from ..model.coupled import STRATEGIES
 from ..model.forcing import MODELS as FORCING_MODELS
@@ -25,8 +27,8 @@ examples:
 def add_parser(sub) -> None:
     p = sub.add_parser(
         "simulate", help="the rigid–flexible coupled model: trajectories, line response, compensation",
-        description=EXAMPLES + "\nPredict the line's motion under the robot and the end effector's path for "
-        "the original cubic plan and the compensation strategies (docs/model.md §2–§7).",
+        description=describe(EXAMPLES, "Predict the line's motion under the robot and the end effector's path for "
+        "the original cubic plan and the compensation strategies (docs/model.md §2–§7)."),
         formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--config", type=Path, metavar="FILE.toml", help=CONFIG_KEYS)
     p.add_argument("--span", type=int, choices=SPANS_M, default=2, help="line span in m (default 2, the bench)")

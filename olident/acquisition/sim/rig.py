@@ -5,7 +5,6 @@ axis, and RMD motors on a python-can virtual bus. Noise, int16 quantisation (in 
 encoding) and lost datagrams as on the real devices."""
 from __future__ import annotations
 
-import math
 import threading
 import time
 import uuid
