@@ -72,6 +72,18 @@ def test_gappy_trial_is_refused(run_cli, tmp_path):
     assert code == 1 and "at least 90%" in err and "Traceback" not in err
 
 
+def test_a_slower_but_gapless_laser_still_covers_the_motion(run_cli, tmp_path):
+    # a busy host polls the Y laser at 80 % of its rate, evenly: fewer samples, no hole. Coverage is
+    # the time spanned without a gap, so the trial is analysed (counting samples would call it 80 %)
+    def thin(d):
+        lines = (d / "laser_y.csv").read_text().splitlines()
+        keep = [ln for i, ln in enumerate(lines) if i == 0 or i % 5 != 0]
+        (d / "laser_y.csv").write_text("\n".join(keep) + "\n")
+    code, out, err = run_cli("analyze", broken(tmp_path, thin), "--json")
+    assert code == 0, err
+    assert json.loads(out)["trials"][0]["alignment"]["samples"] > 0
+
+
 def test_short_and_wrong_inputs(run_cli, tmp_path):
     def short(d):
         lines = (d / "laser_y.csv").read_text().splitlines()

@@ -111,8 +111,14 @@ def load_trial(folder: str | Path, pitch_column: str = "pitch_deg") -> Trial:
                         "dropped_in_gaps": int(np.sum(~ok & keep))}
         keep &= ok
     t = base[keep]
-    # coverage counts the samples kept, so a hole in the middle counts as much as a late start
-    span = t.size * float(np.median(np.diff(base))) if base.size > 1 else 0.0
+    # coverage is the time the kept samples span without a gap (a step over GAP_FACTOR × the median
+    # interval), so a hole in the middle counts as much as a late start, while a laser polled a
+    # little slower than planned (a busy host) but without holes still covers the whole motion
+    if t.size > 1:
+        step = np.diff(t)
+        span = float(step[step <= GAP_FACTOR * float(np.median(np.diff(base)))].sum())
+    else:
+        span = 0.0
     if span < MIN_COVERAGE * (end - start):
         raise AnalysisError(f"{label}: the aligned streams cover {span:.2f} s of the {end - start:.2f} s planned "
                             f"motion (gaps or streams that stop early); at least {MIN_COVERAGE:.0%} is needed")
