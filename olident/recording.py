@@ -27,10 +27,18 @@ from .errors import InputError
 
 log = logging.getLogger(__name__)
 
+# The Recording format (docs/formats.md), its only home: the recorder writes these, the readers read them.
 RUN_JSON = "run.json"
-STREAMS = ("imu.csv", "laser_y.csv", "laser_x.csv", "joints.csv")
+IMU_CSV, LASER_X_CSV, LASER_Y_CSV, JOINTS_CSV = "imu.csv", "laser_x.csv", "laser_y.csv", "joints.csv"
+CAN_CSV = "can.csv"                                # every CAN frame, python-can's CSV logger
+PLAN_CSV, DESIRED_CSV = "plan.csv", "desired.csv"  # trajectory trials: the commanded plan, the desired path
+STREAMS = (IMU_CSV, LASER_Y_CSV, LASER_X_CSV, JOINTS_CSV)
 IMU_COLUMNS = ("t_s", "device_time_s", "acc_x_g", "acc_y_g", "acc_z_g", "gyro_x_dps", "gyro_y_dps",
                "gyro_z_dps", "roll_deg", "pitch_deg", "yaw_deg", "temp_c")
+LASER_COLUMNS = ("t_s", "distance_mm")
+JOINT_COLUMNS = ("t_s", "theta2_deg", "theta3_deg")
+PLAN_COLUMNS = ("t_s", "theta2_deg", "theta3_deg")
+DESIRED_COLUMNS = ("t_s", "x_mm", "y_mm")
 # Signals tried, in order, when none is named: the IMU's vertical axis, then the lasers.
 DEFAULT_SIGNALS = ("acc_z_g", "distance_mm")
 MAX_MISSING_FRACTION = 0.02   # more empty/NaN rows than this is refused, not silently dropped

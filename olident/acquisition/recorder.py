@@ -20,7 +20,7 @@ import can
 from .. import __version__
 from . import can_joints, witmotion
 from .laser import LaserProfile, LaserSensor
-from ..recording import IMU_COLUMNS, RUN_JSON
+from ..recording import CAN_CSV, IMU_COLUMNS, IMU_CSV, JOINT_COLUMNS, JOINTS_CSV, LASER_COLUMNS, RUN_JSON
 from ..schemas import RECORDING as SCHEMA
 from .transports import UdpListener
 
@@ -89,7 +89,7 @@ class Device:
 class ImuStream(Device):
     """A WitMotion IMU: the WT901WIFI's UDP stream (the default), the same over TCP (``TCPIP:ip,port``
     mode), or a wired WT901 / the WIFI unit's 9600-baud USB port over a serial port."""
-    stream, columns = "imu.csv", IMU_COLUMNS
+    stream, columns = IMU_CSV, IMU_COLUMNS
 
     def __init__(self, name, transport: str = "udp", fmt: str = "wt901wifi", host="0.0.0.0", port=1399,
                  device: str | None = None, baudrate: int = 115200):
@@ -129,7 +129,7 @@ class ImuStream(Device):
 
 
 class LaserPoll(Device):
-    columns = ("t_s", "distance_mm")
+    columns = LASER_COLUMNS
 
     def __init__(self, name, profile: LaserProfile):
         super().__init__(name)
@@ -164,7 +164,7 @@ class LaserPoll(Device):
 
 
 class JointsCan(Device):
-    stream, columns = "joints.csv", ("t_s", "theta2_deg", "theta3_deg")
+    stream, columns = JOINTS_CSV, JOINT_COLUMNS
 
     def __init__(self, name, interface, channel, motors: dict[str, int], rate_hz: float, folder: Path,
                  version: int = 4, command: int = can_joints.CMD_MULTITURN, protocol: str = "rmd",
@@ -179,7 +179,7 @@ class JointsCan(Device):
         self.version = version
         self.latest: dict[int, float] = {}
         self._lock = threading.Lock()
-        self.logger = can.Logger(str(folder / "can.csv"))
+        self.logger = can.Logger(str(folder / CAN_CSV))
         self.notifier = can.Notifier(self.bus, [self.logger, self._on_frame])
 
     def _on_frame(self, msg):

@@ -33,7 +33,7 @@ def trajectory_files(out: Path, cfg: dict, plan, desired_from, strategy, plan_st
     """plan.csv and desired.csv into the Recording (docs/formats.md), and the plan itself."""
     import numpy as np
 
-    from ..recording import write_csv
+    from ..recording import DESIRED_COLUMNS, DESIRED_CSV, PLAN_COLUMNS, PLAN_CSV, write_csv
 
     if plan is None:
         raise RecordError("a trajectory experiment needs a plan (plan=PLAN.csv, e.g. from `olident simulate --out`)")
@@ -49,10 +49,10 @@ def trajectory_files(out: Path, cfg: dict, plan, desired_from, strategy, plan_st
     # docs/model.md §9: the ideal rigid path of the original plan with a level, unmoving base
     x = l1 + l2 * np.cos(r2) + l3 * np.cos(r2 + r3)
     y = l2 * np.sin(r2) + l3 * np.sin(r2 + r3)
-    write_csv(out / "plan.csv", {"t_s": t, "theta2_deg": th2, "theta3_deg": th3})
-    write_csv(out / "desired.csv", {"t_s": dt_, "x_mm": 1e3 * x, "y_mm": 1e3 * y})
-    exp = {"kind": "trajectory", "strategy": strategy or plan.stem, "plan": "plan.csv",
-           "desired": "desired.csv", "plan_start_s": plan_start_s, "plan_source": str(plan),
+    write_csv(out / PLAN_CSV, dict(zip(PLAN_COLUMNS, (t, th2, th3))))
+    write_csv(out / DESIRED_CSV, dict(zip(DESIRED_COLUMNS, (dt_, 1e3 * x, 1e3 * y))))
+    exp = {"kind": "trajectory", "strategy": strategy or plan.stem, "plan": PLAN_CSV,
+           "desired": DESIRED_CSV, "plan_start_s": plan_start_s, "plan_source": str(plan),
            "desired_source": str(src)}
     return exp, (t, th2, th3)
 
@@ -179,6 +179,7 @@ def record(out: str | Path, *, rig: str | Path = "sim", experiment: str = "free-
     RecordedRun
     """
     from .. import rigs
+    from ..recording import RUN_JSON
     from .recorder import Recorder
 
     if experiment not in EXPERIMENTS:
@@ -217,12 +218,12 @@ def record(out: str | Path, *, rig: str | Path = "sim", experiment: str = "free-
     finally:
         if sim:
             sim.stop()
-    run_json = out / "run.json"
+    run_json = out / RUN_JSON
     doc = json.loads(run_json.read_text())
     if sim:  # what the fakes delivered, so a reader can check that nothing delivered was lost
         doc["simulated_devices"] = {"imu_frames_sent": sim.imu.sent, "imu_frames_dropped": sim.imu.dropped,
                                     "motor_replies": sim.motors.answered, "noise_seed": sim.seed}
-        tmp = out / "run.json.tmp"
+        tmp = out / (RUN_JSON + ".tmp")
         tmp.write_text(json.dumps(doc, indent=2, ensure_ascii=False))
         os.replace(tmp, run_json)
     return RecordedRun(out, status, doc)

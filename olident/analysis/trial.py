@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .. import recording as rec
 from ..recording import InputError, read_run_json, read_signal
 from ..errors import AnalysisError
 from .geometry import Geometry
@@ -85,14 +86,14 @@ def load_trial(folder: str | Path, pitch_column: str = "pitch_deg") -> Trial:
         geo = Geometry.from_run(run["rig"]["geometry"])
     except KeyError as exc:
         raise AnalysisError(f"{label}: run.json lacks rig geometry {exc}") from None
-    plan2 = _stream(folder, exp.get("plan", "plan.csv"), "theta2_deg", label)
-    plan3 = _stream(folder, exp.get("plan", "plan.csv"), "theta3_deg", label)
-    desired = _stream(folder, exp.get("desired", "desired.csv"), "y_mm", label)
-    j2 = _stream(folder, "joints.csv", "theta2_deg", label)
-    j3 = _stream(folder, "joints.csv", "theta3_deg", label)
-    imu = _stream(folder, "imu.csv", pitch_column, label)
-    lx = _stream(folder, "laser_x.csv", "distance_mm", label)
-    ly = _stream(folder, "laser_y.csv", "distance_mm", label)
+    plan2 = _stream(folder, exp.get("plan", rec.PLAN_CSV), "theta2_deg", label)
+    plan3 = _stream(folder, exp.get("plan", rec.PLAN_CSV), "theta3_deg", label)
+    desired = _stream(folder, exp.get("desired", rec.DESIRED_CSV), "y_mm", label)
+    j2 = _stream(folder, rec.JOINTS_CSV, "theta2_deg", label)
+    j3 = _stream(folder, rec.JOINTS_CSV, "theta3_deg", label)
+    imu = _stream(folder, rec.IMU_CSV, pitch_column, label)
+    lx = _stream(folder, rec.LASER_X_CSV, "distance_mm", label)
+    ly = _stream(folder, rec.LASER_Y_CSV, "distance_mm", label)
     start = float(exp.get("plan_start_s", 0.0))
     # the planned motion ends where the plan stops changing (plans from `simulate --out` hold after it)
     moving = np.flatnonzero((np.abs(np.diff(plan2.y)) > 1e-9) | (np.abs(np.diff(plan3.y)) > 1e-9))
