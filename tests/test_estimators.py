@@ -139,3 +139,25 @@ def test_laser_displacement_with_its_release_step():
     assert abs(r.window.release_s - 1.2) < 0.02  # two samples
     assert abs(r.value("k") - TRUTH.k_N_m) < 4 * r.params["k"].stderr
     assert abs(r.value("c") - TRUTH.c_Ns_m) < 4 * r.params["c"].stderr
+
+
+def test_logdec_is_not_biased_by_its_small_late_peaks():
+    # e^(−t)·cos(30 t) at 200 Hz, noise sd 1e-3 (60 dB at the start, down to the noise by 7 s): the
+    # late peaks once read high and gave α = 0.934. Now within 4 standard errors of 1 (a 4-sigma
+    # miss has probability 6e-5), and within 1 % whatever the error bar says
+    from olident import fit
+    rng = np.random.default_rng(1)
+    t = np.arange(0, 6, 1 / 200)
+    y = np.exp(-t) * np.cos(30 * t) + rng.normal(0, 1e-3, t.size)
+    a = fit((t, y), method="logdec", start_s=0.0, diagnostics=False).params["alpha"]
+    assert abs(a.value - 1.0) < max(4 * a.stderr, 0.01), (a.value, a.stderr)
+
+
+def test_logdec_on_the_bundled_runs_brackets_the_simulated_damping():
+    # the five bundled runs were simulated at c = 12.54 N·s/m (6.6 kg); their 95 % interval must
+    # hold it (the unweighted fit once gave 9.42–10.76)
+    from olident import fit_many
+    from .conftest import SAMPLES
+    fs = fit_many([str(p) for p in SAMPLES], mass_kg=6.6, method="logdec")
+    lo, hi = fs.aggregate["c"]["ci95"]
+    assert lo <= 12.54 <= hi, (lo, hi)

@@ -47,21 +47,28 @@ def estimate_nls(tau, y, modes=1, f_hint=None, start=None) -> Estimate:
     return Estimate(float(fit.theta[2]), float(fit.theta[3]), fit.cov[2:4, 2:4], fit.theta, fit.sigma, extra)
 
 
-def _ols(x, y):
+def _ols(x, y, w=None):
+    """Straight-line least squares, weighted by ``w`` (inverse variances, up to a common factor)."""
+    w = np.ones_like(x) if w is None else w / np.mean(w)
     X = np.column_stack([np.ones_like(x), x])
-    coef, *_ = np.linalg.lstsq(X, y, rcond=None)
-    r = y - X @ coef
+    sw = np.sqrt(w)
+    coef, *_ = np.linalg.lstsq(X * sw[:, None], y * sw, rcond=None)
+    r = (y - X @ coef) * sw
     s2 = float(r @ r) / max(x.size - 2, 1)
-    cov = s2 * np.linalg.inv(X.T @ X)
+    cov = s2 * np.linalg.inv((X * w[:, None]).T @ X)
     return coef, cov
 
 
 def estimate_logdec(tau, y, f_hz, noise_sd) -> Estimate:
     """Peak log-decrement, the hand method, made offset-free with peak-to-peak half cycles.
 
-    Extrema at least 0.6 half-periods apart and 4 noise sd prominent, refined by a parabola through three samples; the
-    half-cycle heights h_i = |y_i − y_(i+1)| fall as e^(−α t), their times advance by π/ωd.
-    Only heights above 6 noise sd are used (below that noise peaks dominate).
+    Extrema at least 0.6 half-periods apart and 4 noise sd prominent, refined by a parabola fitted
+    over ±0.08 of a period around each (many samples, not three: the noisiest sample of a peak
+    would otherwise set its height). The half-cycle heights h_i = |y_i − y_(i+1)| fall as
+    e^(−α t), their times advance by π/ωd. log h is fitted with weights h² (its variance is about
+    var(h)/h²): unweighted, the small late peaks, which read high, flattened the slope and gave ζ
+    20 % low at 30 dB. Only heights above 15 noise sd are used (at 6 sd the bundled runs still
+    gave c 2 % low).
     """
     dist = max(1, int(0.6 * 0.5 / (f_hz * np.median(np.diff(tau)))))
     prom = 4 * noise_sd  # a noise wiggle inside a trough is no peak
@@ -71,11 +78,15 @@ def estimate_logdec(tau, y, f_hz, noise_sd) -> Estimate:
     idx = idx[(idx > 0) & (idx < y.size - 1)]
     if idx.size < 4:
         raise NoOscillation("fewer than four peaks in the window")
+    half = max(1, int(round(0.08 / (f_hz * np.median(np.diff(tau))))))  # samples each side of a peak
     tp, yp = [], []
-    for i in idx:  # parabola through (i-1, i, i+1) on the real time stamps
-        c = np.polyfit(tau[i - 1:i + 2] - tau[i], y[i - 1:i + 2], 2)
+    for i in idx:  # a parabola over the peak's ±0.08 period, on the real time stamps
+        lo, hi = max(0, i - half), min(y.size, i + half + 1)
+        if hi - lo < 3:
+            lo, hi = i - 1, i + 2
+        c = np.polyfit(tau[lo:hi] - tau[i], y[lo:hi], 2)
         if c[0] != 0:
-            x = np.clip(-c[1] / (2 * c[0]), tau[i - 1] - tau[i], tau[i + 1] - tau[i])
+            x = np.clip(-c[1] / (2 * c[0]), tau[lo] - tau[i], tau[hi - 1] - tau[i])
         else:
             x = 0.0
         tp.append(tau[i] + x)
@@ -83,13 +94,13 @@ def estimate_logdec(tau, y, f_hz, noise_sd) -> Estimate:
     tp, yp = np.array(tp), np.array(yp)
     h = np.abs(np.diff(yp))
     th = 0.5 * (tp[1:] + tp[:-1])
-    good = h > 6 * noise_sd
+    good = h > 15 * noise_sd
     # keep the leading run of good heights: once noise takes over the peaks are not the decay's
     stop = np.flatnonzero(~good)
     n = int(stop[0]) if stop.size else h.size
     if n < 3:
         raise NoOscillation("fewer than three half-cycles stand above the noise")
-    (c0, c1), cov_a = _ols(th[:n], np.log(h[:n]))
+    (c0, c1), cov_a = _ols(th[:n], np.log(h[:n]), h[:n] ** 2)
     alpha = -c1
     (d0, d1), cov_w = _ols(np.arange(n + 1, dtype=float), tp[:n + 1])
     w = np.pi / d1
