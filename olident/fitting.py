@@ -15,7 +15,7 @@ from typing import Iterable, Sequence
 
 import numpy as np
 
-from .errors import OlidentError, ParameterError
+from .errors import InputError, OlidentError, ParameterError
 from .identify import FitResult, aggregate, identify
 from .identify.methods import METHODS
 from .recording import Signal, read_signal
@@ -26,8 +26,12 @@ OFFSETS = ("auto", "constant")
 Source = "str | Path | Signal | tuple[np.ndarray, np.ndarray]"
 
 
+def _number(v) -> bool:
+    return isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, (bool, np.bool_))
+
+
 def _positive(name: str, v: float | None) -> None:
-    if v is not None and not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+    if v is not None and not (_number(v) and math.isfinite(v) and v > 0):
         raise ParameterError(f"{name} must be a positive number (finite, > 0), not {v!r}")
 
 
@@ -36,7 +40,7 @@ def check_options(*, mass_kg=None, mass_sd_kg=0.0, sag_m=None, method="nls", mod
     """Refuse option values outside their range, naming the parameter."""
     _positive("mass_kg", mass_kg)
     _positive("sag_m", sag_m)
-    if not (isinstance(mass_sd_kg, (int, float)) and math.isfinite(mass_sd_kg) and mass_sd_kg >= 0):
+    if not (_number(mass_sd_kg) and math.isfinite(mass_sd_kg) and mass_sd_kg >= 0):
         raise ParameterError(f"mass_sd_kg must be a finite number, 0 or more, not {mass_sd_kg!r}")
     if method not in METHODS:
         raise ParameterError(f"method must be one of {', '.join(METHODS)}, not {method!r}")
@@ -47,7 +51,7 @@ def check_options(*, mass_kg=None, mass_sd_kg=0.0, sag_m=None, method="nls", mod
     if skip_rows is not None and (not isinstance(skip_rows, int) or skip_rows < 0):
         raise ParameterError(f"skip_rows must be 0 or more, not {skip_rows!r}")
     for name, v in (("start_s", start_s), ("end_s", end_s)):
-        if v is not None and not (isinstance(v, (int, float)) and math.isfinite(v)):
+        if v is not None and not (_number(v) and math.isfinite(v)):
             raise ParameterError(f"{name} must be a finite time in seconds, not {v!r}")
     if start_s is not None and end_s is not None and end_s <= start_s:
         raise ParameterError(f"end_s {end_s:g} must be after start_s {start_s:g}")
@@ -56,10 +60,17 @@ def check_options(*, mass_kg=None, mass_sd_kg=0.0, sag_m=None, method="nls", mod
 def _as_signal(source, time, signal, skip_rows, time_unit, unit) -> Signal:
     if isinstance(source, Signal):
         return source
+    for name, v in (("time", time), ("signal", signal)):
+        if v is not None and not isinstance(v, (str, int)) or isinstance(v, bool):
+            raise ParameterError(f"{name} must be a column name or a 0-based index, not {v!r}")
     if isinstance(source, (str, Path)):
-        return read_signal(source, time=time, signal=signal, skip_rows=skip_rows, time_unit=time_unit)
+        return read_signal(source, time=None if time is None else str(time),
+                           signal=None if signal is None else str(signal), skip_rows=skip_rows, time_unit=time_unit)
     if isinstance(source, tuple) and len(source) == 2:
-        t, y = (np.asarray(a, dtype=float) for a in source)
+        try:
+            t, y = (np.asarray(a, dtype=float) for a in source)
+        except (TypeError, ValueError):
+            raise ParameterError("source: t and y must be numeric arrays") from None
         if t.ndim != 1 or y.shape != t.shape:
             raise ParameterError(f"source: t and y must be 1-D arrays of one length, not {t.shape} and {y.shape}")
         if not (np.all(np.isfinite(t)) and np.all(np.isfinite(y))):
@@ -135,6 +146,12 @@ def fit(source, *, signal: str | None = None, time: str | None = None, time_unit
                   start_s=start_s, end_s=end_s, offset=offset, skip_rows=skip_rows)
     sig = _as_signal(source, time, signal, skip_rows, time_unit, unit)
     mass = mass_kg if mass_kg is not None else sig.meta.get("mass_kg")
+    if mass_kg is None and mass is not None and not (math.isfinite(mass) and mass > 0):
+        raise InputError(f"{sig.source}: run.json gives the load as {mass!r} kg, not a positive mass; "
+                         "give the mass as mass_kg")
+    if sag_m is None and sig.meta.get("sag_m") is not None and not (math.isfinite(sig.meta["sag_m"]) and sig.meta["sag_m"] > 0):
+        raise InputError(f"{sig.source}: run.json gives the sag as {sig.meta['sag_m']!r} m, not a positive length; "
+                         "give it as sag_m")
     extra_warnings = []
     if mass is None and mass_sd_kg:
         extra_warnings.append("mass_sd_kg given without a mass (mass_kg or run.json's load): k and c are not computed")
@@ -181,23 +198,31 @@ class FitSet:
         docs = [self.runs[i].summary() if kind == "run" else
                 {"schema": FIT, "kind": "error", "input": self.errors[i][0], "error": self.errors[i][1]}
                 for kind, i in order]
-        agg = self.summary()
+        agg = self._aggregate_doc()
         return docs + ([agg] if agg["params"] is not None else [])
 
     def summary(self) -> dict:
-        """The aggregate as an ``olident.fit/1`` document of kind ``aggregate``."""
+        """The aggregate as an ``olident.fit/1`` document of kind ``aggregate``, with every run's own
+        document under ``runs`` and the refused inputs under ``errors``."""
+        return {**self._aggregate_doc(), "runs": [r.summary() for r in self.runs],
+                "errors": [{"input": i, "error": e} for i, e in self.errors]}
+
+    def _aggregate_doc(self) -> dict:
         from . import __version__
         from .schemas import FIT
         return {"schema": FIT, "kind": "aggregate", "olident_version": __version__,
                 "inputs": [r.input for r in self.runs], "n_runs": len(self.runs), "mass_kg": self.mass_kg,
                 "params": self.aggregate}
 
-    def report(self) -> str:
-        """The table ``olident fit`` prints for several runs."""
+    def report(self, errors: bool = True) -> str:
+        """The table ``olident fit`` prints for several runs (with ``errors``, the refused inputs after it)."""
         from .identify.text import format_runs, format_single
         if len(self.runs) == 1 and not self.errors:
             return format_single(self.runs[0])
-        return format_runs(self.runs, self.aggregate) if self.runs else "no run could be fitted"
+        text = format_runs(self.runs, self.aggregate) if self.runs else "no run could be fitted"
+        if self.errors and errors:
+            text += "\n\nnot fitted:\n" + "\n".join(f"  {e}" for _, e in self.errors)
+        return text
 
     def plot(self, ax=None):
         """ζ and ωn against amplitude for every run (the sliding windows of the amplitude check).
@@ -242,7 +267,9 @@ def fit_many(sources: Iterable, *, progress=None, **options) -> FitSet:
     FitSet
         A record that cannot be fitted is listed in ``errors`` with its reason; the others go on.
     """
-    sources = list(sources)
+    sources = [sources] if isinstance(sources, (str, Path)) else list(sources)
+    if not sources:
+        raise ParameterError("sources: give at least one record")
     check_options(**{k: v for k, v in options.items() if k in
                      ("mass_kg", "mass_sd_kg", "sag_m", "method", "modes", "start_s", "end_s", "offset", "skip_rows")})
     runs, errors, order = [], [], []

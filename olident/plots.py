@@ -33,9 +33,19 @@ def thin(*arrays, max_points: int = MAX_POINTS):
 
 def save(fig: "Figure", path: str | Path, dpi: int = 110) -> Path:
     """Write ``fig`` to ``path`` (format from the extension), creating the folder."""
+    from .errors import ParameterError
     p = Path(path)
-    p.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(p, dpi=dpi)
+    kinds = fig.canvas.get_supported_filetypes()
+    if p.is_dir():
+        raise ParameterError(f"{p} is a folder; give the figure's file name (e.g. {p / 'fit.png'})")
+    if p.suffix.lstrip(".").lower() not in kinds:
+        raise ParameterError(f"{p}: a figure is written as one of {', '.join('.' + k for k in sorted(kinds))}, "
+                             f"not {p.suffix or 'a name without extension'}")
+    try:
+        p.parent.mkdir(parents=True, exist_ok=True)
+        fig.savefig(p, dpi=dpi)
+    except OSError as exc:
+        raise ParameterError(f"{p}: cannot write ({exc.strerror or exc})") from None
     return p
 
 

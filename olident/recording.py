@@ -189,6 +189,9 @@ def read_signal(path: str | Path, time: str | None = None, signal: str | None = 
     InputError
         The file cannot be read as a signal; the message names the file, line and column.
     """
+    if not isinstance(path, (str, os.PathLike)):
+        from .errors import ParameterError
+        raise ParameterError(f"path must be a file or folder path, not {type(path).__name__}")
     p = Path(path)
     if skip_rows is not None and skip_rows < 0:
         raise InputError(f"skip_rows must be 0 or more, not {skip_rows}")

@@ -67,7 +67,7 @@ def line_from_fit(doc_or_path) -> dict:
         # k = m·ωn² gives the mass back when the document does not carry it
         mass = float(mass) if mass is not None else k / float(params["omega_n"]["value"]) ** 2
     except (KeyError, TypeError, ValueError, ZeroDivisionError):
-        raise InputError(f"{source}: holds no k and c (fit with a mass: mass_kg, --mass)") from None
+        raise InputError(f"{source}: holds no k and c (fit with a mass, mass_kg)") from None
     for name, v in (("k", k), ("c", c), ("mass", mass)):
         if not (math.isfinite(v) and v > 0):
             raise InputError(f"{source}: {name} = {v!r} is not a positive number")

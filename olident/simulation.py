@@ -24,12 +24,20 @@ SPAN10_SAG_M = 0.02          # placeholder mid-span sag of the 10 m line: the pa
                              # than ~24 mm puts the compensated end out of the forearm's reach
 SPANS_M = (2, 10)
 CONFIG_SECTIONS = ("arm", "line", "plan", "span", "simulation")
+CONFIG_FIELDS = {"arm": ("m0_kg", "m2_kg", "m3_kg", "l2_m", "l3_m"), "line": ("k_N_m", "c_Ns_m", "mass_kg"),
+                 "plan": ("start_deg", "end_deg", "duration_s", "node_s"),
+                 "span": ("support_to_robot_m", "dH_max_m"), "simulation": ("dt_s", "tail_s")}
+MAX_DURATION_S = 600.0   # a motion of 10 minutes; the model's 1 ms grid makes longer ones slow for nothing
 CONFIG_KEYS = "[arm] m0_kg m2_kg m3_kg l2_m l3_m; [line] k_N_m c_Ns_m mass_kg; [plan] start_deg end_deg " \
               "duration_s node_s; [span] support_to_robot_m dH_max_m; [simulation] dt_s tail_s"
 
 
+def _number(v) -> bool:
+    return isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, (bool, np.bool_))
+
+
 def _positive(name, v):
-    if v is not None and not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+    if v is not None and not (_number(v) and math.isfinite(v) and v > 0):
         raise ParameterError(f"{name} must be a positive number, not {v!r}")
     return v
 
@@ -41,6 +49,10 @@ def load_config(path: str | Path) -> dict:
         cfg = tomllib.loads(p.read_text(encoding="utf-8"))
     except FileNotFoundError:
         raise SimulationError(f"{p}: no such file") from None
+    except IsADirectoryError:
+        raise SimulationError(f"{p}: a folder, not a config file") from None
+    except OSError as exc:
+        raise SimulationError(f"{p}: cannot read ({exc.strerror or exc})") from None
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise SimulationError(f"{p}: not valid TOML ({exc})") from None
     unknown = set(cfg) - set(CONFIG_SECTIONS)
@@ -50,6 +62,20 @@ def load_config(path: str | Path) -> dict:
     for sec in CONFIG_SECTIONS:
         if not isinstance(cfg.get(sec, {}), dict):
             raise SimulationError(f"{p}: [{sec}] must be a table")
+        unknown = set(cfg.get(sec, {})) - set(CONFIG_FIELDS[sec])
+        if unknown:   # a typo (k for k_N_m) would otherwise run silently on the default
+            raise SimulationError(f"{p}: unknown key(s) in [{sec}]: {', '.join(map(repr, sorted(unknown)))}; known: "
+                                  f"{', '.join(map(repr, CONFIG_FIELDS[sec]))}")
+        for key in CONFIG_FIELDS[sec]:
+            v = cfg.get(sec, {}).get(key)
+            if v is None:
+                continue
+            vals = v if isinstance(v, list) and key.endswith("_deg") else [v]
+            if (key.endswith("_deg") and not (isinstance(v, list) and len(v) == 2)) or \
+                    not all(_number(x) and math.isfinite(x) for x in vals) or \
+                    (not key.endswith("_deg") and not vals[0] > 0):
+                want = "two angles in degrees" if key.endswith("_deg") else "a positive number"
+                raise SimulationError(f"{p}: [{sec}] {key} = {v!r} is not {want}")
     return cfg
 
 
@@ -112,9 +138,13 @@ def make_setup(*, line=None, k_N_m=None, c_Ns_m=None, mass_kg=None, forcing="pap
                      "sag_profile": {"a_m": a_pos.tolist(),
                                      "sag_mm": (1e3 * span_mod.under_load(a_pos, 10.0, EI, arm.m0 * arm.g)).tolist()}})
     T = _positive("duration_s", duration_s if duration_s is not None else pl.get("duration_s", 5.0))
+    if T > MAX_DURATION_S:
+        raise ParameterError(f"duration_s must be at most {MAX_DURATION_S:g} s, not {T:g}")
     start = tuple(math.radians(v) for v in pl.get("start_deg", (0.0, 90.0)))
     end = tuple(math.radians(v) for v in pl.get("end_deg", (18.0, 30.0)))
     node = _positive("node_s", node_s) if node_s is not None else pl.get("node_s", NODE_S[span_m] * T / 5.0)
+    if not node < T:
+        raise ParameterError(f"node_s {node:g} must be inside the motion, before duration_s {T:g}")
     setup = coupled.Setup(arm=arm, line=bench, start=start, end=end, T=T, node_s=node, forcing=forcing,
                           span_m=float(span_m), support_to_robot_m=sp.get("support_to_robot_m"),
                           dH_max_m=sp.get("dH_max_m"), tail_s=sim.get("tail_s", 3.0), dt=sim.get("dt_s", 1e-3))
@@ -197,8 +227,7 @@ class Simulation:
         """A CSV plan per strategy (200 Hz, for a motor controller) and the figures, into folder ``out``."""
         from .plots import new_figure, save
         from .recording import write_csv
-        out = Path(out)
-        out.mkdir(parents=True, exist_ok=True)
+        out = _out_folder(out)
         setup = self.setup
         for name, r in self.runs.items():
             step = max(1, int(round(0.005 / setup.dt)))  # 200 Hz is plenty for a motor controller's plan
@@ -320,3 +349,16 @@ def format_table(doc: dict) -> str:
                  "error against the original plan's rigid path, over the motion; residual: vibration "
                  "amplitude after the motion ends")
     return "\n".join(lines)
+
+
+def _out_folder(out) -> Path:
+    """An output folder, created; a file in its place or an unwritable parent is a clear error."""
+    from .errors import SimulationError as _E
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise _E(f"{out} exists and is not a folder; give a folder for the outputs")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise _E(f"{out}: cannot create the folder ({exc.strerror or exc})") from None
+    return out

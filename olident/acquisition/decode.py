@@ -49,7 +49,8 @@ def decode_capture(raw: str | Path, fmt: str, rate_hz: float | None = None) -> t
     dev = np.array([np.nan if s.device_time_s is None else s.device_time_s for s in samples])
     clock_ok = np.all(np.isfinite(dev)) and np.ptp(dev) > 0
     if clock_ok:
-        dev = np.where(np.diff(dev, prepend=dev[0]) < -43200, dev + 86400, dev)  # midnight wrap
+        # the device clock is the time of day: every step back by more than half a day is a midnight
+        dev = dev + 86400 * np.cumsum(np.diff(dev, prepend=dev[0]) < -43200)
         t = dev - dev[0]
         if np.any(np.diff(t) <= 0):
             clock_ok = False

@@ -94,8 +94,7 @@ class Analysis:
         """The aligned series of each trial (CSV) and the trajectories figure, into folder ``out``."""
         from ..plots import save
         from ..recording import write_csv
-        out = Path(out)
-        out.mkdir(parents=True, exist_ok=True)
+        out = _out_folder(out)
         for r in self.trials:
             write_csv(out / f"{Path(r['recording']).name}.csv", r["series"])
         save(self.plot(), out / "trajectories.png")
@@ -138,7 +137,7 @@ def analyze(recordings: Iterable, *, line=None, k_N_m: float | None = None, c_Ns
 
     if forcing not in FORCING_MODELS:
         raise ParameterError(f"forcing must be one of {', '.join(FORCING_MODELS)}, not {forcing!r}")
-    recordings = [Path(r) for r in recordings]
+    recordings = [Path(recordings)] if isinstance(recordings, (str, Path)) else [Path(r) for r in recordings]
     if not recordings:
         raise ParameterError("recordings: give at least one trajectory Recording")
     chosen = {"k": C.PAPER_K_N_M, "c": C.PAPER_C_NS_M, "mass": C.PAPER_MASS_KG, "source": "paper"}
@@ -187,3 +186,16 @@ def format_tables(doc) -> str:
         f"{Path(t['recording']).name}: " + ", ".join(f"{k} {v:.2f}" for k, v in t["budget_mean_abs_mm"].items()
                                                     if k != "closure_mm") for t in doc["trials"]))
     return "\n".join(lines)
+
+
+def _out_folder(out) -> Path:
+    """An output folder, created; a file in its place or an unwritable parent is a clear error."""
+    from ..errors import AnalysisError as _E
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise _E(f"{out} exists and is not a folder; give a folder for the outputs")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise _E(f"{out}: cannot create the folder ({exc.strerror or exc})") from None
+    return out

@@ -29,7 +29,8 @@ def add_parser(sub) -> None:
     p.add_argument("--k", type=float, help=f"line stiffness N/m (default {C.PAPER_K_N_M:g})")
     p.add_argument("--c", type=float, help=f"line damping N*s/m (default {C.PAPER_C_NS_M:g})")
     p.add_argument("--mass", type=float, help=f"vibrating mass kg (default {C.PAPER_MASS_KG:g})")
-    p.add_argument("--forcing", choices=FORCING_MODELS, default="newton", help="the model's forcing")
+    p.add_argument("--forcing", choices=FORCING_MODELS, default="newton",
+                   help="the model's forcing: newton (default, the physically consistent reaction) or paper")
     p.add_argument("--json", action="store_true", help=f"print JSON ({SCHEMA})")
     p.add_argument("--out", type=Path, metavar="DIR", help="aligned series per trial (CSV) and figures")
     p.set_defaults(func=cmd_analyze)

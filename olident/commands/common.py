@@ -13,7 +13,8 @@ FLAGS = {"mass_kg": "--mass", "mass_sd_kg": "--mass-sd", "sag_m": "--sag", "star
 KEYWORDS = {"signal": "--signal", "modes": "--modes", "method": "--method", "offset": "--offset",
             "time": "--time", "rig": "--rig", "forcing": "--forcing", "plan": "--plan", "experiment": "--experiment"}
 LITERALS = {"force=True": "--force", "overwrite=True": "--force"}
-_BARE = re.compile(r"\b(" + "|".join(FLAGS) + r")\b(=)?")
+# a key after "[section] " or in quotes is a config file's, not a flag the user typed
+_BARE = re.compile(r"(?<!\] )(?<!')\b(" + "|".join(FLAGS) + r")\b(=)?")
 _KW = re.compile(r"\b(" + "|".join(KEYWORDS) + r")=")
 
 

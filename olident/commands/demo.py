@@ -20,7 +20,8 @@ def add_parser(sub) -> None:
                        description=describe(EXAMPLES, "Five free-vibration recordings, fit, simulate, three trajectory "
                        "trials, analyze and report, all on the simulated rig: no hardware needed."),
                        formatter_class=argparse.RawDescriptionHelpFormatter)
-    d.add_argument("--out", type=Path, default=Path("reports/demo.pdf"), metavar="FILE.pdf")
+    d.add_argument("--out", type=Path, default=Path("reports/demo.pdf"), metavar="FILE.pdf",
+                   help="the PDF to write (default reports/demo.pdf)")
     d.add_argument("--work", type=Path, default=Path("reports/demo-work"), metavar="DIR",
                    help="where the recordings and JSON go (a folder the demo made is replaced on each run; "
                         "another non-empty folder is refused)")

@@ -94,7 +94,7 @@ def cmd_fit(args) -> int:
         docs = fs.documents()
         print(json.dumps(docs[0] if len(args.inputs) == 1 else docs, indent=2, ensure_ascii=False))
     elif fs.runs:
-        print(flagify(fs.report()))
+        print(flagify(fs.report(errors=False)))   # the refused ones went to stderr above
     if fs.errors:
         print(f"olident fit: {len(fs.errors)} of {len(args.inputs)} input(s) could not be fitted", file=sys.stderr)
         return 1

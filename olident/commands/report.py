@@ -20,7 +20,8 @@ def add_parser(sub) -> None:
                        "the JSON of `olident fit`, `simulate` and `analyze`; missing stages are computed."),
                        formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("inputs", nargs="+", type=Path, metavar="INPUT")
-    p.add_argument("--out", type=Path, default=Path("reports/report.pdf"), metavar="FILE.pdf")
+    p.add_argument("--out", type=Path, default=Path("reports/report.pdf"), metavar="FILE.pdf",
+                   help="the PDF to write (default reports/report.pdf)")
     p.set_defaults(func=cmd_report)
 
 

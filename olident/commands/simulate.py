@@ -43,7 +43,7 @@ def add_parser(sub) -> None:
                    help="original: the cubic plan; adjust1/adjust2: the paper's strategies 1 and 2; zv/zvd: "
                         "shaped cubic to the compensated end; period: strategy 1 lasting whole line periods")
     p.add_argument("--forcing", choices=FORCING_MODELS, default="paper",
-                   help="paper: Eq. (10) as published; newton: the physically consistent reaction (docs/model.md §4)")
+                   help="paper (default): Eq. (10) as published; newton: the physically consistent reaction (docs/model.md §4)")
     p.add_argument("--duration", type=float, metavar="S", help="motion duration T (default 5 s)")
     p.add_argument("--node", type=float, metavar="S",
                    help="strategy 2's node time (default the paper's: 4.3 s on 2 m, 3.5 s on 10 m, scaled with T)")

@@ -373,6 +373,14 @@ def report(inputs, out: str | Path = "report.pdf") -> Report:
     if not inputs:
         from ..errors import ParameterError
         raise ParameterError("inputs: give at least one Recording, CSV or stage JSON")
+    out = Path(out)
+    if out.is_dir():
+        raise ReportError(f"{out} is a folder; give the PDF's file name (e.g. {out / 'report.pdf'})")
+    if out.suffix.lower() != ".pdf":
+        raise ReportError(f"{out}: the report is a PDF; give a name ending in .pdf")
     data = gather(inputs)
-    info = write_pdf(data, Path(out))
+    try:
+        info = write_pdf(data, out)
+    except OSError as exc:
+        raise ReportError(f"{out}: cannot write the PDF ({exc.strerror or exc})") from None
     return Report(Path(out), info["sections"], data["inputs"], data)
