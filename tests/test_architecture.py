@@ -98,3 +98,18 @@ def test_nothing_refers_outside_the_repository(needle):
             if needle in f.read_text(errors="replace"):
                 hits.append(str(rel))
     assert hits == []
+
+
+def test_no_issue_numbers_in_code_or_docs():
+    # the repository explains itself; a tracker's numbering means nothing to a user of it
+    import re
+    pat = re.compile(r"\bissue #?\d+", re.IGNORECASE)
+    hits = []
+    for pattern in TEXT:
+        for f in ROOT.rglob(pattern):
+            rel = f.relative_to(ROOT)
+            if rel.parts[0] in (".venv", ".git", "build", "site") or "egg-info" in rel.parts[0]:
+                continue
+            if pat.search(f.read_text(errors="replace")):
+                hits.append(str(rel))
+    assert hits == []
