@@ -99,7 +99,8 @@ def estimate_logdec(tau, y, f_hz, noise_sd) -> Estimate:
     stop = np.flatnonzero(~good)
     n = int(stop[0]) if stop.size else h.size
     if n < 3:
-        raise NoOscillation("fewer than three half-cycles stand above the noise")
+        raise NoOscillation("fewer than three half-cycles stand 15 noise sd above the noise, as the peak "
+                            "log-decrement needs; the nls method works down to about 5 dB")
     (c0, c1), cov_a = _ols(th[:n], np.log(h[:n]), h[:n] ** 2)
     alpha = -c1
     (d0, d1), cov_w = _ols(np.arange(n + 1, dtype=float), tp[:n + 1])
