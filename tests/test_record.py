@@ -58,7 +58,8 @@ def test_a_vanished_laser_is_reported_and_the_others_keep_recording(tmp_path):
     finally:
         sim.stop()
     run = json.loads((tmp_path / "run.json").read_text())
-    assert status == "complete"
+    # the run went to its end, but not with every device: degraded, naming the lost one
+    assert status == run["status"] == "degraded" and "laser_x lost" in run["reason"]
     lx, imu = run["streams"]["laser_x.csv"], run["streams"]["imu.csv"]
     assert lx["status"] == "lost" and "gone" in lx["reason"]
     assert 50 < lx["rows"] < 150  # about one second of samples kept

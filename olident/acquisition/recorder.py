@@ -1,12 +1,25 @@
 """The recorder: one thread per device, one clock, appending CSV writers, and run.json telling how
-the run went (docs/formats.md). Samples are flushed as they arrive and fsynced about once a
+the run went (docs/formats.md). Samples are written as they arrive and fsynced about once a
 second, so a crash loses at most the last second; a device that vanishes is reported while the
-others go on."""
+others go on.
+
+run.json's final status says what happened and nothing more:
+
+- ``complete``: every device delivered at least ``1 − RATE_TOLERANCE`` of the rows its rate
+  promises over the run, and none was lost;
+- ``degraded``: the run went to its end, but a device was lost or delivered too few rows (each
+  stream's ``expected_rows`` and ``rows`` say which);
+- ``interrupted``: Ctrl-C, SIGTERM or SIGHUP;
+- ``failed``: the recording itself broke (a full disk, an unwritable folder), with the reason;
+  every row written before it is whole (a partial last row is cut off).
+"""
 from __future__ import annotations
 
+import errno
 import json
 import logging
 import os
+import signal
 import sys
 import threading
 import time
@@ -25,6 +38,20 @@ from ..schemas import RECORDING as SCHEMA
 from .transports import UdpListener
 
 log = logging.getLogger(__name__)
+RATE_TOLERANCE = 0.25   # a device delivering fewer than 75 % of its promised rows makes the run degraded
+STORAGE_ERRNOS = {errno.ENOSPC, errno.EDQUOT, errno.EROFS, errno.EACCES, errno.EPERM, errno.EIO, errno.EFBIG}
+
+
+class StorageError(OSError):
+    """Writing the Recording failed (disk full, read-only, I/O error): the run cannot go on."""
+
+
+class Stop(BaseException):
+    """A termination signal, raised in the main thread to end the run like Ctrl-C."""
+
+    def __init__(self, signame: str):
+        super().__init__(signame)
+        self.signame = signame
 
 
 def utc_now() -> str:
@@ -32,33 +59,56 @@ def utc_now() -> str:
 
 
 class StreamWriter:
-    """Appends rows to one CSV: flushed per row, fsynced at most once a second, thread-safe."""
+    """Appends rows to one CSV, one ``write`` call per row, fsynced at most once a second, thread-safe.
+
+    A row either lands whole or not at all: when a write fails (a full disk), the file is cut back
+    to the end of the last whole row and :class:`StorageError` is raised.
+    """
+    os_write = staticmethod(os.write)   # the one system call rows go through (tests inject a full disk)
 
     def __init__(self, path: Path, columns: tuple[str, ...]):
         self.path = path
         self.columns = columns
-        self.fh = open(path, "w", buffering=1, encoding="utf-8")
-        self.fh.write(",".join(columns) + "\n")
+        self.fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
+        self.size = 0
         self.rows = 0
         self._last_sync = time.monotonic()
         self._lock = threading.Lock()
+        self._append((",".join(columns) + "\n").encode())
+
+    def _append(self, data: bytes) -> None:
+        try:
+            n = self.os_write(self.fd, data)
+            while n < len(data):   # a short write: the rest, or the error that stopped it
+                n += self.os_write(self.fd, data[n:])
+        except OSError as exc:
+            try:
+                os.ftruncate(self.fd, self.size)   # no partial row
+            except OSError:
+                pass
+            raise StorageError(exc.errno, f"{self.path.name}: {exc.strerror or exc}") from None
+        self.size += len(data)
 
     def write(self, row) -> None:
         line = ",".join("" if v is None else (f"{v:.6f}" if isinstance(v, float) else str(v)) for v in row)
         with self._lock:
-            self.fh.write(line + "\n")
+            self._append((line + "\n").encode())
             self.rows += 1
             now = time.monotonic()
             if now - self._last_sync >= 1.0:
-                self.fh.flush()
-                os.fsync(self.fh.fileno())
+                os.fsync(self.fd)
                 self._last_sync = now
 
     def close(self) -> None:
         with self._lock:
-            self.fh.flush()
-            os.fsync(self.fh.fileno())
-            self.fh.close()
+            if self.fd < 0:
+                return
+            try:
+                os.fsync(self.fd)
+            except OSError:
+                pass
+            os.close(self.fd)
+            self.fd = -1
 
 
 @dataclass
@@ -72,9 +122,13 @@ class DeviceState:
 
 
 class Device:
-    """A device thread: ``loop`` runs until ``stop`` is set, calling ``emit(row)`` per sample."""
+    """A device thread: ``loop`` runs until ``stop`` is set, calling ``emit(row)`` per sample.
+
+    ``expected_hz``: the rows per second the device promises (its profile's rate), or None.
+    """
     stream: str
     columns: tuple[str, ...]
+    expected_hz: float | None = None
 
     def __init__(self, name: str):
         self.state = DeviceState(name)
@@ -135,6 +189,7 @@ class LaserPoll(Device):
         super().__init__(name)
         self.stream = f"{name}.csv"
         self.profile = profile
+        self.expected_hz = float(profile.rate_hz)
         self.sensor = LaserSensor(profile)
 
     def loop(self, stop, clock, emit):
@@ -176,6 +231,7 @@ class JointsCan(Device):
         self.bus = can.Bus(interface=interface, channel=channel)
         self.motors = motors
         self.rate = rate_hz
+        self.expected_hz = float(rate_hz)
         self.version = version
         self.latest: dict[int, float] = {}
         self._lock = threading.Lock()
@@ -232,30 +288,63 @@ class Recorder:
     devices: list[Device]
     run_info: dict = field(default_factory=dict)
 
-    def _write_run(self, status: str, **extra) -> None:
+    def _streams(self, elapsed: float | None = None) -> dict:
+        out = {}
+        for d in self.devices:
+            if d.stream not in self.writers:
+                continue
+            entry = {"rows": self.writers[d.stream].rows, "device": d.state.name, "status": d.state.status,
+                     "reason": d.state.reason, "rejected": d.state.rejected,
+                     **{k: round(v, 3) for k, v in d.state.stats.items()}}
+            if elapsed is not None:
+                entry["expected_hz"] = d.expected_hz
+                entry["expected_rows"] = int(d.expected_hz * elapsed) if d.expected_hz else None
+            out[d.stream] = entry
+        return out
+
+    def _write_run(self, status: str, elapsed: float | None = None, **extra) -> None:
         doc = {"schema": SCHEMA, "status": status, "olident_version": __version__, "pid": os.getpid(),
                "start_utc": self._start_utc, "updated_utc": utc_now(), **self.run_info,
-               "streams": {d.stream: {"rows": self.writers[d.stream].rows, "device": d.state.name,
-                                      "status": d.state.status, "reason": d.state.reason,
-                                      "rejected": d.state.rejected, **{k: round(v, 3) for k, v in d.state.stats.items()}}
-                           for d in self.devices if d.stream in self.writers},
-               **extra}
+               "streams": self._streams(elapsed), **extra}
         tmp = self.folder / (RUN_JSON + ".tmp")
         tmp.write_text(json.dumps(doc, indent=2, ensure_ascii=False))
         os.replace(tmp, self.folder / RUN_JSON)
 
+    def _shortfalls(self, elapsed: float) -> list[str]:
+        """Why the run is degraded: devices lost, or delivering too few of their promised rows."""
+        why = []
+        for name, st in self._streams(elapsed).items():
+            if st["status"] == "lost":
+                why.append(f"{st['device']} lost ({st['reason']})")
+            elif st["expected_rows"] is None:
+                if st["rows"] == 0:
+                    why.append(f"{st['device']} delivered no row")
+            elif st["rows"] < (1 - RATE_TOLERANCE) * st["expected_rows"]:
+                why.append(f"{st['device']} delivered {st['rows']} of {st['expected_rows']} rows "
+                           f"({st['expected_hz']:g} Hz over {elapsed:.1f} s)")
+        return why
+
     def run(self, duration_s: float | None, status_line: bool | None = None, t0: float | None = None) -> str:
-        """Record until ``duration_s`` passes or Ctrl-C; returns the final status.
+        """Record until ``duration_s`` passes, Ctrl-C, SIGTERM or SIGHUP; returns the final status.
 
         ``t0``: the time.monotonic() origin of ``t_s`` (a simulated rig passes its own, so that its
         release and plan start land on the recording's clock); default: now.
         """
         self.folder.mkdir(parents=True, exist_ok=True)
         self._start_utc = utc_now()
-        self.writers = {d.stream: StreamWriter(self.folder / d.stream, d.columns) for d in self.devices}
+        self.writers = {}
+        try:
+            for d in self.devices:
+                self.writers[d.stream] = StreamWriter(self.folder / d.stream, d.columns)
+        except OSError as exc:
+            for w in self.writers.values():
+                w.close()
+            raise StorageError(exc.errno, f"cannot create the streams in {self.folder}: {exc.strerror or exc}") from None
         t0 = time.monotonic() if t0 is None else t0
+        t_begin = time.monotonic()
         clock = lambda t: t - t0  # noqa: E731 - one clock and one t0 for all streams
         stop = threading.Event()
+        storage = []            # the first storage failure, from any thread: it ends the run
         threads = []
         self._write_run("recording")
 
@@ -264,27 +353,42 @@ class Recorder:
             try:
                 dev.loop(stop, clock, self.writers[dev.stream].write)
                 dev.state.status = "stopped"
+            except StorageError as exc:
+                dev.state.status = "stopped"
+                storage.append(str(exc))
+                stop.set()
             except Exception as exc:  # noqa: BLE001 - a device failing must not stop the others
                 dev.state.status = "lost"
                 dev.state.reason = f"{type(exc).__name__}: {exc}"
                 print(f"\nolident record: {dev.state.name} lost at {clock(time.monotonic()):.1f} s: {exc}; "
                       "the other devices keep recording", file=sys.stderr)
 
+        def on_signal(signum, _frame):
+            raise Stop(signal.Signals(signum).name)
+
+        old = {}
+        if threading.current_thread() is threading.main_thread():
+            for sig in (signal.SIGTERM, signal.SIGHUP):
+                old[sig] = signal.signal(sig, on_signal)
         for d in self.devices:
             th = threading.Thread(target=runner, args=(d,), name=d.state.name, daemon=True)
             th.start()
             threads.append(th)
         tty = sys.stderr.isatty() if status_line is None else status_line
-        status, reason = "complete", None
+        status, reason = None, None
         try:
             last_beat = 0.0
-            while True:
+            while not storage:
                 el = time.monotonic() - t0
                 if duration_s is not None and el >= duration_s:
                     break
                 time.sleep(0.1)
                 if el - last_beat >= 1.0:
-                    self._write_run("recording")  # a heartbeat: rows so far, updated_utc
+                    try:
+                        self._write_run("recording")  # a heartbeat: rows so far, updated_utc
+                    except OSError as exc:
+                        storage.append(f"{RUN_JSON}: {exc.strerror or exc}")
+                        break
                     last_beat = el
                     if tty:
                         parts = [f"{d.state.name} {self.writers[d.stream].rows} ({d.state.last}"
@@ -294,12 +398,17 @@ class Recorder:
                         print(f"\r{el:5.1f}{rem} s  " + "  ".join(parts) + "   ", end="", file=sys.stderr)
         except KeyboardInterrupt:
             status, reason = "interrupted", "Ctrl-C"
+        except Stop as exc:
+            status, reason = "interrupted", exc.signame
         except Exception as exc:  # noqa: BLE001
             status, reason = "failed", f"{type(exc).__name__}: {exc}"
         finally:
             stop.set()
+            elapsed = time.monotonic() - t_begin   # the time the devices had, not the shutdown's
             for th in threads:
                 th.join(2.0)
+            for sig, handler in old.items():
+                signal.signal(sig, handler)
             for d in self.devices:
                 try:
                     d.close()
@@ -307,8 +416,17 @@ class Recorder:
                     pass
             for w in self.writers.values():
                 w.close()
-            self._write_run(status, end_utc=utc_now(), reason=reason,
-                            duration_s=round(time.monotonic() - t0, 3))
+            if storage:
+                status, reason = "failed", storage[0]
+            elif status is None:
+                why = self._shortfalls(elapsed)
+                status, reason = ("degraded", "; ".join(why)) if why else ("complete", None)
+            try:
+                self._write_run(status, elapsed, end_utc=utc_now(), reason=reason,
+                                duration_s=round(time.monotonic() - t0, 3), rate_tolerance=RATE_TOLERANCE)
+            except OSError as exc:
+                print(f"\nolident record: cannot write {RUN_JSON} ({exc.strerror or exc}); the streams are "
+                      "closed with every whole row", file=sys.stderr)
             if tty:
                 print(file=sys.stderr)
         return status

@@ -73,8 +73,10 @@ def build_devices(cfg: dict, folder: Path, trajectory=None):
         try:
             devices.append(ImuStream("imu", transport, imu.get("format", "wt901wifi"), imu.get("host", "0.0.0.0"),
                                      int(imu.get("port", 1399)), imu.get("device"), int(imu.get("baudrate", 115200))))
-        except (ValueError, OSError) as exc:
+        except (ValueError, OSError, OverflowError) as exc:
             raise RecordError(f"imu: {exc}") from None
+        rate = imu.get("rate_hz")
+        devices[-1].expected_hz = float(rate) if isinstance(rate, (int, float)) and rate > 0 else None
         if transport != "udp" and cfg.get("rig", {}).get("simulated"):
             raise RecordError("the simulated WT901WIFI sends UDP: set [imu] transport = \"udp\"")
     if cfg.get("rig", {}).get("simulated"):
@@ -179,8 +181,6 @@ def record(out: str | Path, *, rig: str | Path = "sim", experiment: str = "free-
     RecordedRun
     """
     from .. import rigs
-    from ..recording import RUN_JSON
-    from .recorder import Recorder
 
     if experiment not in EXPERIMENTS:
         raise ParameterError(f"experiment must be one of {', '.join(EXPERIMENTS)}, not {experiment!r}")
@@ -199,6 +199,32 @@ def record(out: str | Path, *, rig: str | Path = "sim", experiment: str = "free-
     if out.exists() and any(out.iterdir()) and not force:
         raise RecordError(f"{out} is not empty; choose a new folder (or force=True)")
     out.mkdir(parents=True, exist_ok=True)
+    lock = _lock(out)   # held until the run ends: a second recorder into this folder is refused
+    try:
+        return _record(out, cfg, experiment, duration_s, plan, desired_from, strategy, plan_start_s, load_kg, sag_m)
+    finally:
+        os.close(lock)
+
+
+LOCK_FILE = ".olident-record.lock"
+
+
+def _lock(out: Path) -> int:
+    import fcntl
+    fd = os.open(out / LOCK_FILE, os.O_RDWR | os.O_CREAT, 0o644)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        os.close(fd)
+        raise RecordError(f"{out}: another recorder is writing into this folder; choose another one") from None
+    os.ftruncate(fd, 0)
+    os.write(fd, f"{os.getpid()}\n".encode())
+    return fd
+
+
+def _record(out, cfg, experiment, duration_s, plan, desired_from, strategy, plan_start_s, load_kg, sag_m):
+    from .recorder import Recorder, StorageError
+
     rig_cfg = cfg.get("rig", {})
     masses = rig_cfg.get("masses", {})
     motion = None
@@ -215,9 +241,12 @@ def record(out: str | Path, *, rig: str | Path = "sim", experiment: str = "free-
         info["simulation"] = {k: cfg.get(k) for k in ("line", "free_vibration", "noise")}
     try:
         status = Recorder(out, devices, info).run(duration_s, t0=sim.t0 if sim else None)
+    except StorageError as exc:
+        raise RecordError(str(exc)) from None
     finally:
         if sim:
             sim.stop()
+    from ..recording import RUN_JSON
     run_json = out / RUN_JSON
     doc = json.loads(run_json.read_text())
     if sim:  # what the fakes delivered, so a reader can check that nothing delivered was lost
