@@ -139,13 +139,45 @@ def test_wired_stream_returns_every_packet(data):
 @settings(max_examples=80, deadline=None)
 @given(data=st.data())
 def test_ble_stream_returns_every_frame(data):
+    # BLE frames carry no checksum: a frame counts when the next header follows it or the stream
+    # ends there, so frames come back to back after any leading garbage, however the reads cut them
     n = data.draw(st.integers(1, 6))
     frames = [b"\x55\x61" + struct.pack("<9h", *data.draw(st.lists(words, min_size=9, max_size=9))) for _ in range(n)]
-    garbage = [data.draw(no_header(0x55)) for _ in range(n + 1)]
-    stream, chunks = interleave_and_split(frames, garbage, data.draw(st.lists(st.integers(0, 200), max_size=8)))
+    stream = data.draw(no_header(0x55)) + b"".join(frames)
+    pts = sorted({min(c, len(stream)) for c in data.draw(st.lists(st.integers(0, 200), max_size=8))})
     p = wm.BleParser()
-    got = [s for c in chunks for s in p.feed(c)]
+    got = [s for a, b in zip([0] + pts, pts + [len(stream)]) for s in p.feed(stream[a:b])]
     assert len(got) == n
+
+
+def test_a_truncated_ble_fragment_is_no_sample_and_keeps_the_frame_after_it():
+    good = [wm.encode_ble_frame((0, 0, 1), (0, 0, 0), (-178.8, 0, 0)) for _ in range(3)]
+    fragment = good[0][:12]                      # a notification cut short
+    p = wm.BleParser()
+    got = p.feed(good[0] + fragment + good[1] + good[2])
+    assert len(got) == 3                         # the three real frames, nothing built from the fragment
+    assert all(abs(s.angle_deg[0] + 178.8) < 0.01 and abs(s.acc_g[2] - 1) < 1e-3 for s in got)
+
+
+@pytest.mark.parametrize("fmt,pattern", [("wt901wifi", b"WT55"), ("wt901wifi", b"\x55"), ("bwt901ble", b"\x55\x61"),
+                                         ("bwt901ble", b"\x55"), ("wt901", b"\x55\x51")])
+def test_parsers_touch_each_byte_a_bounded_number_of_times(fmt, pattern):
+    # adversarial input (repeated headers, all 0x55): decode attempts grow linearly with the
+    # input, at most one per byte; the old WT901WIFI parser rescanned its buffer per header (1.35 s
+    # for 64 kB). Timing belongs in benchmarks/parse_scale.py; this counts the work instead
+    calls = {"n": 0}
+    p = wm.PARSERS[fmt]()
+    if hasattr(p, "decode"):
+        real = p.decode
+        def counting(frame):
+            calls["n"] += 1
+            return real(frame)
+        p.decode = counting
+    data = pattern * (64000 // len(pattern))
+    for i in range(0, len(data), 4096):
+        p.feed(data[i:i + 4096])
+    assert calls["n"] <= len(data)
+    assert len(p.buf) < 64          # nothing piles up
 
 
 @settings(max_examples=150, deadline=None)

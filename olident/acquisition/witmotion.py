@@ -15,6 +15,7 @@ Parsers count what they reject (``rejected_bytes``) and never raise on bad input
 """
 from __future__ import annotations
 
+import re
 import struct
 from dataclasses import dataclass, field
 
@@ -43,43 +44,70 @@ def _clock_seconds(hh, mm, ss, ms):
 
 
 class _FixedFrameParser:
-    """Sync on a header, take exactly ``frame_len`` bytes, decode or drop one byte and search again."""
+    """Sync on a header, take exactly ``frame_len`` bytes, decode or drop one byte and search again.
+
+    Linear in its input on every byte pattern: the next header is found by one regular-expression
+    search from the current position (never a rescan of the whole buffer per header kind), and
+    consumed bytes are cut off once per ``feed``.
+
+    With ``next_header`` (framings with no check over the frame, the BLE ``55 61`` one), a frame
+    is accepted only when the next header follows right after it or the bytes received so far end
+    there: without that rule a truncated fragment would be decoded into a sample and swallow the
+    start of the real frame after it. The WT901WIFI frame has its own end check (the ``\\r\\n``
+    trailer, digits in the device ID, clock ranges).
+    """
     frame_len = 0
     headers: tuple[bytes, ...] = ()
+    next_header = False
 
     def __init__(self) -> None:
         self.buf = bytearray()
         self.frames = 0
         self.rejected_bytes = 0
+        self._header = re.compile(b"|".join(re.escape(h) for h in self.headers))
+        self._hlen = max(len(h) for h in self.headers)
 
     def decode(self, frame: bytes) -> ImuSample | None:
         raise NotImplementedError
 
+    def _followed_by_header(self, end: int) -> bool | None:
+        """True/False: a header does / does not start at ``end``; None: too few bytes yet to tell."""
+        n = len(self.buf)
+        if n == end:
+            return True            # the bytes so far end with this frame (a datagram, a read)
+        if n - end < self._hlen:
+            tail = bytes(self.buf[end:n])
+            return None if any(h.startswith(tail) for h in self.headers) else False
+        return self._header.match(self.buf, end) is not None
+
     def feed(self, data: bytes) -> list[ImuSample]:
-        self.buf += data
-        out = []
-        keep = max(len(h) for h in self.headers) - 1  # a tail that could still begin a header
+        buf = self.buf
+        buf += data
+        out, pos, L = [], 0, self.frame_len
         while True:
-            hits = [h for h in (self.buf.find(x) for x in self.headers) if h >= 0]
-            if not hits:
-                drop = max(0, len(self.buf) - keep)
-                self.rejected_bytes += drop
-                del self.buf[:drop]
-                return out
-            i = min(hits)
-            if i:
-                self.rejected_bytes += i
-                del self.buf[:i]
-            if len(self.buf) < self.frame_len:
-                return out
-            sample = self.decode(bytes(self.buf[:self.frame_len]))
+            m = self._header.search(buf, pos)
+            if m is None:   # keep a tail that could still begin a header
+                keep = max(pos, len(buf) - (self._hlen - 1))
+                self.rejected_bytes += keep - pos
+                pos = keep
+                break
+            self.rejected_bytes += m.start() - pos
+            pos = m.start()
+            if len(buf) - pos < L:
+                break
+            nxt = self._followed_by_header(pos + L) if self.next_header else True
+            if nxt is None:
+                break      # wait for the bytes that say whether this frame is whole
+            sample = self.decode(bytes(buf[pos:pos + L])) if nxt else None
             if sample is None:
                 self.rejected_bytes += 1
-                del self.buf[:1]
+                pos += 1
                 continue
-            del self.buf[:self.frame_len]
+            pos += L
             self.frames += 1
             out.append(sample)
+        del buf[:pos]
+        return out
 
 
 class Wt901WifiParser(_FixedFrameParser):
@@ -215,6 +243,7 @@ class Wt901Parser:
 class BleParser(_FixedFrameParser):
     """Incremental parser of 20-byte ``55 61`` frames (no checksum: sync on the header only)."""
     frame_len, headers = 20, (b"\x55\x61",)
+    next_header = True
 
     def decode(self, frame: bytes) -> ImuSample:
         v = struct.unpack_from("<9h", frame, 2)
