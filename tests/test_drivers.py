@@ -153,7 +153,7 @@ def test_recorder_imu_over_tcp_and_a_serial_pty(tmp_path):
 
     frame = witmotion.encode_wifi_frame("WT5500000003", (26, 1, 1, 0, 0, 0, 5), (0, 0, 1), (0, 0, 0), (0, 0, 0))
     # TCP: the sensor connects to us and streams
-    dev = ImuStream("imu", "tcp", host="127.0.0.1", port=0)
+    dev = ImuStream("imu", "tcp", bind="127.0.0.1", port=0, sensor="127.0.0.1")
     rows, stop = [], threading.Event()
     th = threading.Thread(target=dev.loop, args=(stop, lambda t: t, rows.append), daemon=True)
     th.start()

@@ -19,10 +19,12 @@ import errno
 import json
 import logging
 import os
+import queue
 import signal
 import sys
 import threading
 import time
+from collections import Counter
 from dataclasses import dataclass, field
 from datetime import datetime, timezone
 from pathlib import Path
@@ -117,6 +119,7 @@ class DeviceState:
     status: str = "starting"
     reason: str | None = None
     rejected: int = 0
+    rejected_by: dict = field(default_factory=dict)   # what was dropped, by reason
     last: str = ""
     stats: dict = field(default_factory=dict)
 
@@ -142,19 +145,29 @@ class Device:
 
 class ImuStream(Device):
     """A WitMotion IMU: the WT901WIFI's UDP stream (the default), the same over TCP (``TCPIP:ip,port``
-    mode), or a wired WT901 / the WIFI unit's 9600-baud USB port over a serial port."""
-    stream, columns = IMU_CSV, IMU_COLUMNS
+    mode), or a wired WT901 / the WIFI unit's 9600-baud USB port over a serial port.
 
-    def __init__(self, name, transport: str = "udp", fmt: str = "wt901wifi", host="0.0.0.0", port=1399,
-                 device: str | None = None, baudrate: int = 115200):
+    Network transports keep only the ``sensor`` address's bytes and, for the WT901WIFI, only frames
+    carrying ``device_id``. The receiving thread only timestamps bytes into a bounded queue; this
+    device's own thread parses them, so a slow parse never makes the socket drop real frames.
+    Everything dropped is counted by reason (``rejected_by`` in run.json).
+    """
+    stream, columns = IMU_CSV, IMU_COLUMNS
+    QUEUE = 4096   # received chunks waiting to be parsed (seconds of data at any real rate)
+
+    def __init__(self, name, transport: str = "udp", fmt: str = "wt901wifi", bind: str = "127.0.0.1", port=1399,
+                 device: str | None = None, baudrate: int = 115200, sensor: str | None = None,
+                 device_id: str | None = None):
         super().__init__(name)
         self.parser = witmotion.PARSERS[fmt]()
+        self.device_id = device_id
+        self.source = None
         if transport == "udp":
-            self.source = UdpListener(host, port)
+            self.source = UdpListener(bind, port, sensor)
             self._read = self.source.recv
         elif transport == "tcp":
             from .transports import TcpListener
-            self.source = TcpListener(host, port)
+            self.source = TcpListener(bind, port, sensor)
             self._read = self.source.recv
         elif transport == "serial":
             import serial
@@ -166,17 +179,48 @@ class ImuStream(Device):
             self._read = read
         else:
             raise ValueError(f"unknown IMU transport {transport!r}: udp, tcp or serial")
+        self.dropped = Counter()
 
-    def loop(self, stop, clock, emit):
+    def _receive(self, stop, q: "queue.Queue") -> None:
         while not stop.is_set():
             got = self._read()
             if got is None:
                 continue
-            t, data = got
-            for s in self.parser.feed(data):
-                emit((clock(t), s.device_time_s, *s.acc_g, *s.gyro_dps, *s.angle_deg, s.temp_c))
-                self.state.last = f"acc_z {s.acc_g[2]:.3f} g"
-            self.state.rejected = self.parser.rejected_bytes
+            try:
+                q.put_nowait(got)
+            except queue.Full:
+                self.dropped["queue_full"] += 1
+
+    def loop(self, stop, clock, emit):
+        q: queue.Queue = queue.Queue(self.QUEUE)
+        rx = threading.Thread(target=self._receive, args=(stop, q), name=f"{self.state.name}-rx", daemon=True)
+        rx.start()
+        try:
+            while not (stop.is_set() and q.empty()):
+                try:
+                    t, data = q.get(timeout=0.1)
+                except queue.Empty:
+                    if not rx.is_alive():
+                        break
+                    continue
+                for s in self.parser.feed(data):
+                    if self.device_id is not None and (s.extra or {}).get("device_id") != self.device_id:
+                        self.dropped["foreign_device_id"] += 1
+                        continue
+                    emit((clock(t), s.device_time_s, *s.acc_g, *s.gyro_dps, *s.angle_deg, s.temp_c))
+                    self.state.last = f"acc_z {s.acc_g[2]:.3f} g"
+                self._count()
+        finally:
+            rx.join(1.0)
+            self._count()
+
+    def _count(self) -> None:
+        by = dict(getattr(self.source, "rejected", {}))
+        by.update(self.dropped)
+        if self.parser.rejected_bytes:
+            by["unframed_bytes"] = self.parser.rejected_bytes
+        self.state.rejected_by = by
+        self.state.rejected = sum(by.values())
 
     def close(self):
         self.source.close()
@@ -295,6 +339,7 @@ class Recorder:
                 continue
             entry = {"rows": self.writers[d.stream].rows, "device": d.state.name, "status": d.state.status,
                      "reason": d.state.reason, "rejected": d.state.rejected,
+                     **({"rejected_by": dict(d.state.rejected_by)} if d.state.rejected_by else {}),
                      **{k: round(v, 3) for k, v in d.state.stats.items()}}
             if elapsed is not None:
                 entry["expected_hz"] = d.expected_hz

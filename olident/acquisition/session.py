@@ -70,9 +70,22 @@ def build_devices(cfg: dict, folder: Path, trajectory=None):
     imu = cfg.get("imu")
     if imu:
         transport = imu.get("transport", "udp")
+        bind, sensor = imu.get("bind", imu.get("host")), imu.get("sensor")
+        simulated = bool(cfg.get("rig", {}).get("simulated"))
+        if transport in ("udp", "tcp"):
+            # on a shared network only the sensor's own data may land in the recording
+            if bind is None:
+                raise RecordError("[imu] bind: give this computer's address on the sensor's network (e.g. "
+                                  "\"192.168.4.2\" on the WT901WIFI's hotspot); \"0.0.0.0\" listens on every "
+                                  "interface, only when you say so")
+            if sensor is None and not simulated:
+                raise RecordError("[imu] sensor: give the sensor's IP address (its hotspot's is 192.168.4.1): "
+                                  "datagrams from any other address are dropped")
         try:
-            devices.append(ImuStream("imu", transport, imu.get("format", "wt901wifi"), imu.get("host", "0.0.0.0"),
-                                     int(imu.get("port", 1399)), imu.get("device"), int(imu.get("baudrate", 115200))))
+            devices.append(ImuStream("imu", transport, imu.get("format", "wt901wifi"), bind,
+                                     imu.get("port", 1399), imu.get("device"), int(imu.get("baudrate", 115200)),
+                                     sensor=sensor if not simulated else (sensor or "127.0.0.1"),
+                                     device_id=imu.get("device_id")))
         except (ValueError, OSError, OverflowError) as exc:
             raise RecordError(f"imu: {exc}") from None
         rate = imu.get("rate_hz")

@@ -1,28 +1,50 @@
 """Byte transports the drivers read from. The WT901WIFI is the network *client*: it sends UDP (or
-TCP) to the PC, so the PC listens (docs/hardware.md §1.2; default port 1399)."""
+TCP) to the PC, so the PC listens (docs/hardware.md §1.2; default port 1399).
+
+On a shared lab network anyone can send to that port, so a listener binds to one local address
+(the interface facing the sensor; never a wildcard unless the profile says so) and keeps only what
+comes from the sensor's own address. Everything else is dropped and counted by reason in
+``rejected``, which the recorder puts into run.json.
+"""
 from __future__ import annotations
 
+import selectors
 import socket
 import time
+from collections import Counter
+
+WILDCARDS = ("0.0.0.0", "", "::")
+
+
+def _check_port(port) -> int:
+    if isinstance(port, bool) or not isinstance(port, int) or not 0 <= port <= 65535:
+        raise ValueError(f"port must be a whole number 0–65535, not {port!r}")
+    return port
 
 
 class UdpListener:
-    """Receive datagrams on host:port; each comes with its host receive time (time.monotonic()).
+    """Receive datagrams on bind:port from ``sensor`` only; each comes with its host receive time.
 
-    On the bench bind "0.0.0.0" (the sensor's own hotspot sends to 192.168.4.2); tests bind 127.0.0.1.
+    ``sensor``: the sensor's IP address; datagrams from any other address are dropped and counted
+    (``rejected["foreign_address"]``). None accepts every sender (only for tests of the parser).
     """
 
-    def __init__(self, host: str = "0.0.0.0", port: int = 1399, timeout_s: float = 0.2):
+    def __init__(self, bind: str, port: int = 1399, sensor: str | None = None, timeout_s: float = 0.2):
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 20)  # ride out bursts
-        self.sock.bind((host, port))
+        self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 22)  # ride out bursts
+        self.sock.bind((bind, _check_port(port)))
         self.sock.settimeout(timeout_s)
         self.port = self.sock.getsockname()[1]
+        self.sensor = sensor
+        self.rejected: Counter = Counter()
 
     def recv(self) -> tuple[float, bytes] | None:
         try:
-            data = self.sock.recv(65536)
+            data, (addr, _) = self.sock.recvfrom(65536)
         except socket.timeout:
+            return None
+        if self.sensor is not None and addr != self.sensor:
+            self.rejected["foreign_address"] += 1
             return None
         return time.monotonic(), data
 
@@ -31,36 +53,67 @@ class UdpListener:
 
 
 class TcpListener:
-    """Accept the sensor's TCP connection (``TCPIP:ip,port`` mode) and read its byte stream."""
+    """Accept the sensor's TCP connection (``TCPIP:ip,port`` mode) and read its byte stream.
 
-    def __init__(self, host: str = "0.0.0.0", port: int = 1399, timeout_s: float = 0.2):
+    Only connections from ``sensor`` are kept; any other is closed at once and counted. A newer
+    connection from the sensor replaces an older one (a sensor that rebooted, or a silent stale
+    socket), so nothing can hold the port against the real sensor.
+    """
+
+    def __init__(self, bind: str, port: int = 1399, sensor: str | None = None, timeout_s: float = 0.2):
         self.server = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
         self.server.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
-        self.server.bind((host, port))
-        self.server.listen(1)
-        self.server.settimeout(timeout_s)
+        self.server.bind((bind, _check_port(port)))
+        self.server.listen(8)
+        self.server.setblocking(False)
         self.port = self.server.getsockname()[1]
-        self.conn = None
+        self.sensor = sensor
         self.timeout = timeout_s
+        self.conn: socket.socket | None = None
+        self.rejected: Counter = Counter()
+        self.sel = selectors.DefaultSelector()
+        self.sel.register(self.server, selectors.EVENT_READ, "accept")
 
-    def recv(self) -> tuple[float, bytes] | None:
-        if self.conn is None:
-            try:
-                self.conn, _ = self.server.accept()
-                self.conn.settimeout(self.timeout)
-            except socket.timeout:
-                return None
+    def _accept(self) -> None:
         try:
-            data = self.conn.recv(65536)
-        except socket.timeout:
-            return None
-        if not data:  # the sensor hung up: wait for it to come back
+            conn, (addr, _) = self.server.accept()
+        except BlockingIOError:
+            return
+        if self.sensor is not None and addr != self.sensor:
+            self.rejected["foreign_connection"] += 1
+            conn.close()
+            return
+        if self.conn is not None:          # the sensor again: the old socket is stale
+            self.rejected["replaced_connection"] += 1
+            self._drop()
+        conn.setblocking(False)
+        self.conn = conn
+        self.sel.register(conn, selectors.EVENT_READ, "data")
+
+    def _drop(self) -> None:
+        if self.conn is not None:
+            self.sel.unregister(self.conn)
             self.conn.close()
             self.conn = None
-            return None
-        return time.monotonic(), data
+
+    def recv(self) -> tuple[float, bytes] | None:
+        for key, _ in self.sel.select(self.timeout):
+            if key.data == "accept":
+                self._accept()
+            elif self.conn is not None and key.fileobj is self.conn:
+                try:
+                    data = self.conn.recv(65536)
+                except BlockingIOError:
+                    continue
+                except ConnectionError:
+                    data = b""
+                if not data:  # the sensor hung up: wait for it to come back
+                    self._drop()
+                    continue
+                return time.monotonic(), data
+        return None
 
     def close(self) -> None:
-        if self.conn is not None:
-            self.conn.close()
+        self._drop()
+        self.sel.close()
         self.server.close()
