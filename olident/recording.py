@@ -207,14 +207,54 @@ def read_signal(path: str | Path, time: str | None = None, signal: str | None = 
 
 # -- Recording folders ---------------------------------------------------------------------
 
+MAX_RUN_JSON_BYTES = 16 << 20
+
+
+def regular_file(p: Path, what: str = "file") -> Path:
+    """``p`` if it is a regular file; a FIFO, a device or a folder is refused (reading one could hang
+    or never end)."""
+    import stat
+    try:
+        mode = os.stat(p).st_mode
+    except FileNotFoundError:
+        raise InputError(f"{p}: no such {what}") from None
+    except OSError as exc:
+        raise InputError(f"{p}: cannot read ({exc.strerror})") from None
+    if not stat.S_ISREG(mode):
+        kind = "a folder" if stat.S_ISDIR(mode) else "not a regular file (a FIFO, a device or a socket)"
+        raise InputError(f"{p}: {kind}; give a {what}")
+    return p
+
+
+def inside(folder: Path, name: str, what: str = "file") -> Path:
+    """The file ``name`` of a Recording, refused unless it resolves inside ``folder`` (run.json is
+    input like any other: it must not point a reader at /etc or ../../ anything)."""
+    p = (folder / name)
+    try:
+        real, root = p.resolve(strict=True), folder.resolve(strict=True)
+    except FileNotFoundError:
+        raise InputError(f"{folder}: run.json names {name!r}, which does not exist") from None
+    if root != real.parent and root not in real.parents:
+        raise InputError(f"{folder}: run.json names {name!r}, which is outside the Recording folder")
+    return regular_file(real, what)
+
+
 def read_run_json(folder: Path) -> dict:
+    """A Recording's run.json, validated: an object whose fields readers use have the right types and
+    ranges (finite, positive lengths and masses, plain file names inside the folder)."""
+    from .schemas import RUN, validate
     f = folder / RUN_JSON
     if not f.exists():
         return {}
+    regular_file(f, "run.json")
+    if f.stat().st_size > MAX_RUN_JSON_BYTES:
+        raise InputError(f"{f}: {f.stat().st_size} bytes is too large for a run.json")
     try:
-        return json.loads(f.read_text())
+        doc = json.loads(f.read_text())
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
         raise InputError(f"{f}: not valid JSON ({exc})") from None
+    validate(doc, RUN, str(f))
+    return doc
 
 
 def recording_meta(run: dict) -> dict:
@@ -390,7 +430,7 @@ def _pandas_errors(path: Path, call):
 
 def open_table(path: Path, skip_rows: int | None = None) -> Table:
     """Sniff a delimited file from its head: delimiter, preamble, header and column names; no rows are read."""
-    path = Path(path)
+    path = regular_file(Path(path))
     lines = _head(path, skip_rows)
     if not any(ln.strip() for ln in lines):
         raise InputError(f"{path}: the file is empty")

@@ -72,3 +72,144 @@ def line_from_fit(doc_or_path) -> dict:
         if not (math.isfinite(v) and v > 0):
             raise InputError(f"{source}: {name} = {v!r} is not a positive number")
     return {"k": k, "c": c, "mass": mass, "source": source}
+
+
+# -- validation of what olident reads back: rig profiles and run.json --------------------------------
+# JSON Schema (draft 2020-12) checked with the maintained ``jsonschema`` validator; the one thing
+# JSON Schema cannot say, that numbers are finite (NaN passes every comparison), is checked after.
+
+_POS = {"type": "number", "exclusiveMinimum": 0}
+_NONNEG = {"type": "number", "minimum": 0}
+_NUM = {"type": "number"}
+_INT_POS = {"type": "integer", "minimum": 1}
+_PORT = {"type": "integer", "minimum": 0, "maximum": 65535}
+_RATE = {"type": "number", "exclusiveMinimum": 0, "maximum": 100000}
+
+
+def _table(props: dict, required: tuple = ()) -> dict:
+    return {"type": "object", "properties": props, "required": list(required), "additionalProperties": False}
+
+
+GEOMETRY = _table({**{k: _POS for k in ("l1_m", "l2_m", "l3_m", "l4_m", "L1_m", "L2_m")},
+                   "theta4_deg": _NUM, "theta4p_deg": _NUM})
+MASSES = _table({k: _POS for k in ("m0_kg", "m2_kg", "m3_kg")})
+
+RIG_PROFILE = {
+    "$schema": "https://json-schema.org/draft/2020-12/schema",
+    "title": "olident rig profile",
+    "type": "object",
+    "additionalProperties": False,
+    "properties": {
+        "_source": {"type": "string"},
+        "rig": _table({"name": {"type": "string"}, "simulated": {"type": "boolean"},
+                       "geometry": GEOMETRY, "masses": MASSES}),
+        "imu": _table({"transport": {"enum": ["udp", "tcp", "serial"]},
+                       "format": {"enum": ["wt901wifi", "wt901", "bwt901ble"]},
+                       "bind": {"type": "string"}, "host": {"type": "string"}, "sensor": {"type": "string"},
+                       "device_id": {"type": "string", "pattern": "^WT5[35][0-9]{8}$"},
+                       "port": _PORT, "rate_hz": _RATE, "device": {"type": "string"}, "baudrate": _INT_POS}),
+        **{axis: _table({"port": {"type": "string", "minLength": 1}, "slave": {"type": "integer", "minimum": 1,
+                                                                              "maximum": 247},
+                         "baudrate": _INT_POS, "function": {"enum": [3, 4]},
+                         "register": {"type": "integer", "minimum": 0, "maximum": 65535},
+                         "count": {"enum": [1, 2]}, "signed": {"type": "boolean"},
+                         "high_word_first": {"type": "boolean"}, "scale_mm": _POS,
+                         "sentinel": {"type": ["integer", "null"]}, "timeout_s": _POS, "rate_hz": _RATE},
+                        required=("port",))
+           for axis in ("laser_x", "laser_y")},
+        "joints": _table({"interface": {"type": "string"}, "channel": {"type": ["string", "integer"]},
+                          "motors": _table({"theta2": _INT_POS, "theta3": _INT_POS}, ("theta2", "theta3")),
+                          "rate_hz": _RATE, "protocol": {"enum": ["rmd", "canopen"]},
+                          "protocol_version": {"enum": [2, 4]}, "counts_per_rev": _INT_POS,
+                          "bitrate": _INT_POS}, required=("channel", "motors")),
+        "line": _table({"k_N_m": _POS, "c_Ns_m": _NONNEG, "mass_kg": _POS}),
+        "free_vibration": _table({"release_s": _NONNEG, "x0_m": _POS}),
+        "noise": _table({"acc_g": _NONNEG, "laser_mm": _NONNEG, "udp_drop_every": {"type": "integer", "minimum": 0},
+                         "seed": {"type": "integer", "minimum": 0}}),
+        "trajectory": _table({"pitch_rad_per_m": _NUM}),
+    },
+}
+
+_NAME = {"type": "string", "pattern": "^[A-Za-z0-9_][A-Za-z0-9_.-]*$"}   # a file inside the folder, no path
+RUN = {
+    "$schema": "https://json-schema.org/draft/2020-12/schema",
+    "title": "olident Recording run.json (the fields readers use)",
+    "type": "object",
+    "properties": {
+        "schema": {"const": RECORDING},
+        "status": {"type": "string"},
+        "reason": {"type": ["string", "null"]},
+        "pid": {"type": ["integer", "null"]},
+        "experiment": {"type": ["object", "null"], "properties": {
+            "kind": {"enum": ["free-vibration", "trajectory", None]},
+            "load_kg": {"anyOf": [_POS, {"type": "null"}]}, "sag_m": {"anyOf": [_POS, {"type": "null"}]},
+            "plan_start_s": _NONNEG, "plan": _NAME, "desired": _NAME, "strategy": {"type": "string"}}},
+        "rig": {"type": ["object", "null"], "properties": {
+            "geometry": {"type": "object", "properties": GEOMETRY["properties"]},
+            "masses": {"type": "object", "properties": MASSES["properties"]}}},
+        "streams": {"type": ["object", "null"]},
+    },
+}
+
+
+def _nonfinite(doc, path="") -> str | None:
+    if isinstance(doc, float) and not math.isfinite(doc):
+        return path or "(top)"
+    if isinstance(doc, dict):
+        for k, v in doc.items():
+            bad = _nonfinite(v, f"{path}.{k}" if path else str(k))
+            if bad:
+                return bad
+    if isinstance(doc, list):
+        for i, v in enumerate(doc):
+            bad = _nonfinite(v, f"{path}[{i}]")
+            if bad:
+                return bad
+    return None
+
+
+def _describe(schema: dict) -> str:
+    """What a (sub)schema asks for, in words."""
+    if "anyOf" in schema:
+        return " or ".join(_describe(x) for x in schema["anyOf"])
+    if "enum" in schema:
+        return "one of " + ", ".join(map(repr, schema["enum"]))
+    if "const" in schema:
+        return repr(schema["const"])
+    if "pattern" in schema:
+        return "a plain name (letters, digits, _ . -; no folder)" if schema is _NAME or schema == _NAME \
+            else f"text matching {schema['pattern']}"
+    kind = schema.get("type", "a value")
+    kind = " or ".join(kind) if isinstance(kind, list) else kind
+    kind = {"number": "a number", "integer": "a whole number", "string": "text", "boolean": "true or false",
+            "object": "a table", "null": "null"}.get(kind, kind)
+    bounds = []
+    if "exclusiveMinimum" in schema:
+        bounds.append(f"> {schema['exclusiveMinimum']:g}")
+    if "minimum" in schema:
+        bounds.append(f"≥ {schema['minimum']:g}")
+    if "maximum" in schema:
+        bounds.append(f"≤ {schema['maximum']:g}")
+    if "minLength" in schema:
+        bounds.append("not empty")
+    return kind + (" " + " and ".join(bounds) if bounds else "")
+
+
+def validate(doc, schema: dict, where: str, error=InputError) -> None:
+    """Check ``doc`` against ``schema``; the first problem raises ``error`` naming the field."""
+    import jsonschema
+    v = jsonschema.Draft202012Validator(schema)
+    errs = sorted(v.iter_errors(doc), key=lambda e: (len(e.absolute_path), list(map(str, e.absolute_path))))
+    if errs:
+        e = errs[0]
+        field = ".".join(str(p) for p in e.absolute_path) or "(top)"
+        if e.validator == "additionalProperties":
+            msg = e.message.replace("Additional properties are not allowed", "unknown key(s)")
+        elif e.validator == "required":
+            msg = e.message
+        else:
+            msg = f"{e.instance!r} is not allowed: it must be {_describe(e.schema)}"
+        raise error(f"{where}: {field}: {msg}")
+    bad = _nonfinite(doc)
+    if bad:
+        raise error(f"{where}: {bad}: not a finite number")

@@ -54,7 +54,7 @@ def test_a_nonsense_load_in_run_json_is_refused_not_fitted(tmp_path):
     run = json.loads((rec / "run.json").read_text())
     run["experiment"] = {"kind": "free-vibration", "load_kg": -6.6}
     (rec / "run.json").write_text(json.dumps(run))
-    with pytest.raises(olident.errors.InputError, match="not a positive mass"):
+    with pytest.raises(olident.errors.InputError, match=r"experiment\.load_kg: -6\.6 is not allowed"):
         olident.fit(rec)
 
 

@@ -112,6 +112,11 @@ def build_devices(cfg: dict, folder: Path, trajectory=None):
         devices.append(JointsCan("joints", jc.get("interface", "socketcan"), channel, dict(jc["motors"]),
                                  float(jc.get("rate_hz", 100)), folder, int(jc.get("protocol_version", 4)),
                                  protocol=jc.get("protocol", "rmd"), counts_per_rev=int(jc.get("counts_per_rev", 4096))))
+    if not devices:
+        if sim:
+            sim.stop()
+        raise RecordError(f"{cfg.get('_source', 'the rig profile')}: names no device ([imu], [laser_x], [laser_y] "
+                          "or [joints]): nothing to record")
     return devices, sim
 
 

@@ -61,10 +61,10 @@ def _valid(base_t, t):
 
 
 def _stream(folder: Path, name: str, column: str, label: str):
-    path = folder / name
-    if not path.exists():
+    if not (folder / name).exists():
         raise AnalysisError(f"{label}: no {name} in the recording")
     try:
+        path = rec.inside(folder, name)   # run.json names these: never outside the folder, never a FIFO
         return read_signal(path, time="t_s", signal=column)
     except InputError as exc:
         raise AnalysisError(f"{label}: {exc}") from None

@@ -83,11 +83,13 @@ def load(spec: str | Path = DEFAULT) -> dict:
     ProfileError
         The profile does not exist, cannot be read or is not valid TOML.
     """
+    from ..schemas import RIG_PROFILE, validate
     body, source = text(spec)
     try:
         cfg = tomllib.loads(body)
     except tomllib.TOMLDecodeError as exc:
         raise ProfileError(f"{source}: not valid TOML ({exc})") from None
+    validate(cfg, RIG_PROFILE, source, ProfileError)   # unknown keys, wrong types, ports, rates, lengths
     cfg["_source"] = source
     return cfg
 
