@@ -213,3 +213,26 @@ def test_decode_refuses_what_it_cannot_time_or_find(run_cli, tmp_path):
     assert code == 0
     code, _, err = run_cli("decode", "--format", "bwt901ble", raw, "--out", tmp_path / "o.csv")
     assert code == 1 and "no bwt901ble frame" in err
+
+
+def test_decode_streams_to_csv_and_matches_the_in_memory_decode(tmp_path, monkeypatch):
+    from olident.acquisition import decode as dec
+    monkeypatch.setattr(dec, "CHUNK", 1000)   # many chunks, frames cut across them
+    frames = b"".join(hand_wifi_frame(acc=(0, 0, 2048 + i), clock=(23, 7, 28, 12, 0, i // 200, 5 * (i % 200)))
+                      for i in range(300))
+    raw = tmp_path / "cap.bin"
+    raw.write_bytes(b"junk" + frames)
+    cols, n = dec.decode_capture(raw, "wt901wifi")
+    got = dec.decode_to_csv(raw, "wt901wifi", tmp_path / "imu.csv")
+    assert got == n and n["samples"] == 300 and n["clock"] == "device"
+    sig = read_signal(tmp_path / "imu.csv")
+    np.testing.assert_allclose(sig.t, cols["t_s"], atol=1e-6)
+    np.testing.assert_allclose(sig.t, np.arange(300) * 0.005, atol=1e-6)
+    with pytest.raises(wm_errors().DecodeError, match="is a folder"):
+        dec.decode_to_csv(raw, "wt901wifi", tmp_path)
+    assert not (tmp_path / "imu.csv.part").exists()
+
+
+def wm_errors():
+    from olident import errors
+    return errors

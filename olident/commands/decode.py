@@ -31,14 +31,9 @@ def add_parser(sub) -> None:
 
 
 def cmd_decode(args) -> int:
-    from ..acquisition.decode import decode_capture
-    from ..errors import DecodeError
-    from ..recording import write_csv
+    from ..acquisition.decode import decode_to_csv
 
-    cols, n = decode_capture(args.raw, args.format, args.rate)
-    if args.out.is_dir():
-        raise DecodeError(f"--out {args.out} is a folder; give the imu.csv file to write")
-    write_csv(args.out, cols)
+    n = decode_to_csv(args.raw, args.format, args.out, args.rate)
     print(f"olident decode: {n['samples']} samples from {n['bytes']} bytes "
           f"({n['rejected_bytes']} rejected) written to {args.out}", file=sys.stderr)
     return 0
