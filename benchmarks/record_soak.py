@@ -1,6 +1,6 @@
 """Soak test of the recorder on the simulated rig at full rates, and parser throughput.
 
-Run by hand:  python benchmarks/record_soak.py [--minutes 10]
+Run by hand:  python benchmarks/record_soak.py [--minutes 10] [--hostile 50000]
 
 Starts `olident record` on a copy of the bundled sim profile with IMU 200 Hz, lasers 100 Hz, two
 motors polled at 200 Hz and no simulated datagram loss, samples the recorder process's CPU time
@@ -8,6 +8,11 @@ and resident memory from /proc every 5 s, then compares what was written with wh
 simulated devices delivered. Note: the simulated devices run inside the recorder's process (the
 rig is its embedded default), so the CPU share is an upper bound for the recorder alone.
 Then it times the WT901WIFI parser against a floor: struct-unpacking pre-aligned frames.
+
+With ``--hostile RATE`` a forger on 127.0.0.2 (loopback only, for the recording's duration, so
+bounded) sends RATE garbage datagrams/s and RATE forged valid frames/s (the real sensor's device
+ID, 9 g on Z) to the recorder's port; the table then also says how many forged rows were written
+(target 0), how many were rejected by reason, and how many real frames were lost (target 0).
 """
 from __future__ import annotations
 
@@ -54,12 +59,46 @@ def toml_dump(d: dict, prefix="") -> str:
     return text
 
 
-def soak(minutes: float) -> None:
+def free_port() -> int:
+    import socket
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def forge(port: int, rate: float, seconds: float, counts: dict) -> None:
+    """Garbage and forged valid frames from 127.0.0.2 to 127.0.0.1:port, ``rate`` of each per second."""
+    import socket
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.bind(("127.0.0.2", 0))
+    fake = witmotion.encode_wifi_frame("WT5500000001", (26, 1, 1, 0, 0, 0, 5), (0, 0, 9.0), (0, 0, 0), (0, 0, 0))
+    junk = os.urandom(54)
+    t0 = time.monotonic()
+    n = 0
+    while (el := time.monotonic() - t0) < seconds:
+        if n > el * rate:          # paced: never more than the rate asks
+            time.sleep(0.0005)
+            continue
+        for data in (junk, fake):
+            try:
+                s.sendto(data, ("127.0.0.1", port))
+            except OSError:
+                counts["send_errors"] = counts.get("send_errors", 0) + 1
+        n += 1
+    counts["sent_each"] = n
+    s.close()
+
+
+def soak(minutes: float, hostile: float = 0.0) -> None:
+    import threading
+
     from olident import rigs
     cfg = rigs.load("sim")
     cfg.pop("_source")
     cfg["joints"]["rate_hz"] = 200
     cfg["noise"]["udp_drop_every"] = 0
+    if hostile:
+        cfg["imu"]["port"] = port = free_port()
     work = Path(tempfile.mkdtemp(prefix="olident-soak-"))
     rig = work / "soak.toml"
     rig.write_text(toml_dump(cfg))
@@ -69,6 +108,10 @@ def soak(minutes: float) -> None:
                              "--out", str(out)], cwd=ROOT, stderr=subprocess.DEVNULL)
     samples = []
     t0 = time.monotonic()
+    forged = {}
+    if hostile:
+        time.sleep(3)   # the recorder is listening
+        threading.Thread(target=forge, args=(port, hostile, dur - 5, forged), daemon=True).start()
     while proc.poll() is None:
         try:
             samples.append((time.monotonic() - t0, proc_cpu_s(proc.pid), proc_rss_mb(proc.pid)))
@@ -99,6 +142,11 @@ def soak(minutes: float) -> None:
     print(f"\nIMU frames lost while recording (gaps in the device clock): {lost} of {rows['imu.csv'] + lost}; "
           f"the sensor sent {sent} in all, {sent - rows['imu.csv'] - lost} of them before the recorder "
           f"listened or after it closed")
+    if hostile:
+        acc_z = np.loadtxt(out / "imu.csv", delimiter=",", skiprows=1, usecols=4)
+        print(f"\nhostile sender on 127.0.0.2: {forged.get('sent_each', 0)} garbage and as many forged valid "
+              f"frames ({hostile:g}/s each asked); forged rows written (acc_z > 5 g): {int(np.sum(acc_z > 5))}; "
+              f"rejected by reason: {run['streams']['imu.csv'].get('rejected_by')}")
     print(f"CPU: {100 * cpu:.1f} % of one core (recorder and simulated devices in one process)")
     print(f"resident memory: first half mean {sum(rss[:half]) / max(half, 1):.1f} MB, second half mean "
           f"{sum(rss[half:]) / max(len(rss) - half, 1):.1f} MB, peak {max(rss):.1f} MB")
@@ -125,6 +173,8 @@ def throughput(n=100_000) -> None:
 if __name__ == "__main__":
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--minutes", type=float, default=10.0)
+    ap.add_argument("--hostile", type=float, default=0.0, metavar="RATE",
+                    help="datagrams/s of garbage and of forged frames from 127.0.0.2 (default 0: none)")
     a = ap.parse_args()
     throughput()
-    soak(a.minutes)
+    soak(a.minutes, a.hostile)

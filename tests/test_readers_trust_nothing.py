@@ -100,3 +100,12 @@ def test_a_profile_with_no_device_and_a_nan_duration_are_refused(run_cli, tmp_pa
     assert code == 1 and "names no device" in err
     code, _, err = run_cli("record", "--duration", "nan", "--out", tmp_path / "r2")
     assert code == 2 and "--duration must be a positive number" in err
+
+
+def test_a_trajectory_recording_shorter_than_its_plan_is_refused_before_it_starts(run_cli, tmp_path):
+    sim = tmp_path / "sim"
+    assert run_cli("simulate", "--strategy", "original", "--out", sim)[0] == 0   # a 5 s motion
+    code, _, err = run_cli("record", "--experiment", "trajectory", "--plan", sim / "original.csv",
+                           "--duration", 2, "--out", tmp_path / "t")
+    assert code == 1 and "ends before the planned motion does" in err
+    assert not (tmp_path / "t" / "imu.csv").exists()     # nothing was recorded

@@ -248,6 +248,14 @@ def _record(out, cfg, experiment, duration_s, plan, desired_from, strategy, plan
     motion = None
     if experiment == "trajectory":
         exp, plan_arrays = trajectory_files(out, cfg, plan, desired_from, strategy, plan_start_s)
+        import numpy as np
+        pt, p2, p3 = plan_arrays
+        # the motion ends where the plan stops changing (plans from `simulate --out` hold the end pose)
+        moving = np.flatnonzero((np.abs(np.diff(p2)) > 1e-9) | (np.abs(np.diff(p3)) > 1e-9))
+        motion_s = float(pt[moving[-1] + 1]) if moving.size else float(pt[-1])
+        if duration_s is not None and duration_s < plan_start_s + motion_s:
+            raise RecordError(f"duration_s {duration_s:g} s ends before the planned motion does ({plan_start_s:g} s "
+                              f"+ {motion_s:g} s): record at least {plan_start_s + motion_s:g} s")
         motion = (*plan_arrays, plan_start_s)
     else:
         exp = {"kind": "free-vibration", "load_kg": load_kg or masses.get("m0_kg"), "sag_m": sag_m}
