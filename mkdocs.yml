@@ -50,6 +50,7 @@ nav:
       - olident demo: commands/demo.md
       - olident decode: commands/decode.md
       - olident rigs: commands/rigs.md
+      - olident devices: commands/devices.md
 
 plugins:
   - search

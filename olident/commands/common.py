@@ -9,7 +9,7 @@ import textwrap
 FLAGS = {"mass_kg": "--mass", "mass_sd_kg": "--mass-sd", "sag_m": "--sag", "start_s": "--start", "end_s": "--end",
          "skip_rows": "--skip-rows", "time_unit": "--time-unit", "duration_s": "--duration",
          "plan_start_s": "--plan-start", "load_kg": "--load-kg", "span_sag_m": "--span-sag", "node_s": "--node",
-         "rate_hz": "--rate", "fmt": "--format", "k_N_m": "--k", "c_Ns_m": "--c"}
+         "rate_hz": "--rate", "listen_s": "--listen", "fmt": "--format", "k_N_m": "--k", "c_Ns_m": "--c"}
 KEYWORDS = {"signal": "--signal", "modes": "--modes", "method": "--method", "offset": "--offset",
             "time": "--time", "rig": "--rig", "forcing": "--forcing", "plan": "--plan", "experiment": "--experiment"}
 LITERALS = {"force=True": "--force", "overwrite=True": "--force"}
