@@ -91,3 +91,29 @@ def test_a_second_recorder_into_the_same_folder_is_refused(tmp_path):
     assert run["status"] in ("complete", "degraded")
     rows = (out / "imu.csv").read_text().splitlines()
     assert len(rows) == run["streams"]["imu.csv"]["rows"] + 1   # not interleaved with a second writer
+
+
+def test_the_live_status_shows_one_line_per_device_and_gaps_reach_run_json(tmp_path, capsys):
+    import io
+
+    from rich.console import Console
+
+    from olident.acquisition.status import StatusBoard
+    table = StatusBoard.table(12.3, 60, [("imu", 199.5, 200.0, 2460, 0, 3, "acc_z 1.001 g"),
+                                         ("laser_x", 61.0, 100.0, 700, 4, 0, "12.30 mm")])
+    out = io.StringIO()
+    Console(file=out, width=120, color_system=None).print(table)
+    text = out.getvalue()
+    assert "recording 12.3 s of 60 s" in text
+    assert [ln.split()[0] for ln in text.splitlines()[2:4]] == ["imu", "laser_x"]   # one line per device
+    assert "199.5" in text and "acc_z 1.001 g" in text and "12.30 mm" in text
+    # quiet when not asked (stderr not a terminal): nothing but run.json
+    cfg = rigs.load("sim")
+    devices, sim = build_devices(cfg, tmp_path)
+    try:
+        Recorder(tmp_path, devices, {}).run(1.5, status_line=False)
+    finally:
+        sim.stop()
+    assert capsys.readouterr().err == ""
+    run = json.loads((tmp_path / "run.json").read_text())
+    assert all("gaps" in s for s in run["streams"].values())

@@ -40,6 +40,7 @@ from ..schemas import RECORDING as SCHEMA
 from .transports import UdpListener
 
 log = logging.getLogger(__name__)
+GAP_PERIODS = 5         # a step between rows of more than 5 sample periods counts as a gap
 RATE_TOLERANCE = 0.25   # a device delivering fewer than 75 % of its promised rows makes the run degraded
 STORAGE_ERRNOS = {errno.ENOSPC, errno.EDQUOT, errno.EROFS, errno.EACCES, errno.EPERM, errno.EIO, errno.EFBIG}
 
@@ -74,6 +75,9 @@ class StreamWriter:
         self.fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
         self.size = 0
         self.rows = 0
+        self.gaps = 0            # steps between rows longer than gap_s (set from the device's rate)
+        self.gap_s: float | None = None
+        self._last_t = None
         self._last_sync = time.monotonic()
         self._lock = threading.Lock()
         self._append((",".join(columns) + "\n").encode())
@@ -96,6 +100,10 @@ class StreamWriter:
         with self._lock:
             self._append((line + "\n").encode())
             self.rows += 1
+            t = row[0]
+            if self.gap_s is not None and self._last_t is not None and t - self._last_t > self.gap_s:
+                self.gaps += 1
+            self._last_t = t
             now = time.monotonic()
             if now - self._last_sync >= 1.0:
                 os.fsync(self.fd)
@@ -337,7 +345,8 @@ class Recorder:
         for d in self.devices:
             if d.stream not in self.writers:
                 continue
-            entry = {"rows": self.writers[d.stream].rows, "device": d.state.name, "status": d.state.status,
+            entry = {"rows": self.writers[d.stream].rows, "gaps": self.writers[d.stream].gaps,
+                     "device": d.state.name, "status": d.state.status,
                      "reason": d.state.reason, "rejected": d.state.rejected,
                      **({"rejected_by": dict(d.state.rejected_by)} if d.state.rejected_by else {}),
                      **{k: round(v, 3) for k, v in d.state.stats.items()}}
@@ -380,7 +389,9 @@ class Recorder:
         self.writers = {}
         try:
             for d in self.devices:
-                self.writers[d.stream] = StreamWriter(self.folder / d.stream, d.columns)
+                self.writers[d.stream] = w = StreamWriter(self.folder / d.stream, d.columns)
+                if d.expected_hz:
+                    w.gap_s = GAP_PERIODS / d.expected_hz
         except OSError as exc:
             for w in self.writers.values():
                 w.close()
@@ -419,7 +430,9 @@ class Recorder:
             th = threading.Thread(target=runner, args=(d,), name=d.state.name, daemon=True)
             th.start()
             threads.append(th)
+        from .status import StatusBoard
         tty = sys.stderr.isatty() if status_line is None else status_line
+        board = StatusBoard(bool(tty))
         status, reason = None, None
         try:
             last_beat = 0.0
@@ -435,12 +448,7 @@ class Recorder:
                         storage.append(f"{RUN_JSON}: {exc.strerror or exc}")
                         break
                     last_beat = el
-                    if tty:
-                        parts = [f"{d.state.name} {self.writers[d.stream].rows} ({d.state.last}"
-                                 f"{', rejected ' + str(d.state.rejected) if d.state.rejected else ''})"
-                                 for d in self.devices]
-                        rem = f" / {duration_s:.0f} s" if duration_s else ""
-                        print(f"\r{el:5.1f}{rem} s  " + "  ".join(parts) + "   ", end="", file=sys.stderr)
+                    board.update(el, duration_s, self._board_rows(time.monotonic() - t_begin))
         except KeyboardInterrupt:
             status, reason = "interrupted", "Ctrl-C"
         except Stop as exc:
@@ -472,6 +480,15 @@ class Recorder:
             except OSError as exc:
                 print(f"\nolident record: cannot write {RUN_JSON} ({exc.strerror or exc}); the streams are "
                       "closed with every whole row", file=sys.stderr)
-            if tty:
-                print(file=sys.stderr)
+            board.stop()
         return status
+
+    def _board_rows(self, elapsed: float) -> list:
+        out = []
+        for d in self.devices:
+            w = self.writers[d.stream]
+            prev_n, prev_t = getattr(w, "_board", (0, 0.0))
+            rate = (w.rows - prev_n) / max(elapsed - prev_t, 1e-9)
+            w._board = (w.rows, elapsed)
+            out.append((d.state.name, rate, d.expected_hz, w.rows, w.gaps, d.state.rejected, d.state.last))
+        return out
