@@ -634,6 +634,18 @@ def _validate(label, first_line, t, y, tcol, ycol, warnings, meta, time_unit) ->
     return Signal(label, t, y, tcol, ycol, unit_of(ycol), dict(meta or {}), tuple(warnings), unit)
 
 
+def output_folder(out: str | Path, error: type[Exception] = InputError) -> Path:
+    """An output folder, created; a file in its place or an unwritable parent raises ``error``."""
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise error(f"{out} exists and is not a folder; give a folder for the outputs")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise error(f"{out}: cannot create the folder ({exc.strerror or exc})") from None
+    return out
+
+
 def write_csv(path: str | Path, columns: dict[str, np.ndarray], float_format: str = "%.6f") -> Path:
     """Write columns (first one the time) as a plain comma-separated file with a header row."""
     p = Path(path)

@@ -227,7 +227,9 @@ class Simulation:
         """A CSV plan per strategy (200 Hz, for a motor controller) and the figures, into folder ``out``."""
         from .plots import new_figure, save
         from .recording import write_csv
-        out = _out_folder(out)
+        from .errors import SimulationError
+        from .recording import output_folder
+        out = output_folder(out, SimulationError)
         setup = self.setup
         for name, r in self.runs.items():
             step = max(1, int(round(0.005 / setup.dt)))  # 200 Hz is plenty for a motor controller's plan
@@ -349,16 +351,3 @@ def format_table(doc: dict) -> str:
                  "error against the original plan's rigid path, over the motion; residual: vibration "
                  "amplitude after the motion ends")
     return "\n".join(lines)
-
-
-def _out_folder(out) -> Path:
-    """An output folder, created; a file in its place or an unwritable parent is a clear error."""
-    from .errors import SimulationError as _E
-    out = Path(out)
-    if out.exists() and not out.is_dir():
-        raise _E(f"{out} exists and is not a folder; give a folder for the outputs")
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise _E(f"{out}: cannot create the folder ({exc.strerror or exc})") from None
-    return out

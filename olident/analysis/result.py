@@ -94,7 +94,9 @@ class Analysis:
         """The aligned series of each trial (CSV) and the trajectories figure, into folder ``out``."""
         from ..plots import save
         from ..recording import write_csv
-        out = _out_folder(out)
+        from ..errors import AnalysisError
+        from ..recording import output_folder
+        out = output_folder(out, AnalysisError)
         for r in self.trials:
             write_csv(out / f"{Path(r['recording']).name}.csv", r["series"])
         save(self.plot(), out / "trajectories.png")
@@ -186,16 +188,3 @@ def format_tables(doc) -> str:
         f"{Path(t['recording']).name}: " + ", ".join(f"{k} {v:.2f}" for k, v in t["budget_mean_abs_mm"].items()
                                                     if k != "closure_mm") for t in doc["trials"]))
     return "\n".join(lines)
-
-
-def _out_folder(out) -> Path:
-    """An output folder, created; a file in its place or an unwritable parent is a clear error."""
-    from ..errors import AnalysisError as _E
-    out = Path(out)
-    if out.exists() and not out.is_dir():
-        raise _E(f"{out} exists and is not a folder; give a folder for the outputs")
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise _E(f"{out}: cannot create the folder ({exc.strerror or exc})") from None
-    return out
