@@ -244,15 +244,17 @@ def read_run_json(folder: Path) -> dict:
     ranges (finite, positive lengths and masses, plain file names inside the folder)."""
     from .schemas import RUN, validate
     f = folder / RUN_JSON
-    if not f.exists():
+    if not f.exists() and not f.is_symlink():
         return {}
-    regular_file(f, "run.json")
+    inside(folder, RUN_JSON, "run.json")   # a run.json linked from elsewhere is not this Recording's
     if f.stat().st_size > MAX_RUN_JSON_BYTES:
         raise InputError(f"{f}: {f.stat().st_size} bytes is too large for a run.json")
     try:
         doc = json.loads(f.read_text())
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
         raise InputError(f"{f}: not valid JSON ({exc})") from None
+    except (ValueError, RecursionError) as exc:   # a 5000-digit number, nesting 100000 deep
+        raise InputError(f"{f}: not a run.json olident can read ({type(exc).__name__})") from None
     validate(doc, RUN, str(f))
     return doc
 
@@ -294,8 +296,12 @@ def _read_recording(folder: Path, label: str, time, signal, time_unit=None) -> S
         warnings.append(f"{label}: run.json says the recording is '{meta['status']}'"
                         + (f" ({reason})" if reason else "") + "; using the samples it holds")
     streams = [s for s in STREAMS if (folder / s).exists()]
+    listed = run.get("streams") if isinstance(run.get("streams"), dict) else None
+    if listed is not None:   # only this run's streams: a file left from an earlier run is not one of them
+        streams = [s for s in streams if s in listed]
     if not streams:
-        raise InputError(f"{label}: a folder, but it holds none of {', '.join(STREAMS)}")
+        raise InputError(f"{label}: a folder, but it holds none of {', '.join(STREAMS)}"
+                         + (" that its run.json lists" if listed is not None else ""))
     stream, column = None, signal
     if signal and ":" in signal:
         stream, column = signal.split(":", 1)
@@ -308,7 +314,7 @@ def _read_recording(folder: Path, label: str, time, signal, time_unit=None) -> S
     for want in wanted:
         for s in candidates:
             if s not in tables:
-                tables[s] = open_table(folder / s, 0)   # the header only: streams are read when chosen
+                tables[s] = open_table(inside(folder, s), 0)   # the header only: streams are read when chosen
             table = tables[s]
             if want in table.columns:
                 return _signal(table, f"{label}/{s}", time, want, warnings + list(table.warnings), meta,

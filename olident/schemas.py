@@ -139,14 +139,18 @@ RUN = {
         "schema": {"const": RECORDING},
         "status": {"type": "string"},
         "reason": {"type": ["string", "null"]},
-        "pid": {"type": ["integer", "null"]},
+        "pid": {"anyOf": [{"type": "integer", "minimum": 1, "maximum": 2 ** 31}, {"type": "null"}]},
         "experiment": {"type": ["object", "null"], "properties": {
             "kind": {"enum": ["free-vibration", "trajectory", None]},
-            "load_kg": {"anyOf": [_POS, {"type": "null"}]}, "sag_m": {"anyOf": [_POS, {"type": "null"}]},
-            "plan_start_s": _NONNEG, "plan": _NAME, "desired": _NAME, "strategy": {"type": "string"}}},
+            "load_kg": {"anyOf": [{**_POS, "maximum": 1e5}, {"type": "null"}]},
+            "sag_m": {"anyOf": [{**_POS, "maximum": 1e3}, {"type": "null"}]},
+            "plan_start_s": {**_NONNEG, "maximum": 1e7}, "plan": _NAME, "desired": _NAME, "strategy": {"type": "string"}}},
         "rig": {"type": ["object", "null"], "properties": {
-            "geometry": {"type": "object", "properties": GEOMETRY["properties"]},
-            "masses": {"type": "object", "properties": MASSES["properties"]}}},
+            "geometry": {"type": "object", "properties": {
+                k: ({**v, "maximum": 1e3} if k.endswith("_m") else {**v, "minimum": -360, "maximum": 360})
+                for k, v in GEOMETRY["properties"].items()}},
+            "masses": {"type": "object", "properties": {k: {**v, "maximum": 1e5}
+                                                        for k, v in MASSES["properties"].items()}}}},
         "streams": {"type": ["object", "null"]},
     },
 }

@@ -73,7 +73,9 @@ def test_wired_packets():
 
 def test_ble_frame():
     f = b"\x55\x61" + struct.pack("<9h", 2048, 0, -2048, 0, 16384, 0, 0, 0, 16384)
-    (s,) = wm.BleParser().feed(f)
+    p = wm.BleParser()
+    assert p.feed(f) == []          # no checksum: a frame waits for what follows it…
+    (s,) = p.flush()                # …or for the end of the stream
     assert s.acc_g == (1.0, 0.0, -1.0) and s.gyro_dps[1] == 1000.0 and s.angle_deg[2] == 90.0
     assert wm.encode_ble_frame((1, 0, -1), (0, 1000, 0), (0, 0, 90)) == f
 
@@ -146,15 +148,25 @@ def test_ble_stream_returns_every_frame(data):
     stream = data.draw(no_header(0x55)) + b"".join(frames)
     pts = sorted({min(c, len(stream)) for c in data.draw(st.lists(st.integers(0, 200), max_size=8))})
     p = wm.BleParser()
-    got = [s for a, b in zip([0] + pts, pts + [len(stream)]) for s in p.feed(stream[a:b])]
+    got = [s for a, b in zip([0] + pts, pts + [len(stream)]) for s in p.feed(stream[a:b])] + p.flush()
     assert len(got) == n
+
+
+def test_a_ble_frame_missing_a_byte_before_a_lone_header_byte_is_no_sample():
+    # a serial read returns the next frame's first byte alone: "the read ended here" must not
+    # vouch for the damaged frame before it
+    good = wm.encode_ble_frame((0, 0, 1), (0, 0, 0), (-178.8, 2.0, 31.0))
+    damaged = good[:7] + good[8:]
+    p = wm.BleParser()
+    got = p.feed(damaged + good[:1]) + p.feed(good[1:]) + p.feed(good) + p.flush()
+    assert len(got) == 2 and all(abs(s.angle_deg[2] - 31.0) < 0.01 for s in got)
 
 
 def test_a_truncated_ble_fragment_is_no_sample_and_keeps_the_frame_after_it():
     good = [wm.encode_ble_frame((0, 0, 1), (0, 0, 0), (-178.8, 0, 0)) for _ in range(3)]
     fragment = good[0][:12]                      # a notification cut short
     p = wm.BleParser()
-    got = p.feed(good[0] + fragment + good[1] + good[2])
+    got = p.feed(good[0] + fragment + good[1] + good[2]) + p.flush()
     assert len(got) == 3                         # the three real frames, nothing built from the fragment
     assert all(abs(s.angle_deg[0] + 178.8) < 0.01 and abs(s.acc_g[2] - 1) < 1e-3 for s in got)
 

@@ -41,6 +41,8 @@ def _chunks(raw: Path, fmt: str):
         while True:
             data = fh.read(CHUNK)
             if not data:
+                if hasattr(parser, "flush"):
+                    yield parser, parser.flush()   # the capture's end: its last whole frame counts
                 return
             yield parser, parser.feed(data)
 
@@ -150,13 +152,22 @@ def decode_to_csv(raw: str | Path, fmt: str, out: str | Path, rate_hz: float | N
     Returns the counts of :func:`decode_capture`.
     """
     import pandas as pd
+    import os
+    import stat
+    import tempfile
     out = Path(out)
     if out.is_dir():
         raise DecodeError(f"{out} is a folder; give the imu.csv file to write")
+    if out.exists() and not stat.S_ISREG(out.stat().st_mode):
+        raise DecodeError(f"{out} is not a regular file (a device or a FIFO); give the imu.csv file to write")
     counts, first = None, True
-    tmp = out.with_name(out.name + ".part")
     try:
-        with open(tmp, "w", encoding="utf-8", newline="") as fh:
+        fd, name = tempfile.mkstemp(prefix=f".{out.name}.", suffix=".part", dir=out.parent if str(out.parent) else ".")
+    except OSError as exc:
+        raise DecodeError(f"{out}: cannot write there ({exc.strerror or exc})") from None
+    tmp = Path(name)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8", newline="") as fh:
             for cols, counts in _decode(raw, fmt, rate_hz):
                 pd.DataFrame(cols).to_csv(fh, index=False, header=first, float_format="%.6f")
                 first = False

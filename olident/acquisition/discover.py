@@ -136,6 +136,8 @@ def discover(*, listen_s: float = 3.0, bind: str = "0.0.0.0", port: int = 1399) 
     -------
     Found
     """
+    if isinstance(port, bool) or not isinstance(port, int) or not 0 <= port <= 65535:
+        raise ParameterError(f"port must be a whole number 0–65535, not {port!r}")
     if not (isinstance(listen_s, (int, float)) and 0 <= listen_s <= 60):
         raise ParameterError(f"listen_s must be between 0 and 60 seconds, not {listen_s!r}")
     imus, listened = [], None
@@ -178,8 +180,9 @@ def draft_profile(found: Found, dest: str | Path, *, overwrite: bool = False) ->
         raise ProfileError(f"{dest} exists; choose another name or overwrite it")
     cfg = rigs.load("bench-2m")
     cfg["rig"]["name"] = "drafted by olident devices: check every value"
-    if found.imus and found.imus[0]["frames"]:
-        m = found.imus[0]
+    heard = sorted((m for m in found.imus if m["frames"]), key=lambda m: -m["frames"])
+    if heard:              # the sender with the most frames, not the first address in sort order
+        m = heard[0]
         cfg["imu"].update({"sensor": m["address"], "rate_hz": round(m["rate_hz"]) or 200})
         if m["device_ids"]:
             cfg["imu"]["device_id"] = m["device_ids"][0]

@@ -41,7 +41,8 @@ from .transports import UdpListener
 
 log = logging.getLogger(__name__)
 GAP_PERIODS = 5         # a step between rows of more than 5 sample periods counts as a gap
-RATE_TOLERANCE = 0.25   # a device delivering fewer than 75 % of its promised rows makes the run degraded
+RATE_TOLERANCE = 0.25
+OVER_RATE = 2.0         # … and one delivering more than twice its promise has a wrong rate_hz   # a device delivering fewer than 75 % of its promised rows makes the run degraded
 STORAGE_ERRNOS = {errno.ENOSPC, errno.EDQUOT, errno.EROFS, errno.EACCES, errno.EPERM, errno.EIO, errno.EFBIG}
 
 
@@ -161,7 +162,7 @@ class ImuStream(Device):
     Everything dropped is counted by reason (``rejected_by`` in run.json).
     """
     stream, columns = IMU_CSV, IMU_COLUMNS
-    QUEUE = 4096   # received chunks waiting to be parsed (seconds of data at any real rate)
+    QUEUE_BYTES = 8 << 20   # received bytes waiting to be parsed: seconds of data at any real rate
 
     def __init__(self, name, transport: str = "udp", fmt: str = "wt901wifi", bind: str = "127.0.0.1", port=1399,
                  device: str | None = None, baudrate: int = 115200, sensor: str | None = None,
@@ -194,13 +195,18 @@ class ImuStream(Device):
             got = self._read()
             if got is None:
                 continue
-            try:
-                q.put_nowait(got)
-            except queue.Full:
+            with self._qlock:
+                full = self._queued + len(got[1]) > self.QUEUE_BYTES
+                if not full:
+                    self._queued += len(got[1])
+            if full:   # a flood: drop here, in the receiving thread, before it costs any parsing
                 self.dropped["queue_full"] += 1
+            else:
+                q.put_nowait(got)
 
     def loop(self, stop, clock, emit):
-        q: queue.Queue = queue.Queue(self.QUEUE)
+        q: queue.Queue = queue.Queue()
+        self._queued, self._qlock = 0, threading.Lock()
         rx = threading.Thread(target=self._receive, args=(stop, q), name=f"{self.state.name}-rx", daemon=True)
         rx.start()
         try:
@@ -211,6 +217,8 @@ class ImuStream(Device):
                     if not rx.is_alive():
                         break
                     continue
+                with self._qlock:
+                    self._queued -= len(data)
                 for s in self.parser.feed(data):
                     if self.device_id is not None and (s.extra or {}).get("device_id") != self.device_id:
                         self.dropped["foreign_device_id"] += 1
@@ -370,12 +378,17 @@ class Recorder:
         for name, st in self._streams(elapsed).items():
             if st["status"] == "lost":
                 why.append(f"{st['device']} lost ({st['reason']})")
+            elif st["rows"] == 0:
+                why.append(f"{st['device']} delivered no row")
             elif st["expected_rows"] is None:
-                if st["rows"] == 0:
-                    why.append(f"{st['device']} delivered no row")
+                continue
             elif st["rows"] < (1 - RATE_TOLERANCE) * st["expected_rows"]:
                 why.append(f"{st['device']} delivered {st['rows']} of {st['expected_rows']} rows "
                            f"({st['expected_hz']:g} Hz over {elapsed:.1f} s)")
+            elif st["rows"] > OVER_RATE * max(st["expected_rows"], 1):
+                why.append(f"{st['device']} delivered {st['rows']} rows, more than {OVER_RATE:g}× the "
+                           f"{st['expected_rows']} its rate_hz = {st['expected_hz']:g} promises: is the profile's "
+                           "rate the device's?")
         return why
 
     def run(self, duration_s: float | None, status_line: bool | None = None, t0: float | None = None) -> str:
@@ -458,10 +471,12 @@ class Recorder:
         finally:
             stop.set()
             elapsed = time.monotonic() - t_begin   # the time the devices had, not the shutdown's
+            if old:   # a second Ctrl-C or SIGTERM must not cut the final run.json short
+                old.setdefault(signal.SIGINT, signal.getsignal(signal.SIGINT))
+                for sig in old:
+                    signal.signal(sig, signal.SIG_IGN)
             for th in threads:
                 th.join(2.0)
-            for sig, handler in old.items():
-                signal.signal(sig, handler)
             for d in self.devices:
                 try:
                     d.close()
@@ -481,6 +496,8 @@ class Recorder:
                 print(f"\nolident record: cannot write {RUN_JSON} ({exc.strerror or exc}); the streams are "
                       "closed with every whole row", file=sys.stderr)
             board.stop()
+            for sig, handler in old.items():
+                signal.signal(sig, handler)
         return status
 
     def _board_rows(self, elapsed: float) -> list:

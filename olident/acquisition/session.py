@@ -81,6 +81,14 @@ def build_devices(cfg: dict, folder: Path, trajectory=None):
             if sensor is None and not simulated:
                 raise RecordError("[imu] sensor: give the sensor's IP address (its hotspot's is 192.168.4.1): "
                                   "datagrams from any other address are dropped")
+            import ipaddress
+            for key, v in (("sensor", sensor), ("bind", bind)):
+                try:
+                    if v is not None and v != "":
+                        ipaddress.ip_address(v)
+                except ValueError:
+                    raise RecordError(f"[imu] {key} = {v!r} is not an IP address (datagrams carry addresses, "
+                                      "not names: give e.g. \"192.168.4.1\")") from None
         try:
             devices.append(ImuStream("imu", transport, imu.get("format", "wt901wifi"), bind,
                                      imu.get("port", 1399), imu.get("device"), int(imu.get("baudrate", 115200)),
@@ -218,6 +226,12 @@ def record(out: str | Path, *, rig: str | Path = "sim", experiment: str = "free-
         raise RecordError(f"{out} is not empty; choose a new folder (or force=True)")
     out.mkdir(parents=True, exist_ok=True)
     lock = _lock(out)   # held until the run ends: a second recorder into this folder is refused
+    if force:           # a previous run's streams must not pass for this run's
+        from ..recording import CAN_CSV, DESIRED_CSV, PLAN_CSV, RUN_JSON, STREAMS
+        for name in (*STREAMS, CAN_CSV, PLAN_CSV, DESIRED_CSV, RUN_JSON):
+            f = out / name
+            if f.is_file() or f.is_symlink():
+                f.unlink()
     try:
         return _record(out, cfg, experiment, duration_s, plan, desired_from, strategy, plan_start_s, load_kg, sag_m)
     finally:

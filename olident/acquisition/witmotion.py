@@ -51,9 +51,10 @@ class _FixedFrameParser:
     consumed bytes are cut off once per ``feed``.
 
     With ``next_header`` (framings with no check over the frame, the BLE ``55 61`` one), a frame
-    is accepted only when the next header follows right after it or the bytes received so far end
-    there: without that rule a truncated fragment would be decoded into a sample and swallow the
-    start of the real frame after it. The WT901WIFI frame has its own end check (the ``\\r\\n``
+    is accepted only when the next header follows right after it, or at the end of the stream
+    (``flush()``): without that rule a truncated fragment would be decoded into a sample and
+    swallow the start of the real frame after it. (Accepting a frame because a read happened to
+    end there is not enough: a serial read often returns the next frame's first byte alone.) The WT901WIFI frame has its own end check (the ``\\r\\n``
     trailer, digits in the device ID, clock ranges).
     """
     frame_len = 0
@@ -74,7 +75,7 @@ class _FixedFrameParser:
         """True/False: a header does / does not start at ``end``; None: too few bytes yet to tell."""
         n = len(self.buf)
         if n == end:
-            return True            # the bytes so far end with this frame (a datagram, a read)
+            return None            # wait: the next bytes say whether this frame is whole
         if n - end < self._hlen:
             tail = bytes(self.buf[end:n])
             return None if any(h.startswith(tail) for h in self.headers) else False
@@ -107,6 +108,19 @@ class _FixedFrameParser:
             self.frames += 1
             out.append(sample)
         del buf[:pos]
+        return out
+
+    def flush(self) -> list[ImuSample]:
+        """The end of the stream: a whole frame left at the very end counts (nothing follows it)."""
+        out = []
+        m = self._header.search(self.buf)
+        if m is not None and len(self.buf) - m.start() == self.frame_len:
+            sample = self.decode(bytes(self.buf[m.start():]))
+            if sample is not None:
+                self.frames += 1
+                out.append(sample)
+                self.rejected_bytes += m.start()
+                self.buf.clear()
         return out
 
 

@@ -84,8 +84,8 @@ def load_trial(folder: str | Path, pitch_column: str = "pitch_deg") -> Trial:
         raise AnalysisError(f"{label}: not a trajectory trial (run.json experiment kind is {exp.get('kind')!r})")
     try:
         geo = Geometry.from_run(run["rig"]["geometry"])
-    except KeyError as exc:
-        raise AnalysisError(f"{label}: run.json lacks rig geometry {exc}") from None
+    except (KeyError, TypeError) as exc:
+        raise AnalysisError(f"{label}: run.json lacks rig geometry ({exc})") from None
     plan2 = _stream(folder, exp.get("plan", rec.PLAN_CSV), "theta2_deg", label)
     plan3 = _stream(folder, exp.get("plan", rec.PLAN_CSV), "theta3_deg", label)
     desired = _stream(folder, exp.get("desired", rec.DESIRED_CSV), "y_mm", label)
