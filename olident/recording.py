@@ -33,6 +33,12 @@ IMU_CSV, LASER_X_CSV, LASER_Y_CSV, JOINTS_CSV = "imu.csv", "laser_x.csv", "laser
 CAN_CSV = "can.csv"                                # every CAN frame, python-can's CSV logger
 PLAN_CSV, DESIRED_CSV = "plan.csv", "desired.csv"  # trajectory trials: the commanded plan, the desired path
 STREAMS = (IMU_CSV, LASER_Y_CSV, LASER_X_CSV, JOINTS_CSV)
+EXTRA_IMU = re.compile(r"^imu-WT5[35][0-9]{8}\.csv$")   # further sensors on one listener, by device ID
+
+
+def imu_stream_of(device_id: str) -> str:
+    """The stream of a second (third …) WT901WIFI on one listener: ``imu-<ID>.csv``."""
+    return f"imu-{device_id}.csv"
 IMU_COLUMNS = ("t_s", "device_time_s", "acc_x_g", "acc_y_g", "acc_z_g", "gyro_x_dps", "gyro_y_dps",
                "gyro_z_dps", "roll_deg", "pitch_deg", "yaw_deg", "temp_c")
 LASER_COLUMNS = ("t_s", "distance_mm")
@@ -299,6 +305,7 @@ def _read_recording(folder: Path, label: str, time, signal, time_unit=None) -> S
     listed = run.get("streams") if isinstance(run.get("streams"), dict) else None
     if listed is not None:   # only this run's streams: a file left from an earlier run is not one of them
         streams = [s for s in streams if s in listed]
+        streams += sorted(s for s in listed if isinstance(s, str) and EXTRA_IMU.match(s) and (folder / s).exists())
     if not streams:
         raise InputError(f"{label}: a folder, but it holds none of {', '.join(STREAMS)}"
                          + (" that its run.json lists" if listed is not None else ""))

@@ -5,6 +5,7 @@ import socket
 import threading
 import time
 
+import numpy as np
 import pytest
 
 from olident.acquisition import witmotion as wm
@@ -113,3 +114,31 @@ def test_a_forged_stream_into_a_recording_is_counted_in_run_json_not_written(tmp
     assert status == "complete" and imu["rejected_by"]["foreign_address"] == 200
     acc_z = [float(line.split(",")[4]) for line in (tmp_path / "imu.csv").read_text().splitlines()[1:]]
     assert len(acc_z) == imu["rows"] > 400 and max(acc_z) < 2.0   # no 9 g forged row among them
+
+
+def test_several_wt901wifi_on_one_port_are_told_apart_by_device_id(tmp_path):
+    import json
+
+    import olident
+    from olident.acquisition.recorder import Recorder
+    A, B, C = "WT5500000001", "WT5500000002", "WT5500000003"
+    dev = ImuStream("imu", "udp", bind="127.0.0.1", port=0, sensor="127.0.0.1", device_id=[A, B])
+    port = dev.source.port
+    s = sender("127.0.0.1")
+
+    def send():
+        time.sleep(0.3)
+        for _ in range(50):
+            for ident, acc in ((A, 1.0), (B, 2.0), (C, 9.0)):
+                s.sendto(frame(ident, acc_z=acc), ("127.0.0.1", port))
+            time.sleep(0.01)
+    th = threading.Thread(target=send, daemon=True)
+    th.start()
+    Recorder(tmp_path, [dev], {}).run(2.0, status_line=False)
+    th.join(5)
+    s.close()
+    run = json.loads((tmp_path / "run.json").read_text())
+    assert run["streams"]["imu.csv"]["rows"] == 50 and run["streams"][f"imu-{B}.csv"]["rows"] == 50
+    assert run["streams"]["imu.csv"]["rejected_by"]["foreign_device_id"] == 50       # C belongs to nobody
+    assert set(olident.read(tmp_path).y) == {1.0}                                      # imu.csv: sensor A
+    assert set(np.round(olident.read(tmp_path, signal=f"imu-{B}:acc_z_g").y, 3)) == {2.0}   # its own stream

@@ -35,7 +35,8 @@ import can
 from .. import __version__
 from . import can_joints, witmotion
 from .laser import LaserProfile, LaserSensor
-from ..recording import CAN_CSV, IMU_COLUMNS, IMU_CSV, JOINT_COLUMNS, JOINTS_CSV, LASER_COLUMNS, RUN_JSON
+from ..recording import (CAN_CSV, IMU_COLUMNS, IMU_CSV, JOINT_COLUMNS, JOINTS_CSV, LASER_COLUMNS, RUN_JSON,
+                         imu_stream_of)
 from ..schemas import RECORDING as SCHEMA
 from .transports import UdpListener
 
@@ -144,6 +145,11 @@ class Device:
 
     def __init__(self, name: str):
         self.state = DeviceState(name)
+        self.emit_to = None    # set by the recorder: emit_to(stream, row) for a device with several streams
+
+    def streams(self) -> list[str]:
+        """Every stream this device writes (most devices: one)."""
+        return [self.stream]
 
     def loop(self, stop: threading.Event, clock: Callable[[float], float], emit) -> None:
         raise NotImplementedError
@@ -157,7 +163,9 @@ class ImuStream(Device):
     mode), or a wired WT901 / the WIFI unit's 9600-baud USB port over a serial port.
 
     Network transports keep only the ``sensor`` address's bytes and, for the WT901WIFI, only frames
-    carrying ``device_id``. The receiving thread only timestamps bytes into a bounded queue; this
+    carrying ``device_id``. Several WT901WIFI sensors sending to one port are told apart by their
+    IDs: ``device_id`` may be a list, the first sensor's rows go to imu.csv and each other's to
+    ``imu-<ID>.csv``. The receiving thread only timestamps bytes into a bounded queue; this
     device's own thread parses them, so a slow parse never makes the socket drop real frames.
     Everything dropped is counted by reason (``rejected_by`` in run.json).
     """
@@ -166,10 +174,12 @@ class ImuStream(Device):
 
     def __init__(self, name, transport: str = "udp", fmt: str = "wt901wifi", bind: str = "127.0.0.1", port=1399,
                  device: str | None = None, baudrate: int = 115200, sensor: str | None = None,
-                 device_id: str | None = None):
+                 device_id: str | list[str] | None = None):
         super().__init__(name)
         self.parser = witmotion.PARSERS[fmt]()
-        self.device_id = device_id
+        ids = [device_id] if isinstance(device_id, str) else list(device_id or [])
+        self.device_id = ids[0] if ids else None
+        self.route = {i: (IMU_CSV if k == 0 else imu_stream_of(i)) for k, i in enumerate(ids)}
         self.source = None
         if transport == "udp":
             self.source = UdpListener(bind, port, sensor)
@@ -220,15 +230,27 @@ class ImuStream(Device):
                 with self._qlock:
                     self._queued -= len(data)
                 for s in self.parser.feed(data):
-                    if self.device_id is not None and (s.extra or {}).get("device_id") != self.device_id:
-                        self.dropped["foreign_device_id"] += 1
-                        continue
-                    emit((clock(t), s.device_time_s, *s.acc_g, *s.gyro_dps, *s.angle_deg, s.temp_c))
+                    row = (clock(t), s.device_time_s, *s.acc_g, *s.gyro_dps, *s.angle_deg, s.temp_c)
+                    if self.route:
+                        stream = self.route.get((s.extra or {}).get("device_id"))
+                        if stream is None:
+                            self.dropped["foreign_device_id"] += 1
+                            continue
+                        if stream != self.stream:
+                            self.emit_to(stream, row)
+                            continue
+                    emit(row)
                     self.state.last = f"acc_z {s.acc_g[2]:.3f} g"
                 self._count()
         finally:
             rx.join(1.0)
             self._count()
+
+    def streams(self) -> list[str]:
+        return [self.stream] + [s for s in self.route.values() if s != self.stream]
+
+    def sensor_of(self, stream: str) -> str:
+        return next((i for i, s in self.route.items() if s == stream), "?")
 
     def _count(self) -> None:
         by = dict(getattr(self.source, "rejected", {}))
@@ -351,17 +373,21 @@ class Recorder:
     def _streams(self, elapsed: float | None = None) -> dict:
         out = {}
         for d in self.devices:
-            if d.stream not in self.writers:
-                continue
-            entry = {"rows": self.writers[d.stream].rows, "gaps": self.writers[d.stream].gaps,
-                     "device": d.state.name, "status": d.state.status,
-                     "reason": d.state.reason, "rejected": d.state.rejected,
-                     **({"rejected_by": dict(d.state.rejected_by)} if d.state.rejected_by else {}),
-                     **{k: round(v, 3) for k, v in d.state.stats.items()}}
-            if elapsed is not None:
-                entry["expected_hz"] = d.expected_hz
-                entry["expected_rows"] = int(d.expected_hz * elapsed) if d.expected_hz else None
-            out[d.stream] = entry
+            for stream in d.streams():
+                if stream not in self.writers:
+                    continue
+                w = self.writers[stream]
+                entry = {"rows": w.rows, "gaps": w.gaps, "device": d.state.name, "status": d.state.status,
+                         "reason": d.state.reason, "rejected": d.state.rejected,
+                         **({"rejected_by": dict(d.state.rejected_by)} if d.state.rejected_by else {}),
+                         **{k: round(v, 3) for k, v in d.state.stats.items()}}
+                if stream != d.stream:    # another sensor on the same listener
+                    entry = {**entry, "device": f"{d.state.name} {d.sensor_of(stream)}", "rejected": 0}
+                    entry.pop("rejected_by", None)
+                if elapsed is not None:
+                    entry["expected_hz"] = d.expected_hz
+                    entry["expected_rows"] = int(d.expected_hz * elapsed) if d.expected_hz else None
+                out[stream] = entry
         return out
 
     def _write_run(self, status: str, elapsed: float | None = None, **extra) -> None:
@@ -402,9 +428,11 @@ class Recorder:
         self.writers = {}
         try:
             for d in self.devices:
-                self.writers[d.stream] = w = StreamWriter(self.folder / d.stream, d.columns)
-                if d.expected_hz:
-                    w.gap_s = GAP_PERIODS / d.expected_hz
+                for stream in d.streams():
+                    self.writers[stream] = w = StreamWriter(self.folder / stream, d.columns)
+                    if d.expected_hz:
+                        w.gap_s = GAP_PERIODS / d.expected_hz
+                d.emit_to = lambda stream, row: self.writers[stream].write(row)
         except OSError as exc:
             for w in self.writers.values():
                 w.close()
@@ -503,9 +531,12 @@ class Recorder:
     def _board_rows(self, elapsed: float) -> list:
         out = []
         for d in self.devices:
-            w = self.writers[d.stream]
-            prev_n, prev_t = getattr(w, "_board", (0, 0.0))
-            rate = (w.rows - prev_n) / max(elapsed - prev_t, 1e-9)
-            w._board = (w.rows, elapsed)
-            out.append((d.state.name, rate, d.expected_hz, w.rows, w.gaps, d.state.rejected, d.state.last))
+            for stream in d.streams():
+                w = self.writers[stream]
+                prev_n, prev_t = getattr(w, "_board", (0, 0.0))
+                rate = (w.rows - prev_n) / max(elapsed - prev_t, 1e-9)
+                w._board = (w.rows, elapsed)
+                name = d.state.name if stream == d.stream else f"{d.state.name} {d.sensor_of(stream)}"
+                out.append((name, rate, d.expected_hz, w.rows, w.gaps, d.state.rejected if stream == d.stream else 0,
+                            d.state.last if stream == d.stream else ""))
         return out
