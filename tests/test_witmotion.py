@@ -1,6 +1,7 @@
 """WitMotion framings decoded to docs/hardware.md §1's documented values; streams with garbage and
 arbitrary splits give back every valid frame; commands are the documented bytes."""
 import struct
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -248,3 +249,36 @@ def test_decode_streams_to_csv_and_matches_the_in_memory_decode(tmp_path, monkey
 def wm_errors():
     from olident import errors
     return errors
+
+
+@settings(max_examples=60, deadline=None, derandomize=True)
+@given(data=st.data())
+def test_the_vectorised_wifi_decode_finds_exactly_the_parsers_frames(data):
+    # the fast path of `olident decode` must agree frame for frame with the streaming parser the
+    # recorder uses, on frames mixed with garbage, truncated frames and reads cut anywhere
+    import tempfile
+    from olident.acquisition import decode as dec
+    n = data.draw(st.integers(1, 8))
+    frames = [hand_wifi_frame(acc=tuple(data.draw(st.lists(words, min_size=3, max_size=3))),
+                              clock=(23, 7, 28, 12, 0, i, 5)) for i in range(n)]
+    pieces = []
+    for f in frames:
+        pieces.append(data.draw(st.binary(max_size=30)))
+        if data.draw(st.booleans()):
+            pieces.append(f[:data.draw(st.integers(1, 53))])    # a truncated copy first
+        pieces.append(f)
+    stream = b"".join(pieces)
+    parser = wm.Wt901WifiParser()
+    want = [(s.device_time_s, s.acc_g) for s in parser.feed(stream)]
+    with tempfile.TemporaryDirectory() as d:
+        raw = Path(d) / "cap.bin"
+        raw.write_bytes(stream)
+        old = dec.CHUNK
+        dec.CHUNK = data.draw(st.integers(60, 400))             # blocks cut through frames
+        try:
+            got = [(dv, tuple(v[:3])) for vals, dev, _ in dec._wifi_blocks(raw) for v, dv in zip(vals, dev)]
+        finally:
+            dec.CHUNK = old
+    assert len(got) == len(want)
+    for (dg, ag), (dw, aw) in zip(got, want):
+        assert dg == pytest.approx(dw) and ag == pytest.approx(aw)

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import math
+import re
 from pathlib import Path
 
 import numpy as np
@@ -70,6 +71,25 @@ class _Clock:
         self.last, self.prev = u, dev
         return u - self.first
 
+    def block(self, dev: np.ndarray) -> np.ndarray:
+        """``__call__`` for a whole array of stamps at once."""
+        if dev.size == 0:
+            return dev
+        if not np.all(np.isfinite(dev)):
+            self.ok = False
+        prev = dev[0] if self.prev is None else self.prev
+        wraps = np.diff(dev, prepend=prev) < -HALF_DAY
+        days = self.days + np.cumsum(wraps)
+        u = dev + 86400.0 * days
+        if self.first is None:
+            self.first = float(u[0])
+        seq = u if self.last is None else np.concatenate([[self.last], u])
+        if np.any(np.diff(seq) <= 0):
+            self.ok = False
+        self.days, self.prev, self.last = int(days[-1]), float(dev[-1]), float(u[-1])
+        return u - self.first
+
+
 
 def _columns(samples, t) -> dict:
     arr = lambda get: np.array([get(s) for s in samples], float)  # noqa: E731
@@ -87,6 +107,11 @@ def _columns(samples, t) -> dict:
 def _survey(raw: Path, fmt: str) -> tuple[int, bool, int, int]:
     """First pass: how many samples, whether the device clock is usable, rejected bytes, size."""
     n, clock, rejected = 0, _Clock(), 0
+    if fmt == "wt901wifi":
+        for vals, dev, rejected in _wifi_blocks(raw):
+            clock.block(dev)
+            n += len(dev)
+        return n, clock.ok and n > 1 and clock.last > clock.first, rejected, raw.stat().st_size
     for parser, samples in _chunks(raw, fmt):
         for s in samples:
             clock(s.device_time_s)
@@ -94,6 +119,63 @@ def _survey(raw: Path, fmt: str) -> tuple[int, bool, int, int]:
         rejected = parser.rejected_bytes
     usable = clock.ok and n > 1 and clock.last > clock.first
     return n, usable, rejected, raw.stat().st_size
+
+
+# -- the WT901WIFI, vectorised: whole chunks of frames at once ---------------------------------------
+_WIFI_HEAD = re.compile(rb"WT5[35][0-9]{8}")   # prefix and the 8 digits of the device ID
+_WIFI_SCALES = np.array([witmotion.ACC_G] * 3 + [witmotion.GYRO_DPS] * 3 + [witmotion.ANGLE_DEG] * 3)
+
+
+def _wifi_blocks(raw: Path):
+    """(values, device_time_s, rejected_bytes) per CHUNK of a WT901WIFI capture, decoded with numpy.
+
+    The same frames as ``Wt901WifiParser`` (every header position tried in order, a valid frame
+    taken whole, the search going on after it), at numpy speed: candidates are found by one regex
+    pass, checked (trailer, clock ranges) and decoded as arrays; only the choice between
+    overlapping candidates, which real streams never have, is a Python loop over valid ones.
+    """
+    L = witmotion.WIFI_LEN
+    tail, rejected = b"", 0
+    with open(raw, "rb") as fh:
+        while True:
+            data = fh.read(CHUNK)
+            buf = tail + data
+            if not buf:
+                return
+            a = np.frombuffer(buf, np.uint8)
+            limit = len(buf) - L   # a candidate must be whole
+            starts = np.fromiter((m.start() for m in _WIFI_HEAD.finditer(buf) if m.start() <= limit), np.int64)
+            if starts.size:
+                f = a[starts[:, None] + np.arange(L)]
+                ms = f[:, 18].astype(np.int64) | (f[:, 19].astype(np.int64) << 8)
+                ok = ((f[:, 52] == 13) & (f[:, 53] == 10) & (f[:, 13] <= 12) & (f[:, 14] <= 31) & (f[:, 15] <= 23)
+                      & (f[:, 16] <= 59) & (f[:, 17] <= 59) & (ms <= 999))
+                keep, end = [], -1
+                for i in np.flatnonzero(ok):   # greedy, in order, never overlapping
+                    if starts[i] >= end:
+                        keep.append(i)
+                        end = starts[i] + L
+                keep = np.array(keep, np.int64)
+            else:
+                keep, end = np.zeros(0, np.int64), -1
+            # bytes before nxt are settled; the rest could still begin a frame the next read completes
+            nxt = max(end, len(buf) - (L - 1), 0) if data else len(buf)
+            rejected += nxt - L * keep.size
+            tail = buf[nxt:]
+            if keep.size:
+                fk = f[keep]
+                words = fk[:, 20:52].copy().view("<i2").astype(np.float64)
+                vals = np.empty((keep.size, 10))
+                vals[:, :3] = words[:, 0:3] * _WIFI_SCALES[0:3]
+                vals[:, 3:6] = words[:, 3:6] * _WIFI_SCALES[3:6]
+                vals[:, 6:9] = words[:, 9:12] * _WIFI_SCALES[6:9]
+                vals[:, 9] = words[:, 12] / 100.0
+                dev = fk[:, 15] * 3600.0 + fk[:, 16] * 60.0 + fk[:, 17] + ms[keep] / 1000.0
+                yield vals, dev, rejected
+            elif not data:
+                yield np.zeros((0, 10)), np.zeros(0), rejected
+            if not data:
+                return
 
 
 def decode_capture(raw: str | Path, fmt: str, rate_hz: float | None = None) -> tuple[dict, dict]:
@@ -132,6 +214,16 @@ def _decode(raw, fmt, rate_hz):
         raise DecodeError("the capture has no usable device clock (not set, or not streamed): "
                           "give the sample rate as rate_hz")
     clock, k = _Clock(), 0
+    if fmt == "wt901wifi":
+        for vals, dev, _ in _wifi_blocks(raw):
+            if not len(dev):
+                continue
+            t = clock.block(dev) if clock_ok else (k + np.arange(len(dev))) / rate_hz
+            k += len(dev)
+            cols = {"t_s": t, "device_time_s": dev if clock_ok else np.full(len(dev), np.nan)}
+            cols.update(zip(IMU_COLUMNS[2:], vals.T))
+            yield cols, counts
+        return
     for _, samples in _chunks(raw, fmt):
         if not samples:
             continue
@@ -151,7 +243,6 @@ def decode_to_csv(raw: str | Path, fmt: str, out: str | Path, rate_hz: float | N
 
     Returns the counts of :func:`decode_capture`.
     """
-    import pandas as pd
     import os
     import stat
     import tempfile
@@ -168,9 +259,14 @@ def decode_to_csv(raw: str | Path, fmt: str, out: str | Path, rate_hz: float | N
     tmp = Path(name)
     try:
         with os.fdopen(fd, "w", encoding="utf-8", newline="") as fh:
+            line = ",".join(["%.6f"] * len(IMU_COLUMNS))
             for cols, counts in _decode(raw, fmt, rate_hz):
-                pd.DataFrame(cols).to_csv(fh, index=False, header=first, float_format="%.6f")
-                first = False
+                if first:
+                    fh.write(",".join(IMU_COLUMNS) + "\n")
+                    first = False
+                rows = np.column_stack([cols[k] for k in IMU_COLUMNS]).tolist()
+                text = "\n".join([line % tuple(r) for r in rows]) + "\n"
+                fh.write(text.replace(",nan", ","))   # an unknown value is an empty cell
         tmp.replace(out)    # a failed decode leaves no half-written imu.csv behind
     except OSError as exc:
         raise DecodeError(f"{out}: cannot write ({exc.strerror or exc})") from None
