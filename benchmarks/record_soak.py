@@ -43,22 +43,6 @@ def proc_rss_mb(pid: int) -> float:
     return float("nan")
 
 
-def toml_dump(d: dict, prefix="") -> str:
-    out, tables = [], []
-    for k, v in d.items():
-        if isinstance(v, dict) and not all(not isinstance(x, dict) for x in v.values()) or (isinstance(v, dict) and k != "motors"):
-            tables.append((k, v))
-        elif isinstance(v, dict):
-            out.append(f"{k} = {{ " + ", ".join(f"{a} = {json.dumps(b)}" for a, b in v.items()) + " }")
-        else:
-            out.append(f"{k} = {json.dumps(v)}")
-    text = ("\n".join(out) + "\n") if out else ""
-    for k, v in tables:
-        name = f"{prefix}{k}"
-        text += f"\n[{name}]\n" + toml_dump(v, name + ".")
-    return text
-
-
 def free_port() -> int:
     import socket
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
@@ -101,7 +85,7 @@ def soak(minutes: float, hostile: float = 0.0) -> None:
         cfg["imu"]["port"] = port = free_port()
     work = Path(tempfile.mkdtemp(prefix="olident-soak-"))
     rig = work / "soak.toml"
-    rig.write_text(toml_dump(cfg))
+    rig.write_text(rigs.dump(cfg))
     out = work / "run"
     dur = minutes * 60
     proc = subprocess.Popen([sys.executable, "-m", "olident", "record", "--rig", str(rig), "--duration", str(dur),

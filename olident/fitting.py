@@ -15,6 +15,7 @@ from typing import Iterable, Sequence
 
 import numpy as np
 
+from .checks import is_number as _number, positive as _positive
 from .errors import InputError, OlidentError, ParameterError
 from .identify import FitResult, aggregate, identify
 from .identify.methods import METHODS
@@ -24,15 +25,6 @@ log = logging.getLogger(__name__)
 OFFSETS = ("auto", "constant")
 
 Source = "str | Path | Signal | tuple[np.ndarray, np.ndarray]"
-
-
-def _number(v) -> bool:
-    return isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, (bool, np.bool_))
-
-
-def _positive(name: str, v: float | None) -> None:
-    if v is not None and not (_number(v) and math.isfinite(v) and v > 0):
-        raise ParameterError(f"{name} must be a positive number (finite, > 0), not {v!r}")
 
 
 def check_options(*, mass_kg=None, mass_sd_kg=0.0, sag_m=None, method="nls", modes=1, start_s=None, end_s=None,

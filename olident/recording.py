@@ -13,7 +13,6 @@ say which line and column are at fault.
 from __future__ import annotations
 
 import csv
-import json
 import logging
 import os
 import re
@@ -248,19 +247,12 @@ def inside(folder: Path, name: str, what: str = "file") -> Path:
 def read_run_json(folder: Path) -> dict:
     """A Recording's run.json, validated: an object whose fields readers use have the right types and
     ranges (finite, positive lengths and masses, plain file names inside the folder)."""
-    from .schemas import RUN, validate
+    from .schemas import RUN, load_json, validate
     f = folder / RUN_JSON
     if not f.exists() and not f.is_symlink():
         return {}
     inside(folder, RUN_JSON, "run.json")   # a run.json linked from elsewhere is not this Recording's
-    if f.stat().st_size > MAX_RUN_JSON_BYTES:
-        raise InputError(f"{f}: {f.stat().st_size} bytes is too large for a run.json")
-    try:
-        doc = json.loads(f.read_text())
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise InputError(f"{f}: not valid JSON ({exc})") from None
-    except (ValueError, RecursionError) as exc:   # a 5000-digit number, nesting 100000 deep
-        raise InputError(f"{f}: not a run.json olident can read ({type(exc).__name__})") from None
+    doc = load_json(f, "run.json", MAX_RUN_JSON_BYTES)
     validate(doc, RUN, str(f))
     return doc
 

@@ -23,17 +23,19 @@ RECORDING = "olident.recording/1"
 MAX_JSON_BYTES = 64 << 20   # the documents are kB to MB; refuse to parse a device file or a huge log
 
 
-def load_json(path: str | Path, what: str = "JSON document"):
+def load_json(path: str | Path, what: str = "JSON document", max_bytes: int = MAX_JSON_BYTES):
     """Parse a JSON file olident wrote, with a clear error for a missing, huge or malformed one."""
     p = Path(path)
     if not p.is_file():
         raise InputError(f"{p}: no such file" if not p.exists() else f"{p}: not a regular file")
-    if p.stat().st_size > MAX_JSON_BYTES:
+    if p.stat().st_size > max_bytes:
         raise InputError(f"{p}: {p.stat().st_size} bytes is too large for a {what}")
     try:
         return json.loads(p.read_text(encoding="utf-8"))
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
         raise InputError(f"{p}: not valid JSON ({exc})") from None
+    except (ValueError, RecursionError) as exc:   # a 5000-digit number, nesting 100000 deep
+        raise InputError(f"{p}: not a {what} olident can read ({type(exc).__name__})") from None
 
 
 def line_from_fit(doc_or_path) -> dict:

@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from . import constants as C
+from .checks import is_number as _number, positive as _positive
 from .errors import ParameterError, SimulationError
 from .model import coupled, forcing as forcing_mod, kinematics, span as span_mod
 from .model.params import Arm, Line
@@ -30,16 +31,6 @@ CONFIG_FIELDS = {"arm": ("m0_kg", "m2_kg", "m3_kg", "l2_m", "l3_m"), "line": ("k
 MAX_DURATION_S = 600.0   # a motion of 10 minutes; the model's 1 ms grid makes longer ones slow for nothing
 CONFIG_KEYS = "[arm] m0_kg m2_kg m3_kg l2_m l3_m; [line] k_N_m c_Ns_m mass_kg; [plan] start_deg end_deg " \
               "duration_s node_s; [span] support_to_robot_m dH_max_m; [simulation] dt_s tail_s"
-
-
-def _number(v) -> bool:
-    return isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, (bool, np.bool_))
-
-
-def _positive(name, v):
-    if v is not None and not (_number(v) and math.isfinite(v) and v > 0):
-        raise ParameterError(f"{name} must be a positive number, not {v!r}")
-    return v
 
 
 def load_config(path: str | Path) -> dict:
@@ -79,7 +70,7 @@ def load_config(path: str | Path) -> dict:
     return cfg
 
 
-def _line_of(line) -> dict | None:
+def line_of(line) -> dict | None:
     """k, c, mass from a Line, a fit (FitResult / FitSet), a fit document or its path."""
     from .schemas import line_from_fit
     if line is None:
@@ -110,7 +101,7 @@ def make_setup(*, line=None, k_N_m=None, c_Ns_m=None, mass_kg=None, forcing="pap
         _positive(f"[arm] {name}", getattr(arm, name))
     chosen = {"k": ln.get("k_N_m", C.PAPER_K_N_M), "c": ln.get("c_Ns_m", C.PAPER_C_NS_M),
               "mass": ln.get("mass_kg", arm.m0), "source": "paper" if not ln else str(config)}
-    from_line = _line_of(line)
+    from_line = line_of(line)
     if from_line:
         chosen = from_line
     for name, v in (("k_N_m", k_N_m), ("c_Ns_m", c_Ns_m), ("mass_kg", mass_kg)):

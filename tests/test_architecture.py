@@ -86,14 +86,17 @@ def test_relative_imports_resolve_from_packages_and_modules():
 TEXT = ("*.py", "*.md", "*.toml", "*.yml", "*.cfg", "*.txt", "*.ipynb")
 
 
-@pytest.mark.parametrize("needle", ["../shared", "MODEL.md", "HARDWARE.md", "ARCHITECTURE.md"])
+# spelled in pieces, so this file does not itself name what it looks for
+OUTSIDE = ["/".join(("..", "shared")), "MODEL" + ".md", "HARDWARE" + ".md", "ARCHITECTURE" + ".md"]
+
+
+@pytest.mark.parametrize("needle", OUTSIDE)
 def test_nothing_refers_outside_the_repository(needle):
     hits = []
     for pattern in TEXT:
         for f in ROOT.rglob(pattern):
             rel = f.relative_to(ROOT)
-            if rel.parts[0] in (".venv", ".git", "build", "site") or "egg-info" in rel.parts[0] \
-                    or f.name == "test_architecture.py":
+            if rel.parts[0] in (".venv", ".git", "build", "site") or "egg-info" in rel.parts[0]:
                 continue
             if needle in f.read_text(errors="replace"):
                 hits.append(str(rel))

@@ -61,15 +61,7 @@ class _Clock:
         if dev is None or not math.isfinite(dev):
             self.ok = False
             return math.nan
-        if self.prev is not None and dev - self.prev < -HALF_DAY:
-            self.days += 1      # a step back by more than half a day is a midnight
-        u = dev + 86400.0 * self.days
-        if self.first is None:
-            self.first = u
-        elif u <= self.last:
-            self.ok = False
-        self.last, self.prev = u, dev
-        return u - self.first
+        return float(self.block(np.array([dev]))[0])
 
     def block(self, dev: np.ndarray) -> np.ndarray:
         """``__call__`` for a whole array of stamps at once."""
@@ -78,7 +70,7 @@ class _Clock:
         if not np.all(np.isfinite(dev)):
             self.ok = False
         prev = dev[0] if self.prev is None else self.prev
-        wraps = np.diff(dev, prepend=prev) < -HALF_DAY
+        wraps = np.diff(dev, prepend=prev) < -HALF_DAY   # a step back by more than half a day is a midnight
         days = self.days + np.cumsum(wraps)
         u = dev + 86400.0 * days
         if self.first is None:

@@ -147,25 +147,6 @@ def discover(*, listen_s: float = 3.0, bind: str = "0.0.0.0", port: int = 1399) 
     return Found(serial_ports(), can_interfaces(), imus, listened)
 
 
-def _toml(d: dict, prefix: str = "") -> str:
-    import json
-    scalars, tables = [], []
-    for k, v in d.items():
-        if k.startswith("_"):
-            continue
-        if isinstance(v, dict) and k != "motors":
-            tables.append((k, v))
-        elif isinstance(v, dict):
-            scalars.append(f"{k} = {{ " + ", ".join(f"{a} = {json.dumps(b)}" for a, b in v.items()) + " }")
-        else:
-            scalars.append(f"{k} = {json.dumps(v)}")
-    text = "\n".join(scalars) + ("\n" if scalars else "")
-    for k, v in tables:
-        name = f"{prefix}{k}"
-        text += f"\n[{name}]\n" + _toml(v, name + ".")
-    return text
-
-
 def draft_profile(found: Found, dest: str | Path, *, overwrite: bool = False) -> Path:
     """A rig profile from what was found, on the bundled ``bench-2m`` (geometry and masses to measure).
 
@@ -196,7 +177,7 @@ def draft_profile(found: Found, dest: str | Path, *, overwrite: bool = False) ->
     if found.can:
         cfg["joints"].update({"interface": found.can[0]["interface"], "channel": found.can[0]["channel"]})
     body = ("# drafted by `olident devices --write-profile`; geometry and masses are bench-2m's placeholders:\n"
-            "# measure them. See docs/hardware.md §6.\n\n" + _toml(cfg))
+            "# measure them. See docs/hardware.md §6.\n\n" + rigs.dump(cfg))
     import tomllib
     validate(tomllib.loads(body), RIG_PROFILE, str(dest), ProfileError)
     dest.parent.mkdir(parents=True, exist_ok=True)

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from .. import constants as C
+from ..checks import positive
 from ..errors import InputError, ParameterError, RecordError
 
 EXPERIMENTS = ("free-vibration", "trajectory")
@@ -210,12 +211,8 @@ def record(out: str | Path, *, rig: str | Path = "sim", experiment: str = "free-
 
     if experiment not in EXPERIMENTS:
         raise ParameterError(f"experiment must be one of {', '.join(EXPERIMENTS)}, not {experiment!r}")
-    if duration_s is not None and not (isinstance(duration_s, (int, float)) and math.isfinite(duration_s)
-                                       and duration_s > 0):
-        raise ParameterError(f"duration_s must be a positive number of seconds, not {duration_s!r}")
-    for name, v in (("load_kg", load_kg), ("sag_m", sag_m)):
-        if v is not None and not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
-            raise ParameterError(f"{name} must be a positive number, not {v!r}")
+    for name, v in (("duration_s", duration_s), ("load_kg", load_kg), ("sag_m", sag_m)):
+        positive(name, v)
     if not (isinstance(plan_start_s, (int, float)) and math.isfinite(plan_start_s) and plan_start_s >= 0):
         raise ParameterError(f"plan_start_s must be a finite time of 0 s or more, not {plan_start_s!r}")
     cfg = rigs.load(rig)

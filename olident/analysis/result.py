@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 import html
-import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterable
@@ -10,6 +9,7 @@ from typing import Iterable
 import numpy as np
 
 from .. import constants as C
+from ..checks import positive
 from ..errors import ParameterError
 from ..model.forcing import MODELS as FORCING_MODELS
 from ..model.params import Line
@@ -133,7 +133,7 @@ def analyze(recordings: Iterable, *, line=None, k_N_m: float | None = None, c_Ns
     AnalysisError
         A trial cannot be read or aligned (the message names it).
     """
-    from ..simulation import _line_of
+    from ..simulation import line_of
     from .analyze import analyze_trial, summarize
     from .trial import load_trial
 
@@ -143,14 +143,12 @@ def analyze(recordings: Iterable, *, line=None, k_N_m: float | None = None, c_Ns
     if not recordings:
         raise ParameterError("recordings: give at least one trajectory Recording")
     chosen = {"k": C.PAPER_K_N_M, "c": C.PAPER_C_NS_M, "mass": C.PAPER_MASS_KG, "source": "paper"}
-    from_line = _line_of(line)
+    from_line = line_of(line)
     if from_line:
         chosen = from_line
     for name, key, v in (("k_N_m", "k", k_N_m), ("c_Ns_m", "c", c_Ns_m), ("mass_kg", "mass", mass_kg)):
         if v is not None:
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
-                raise ParameterError(f"{name} must be a positive number, not {v!r}")
-            chosen[key] = float(v)
+            chosen[key] = float(positive(name, v))
             chosen["source"] = "arguments"
     L = Line(chosen["k"], chosen["c"], chosen["mass"])
     results = [analyze_trial(load_trial(rec), L, forcing) for rec in recordings]

@@ -68,11 +68,8 @@ def add_parser(sub) -> None:
 
 
 def cmd_fit(args) -> int:
-    from ..fitting import check_options, fit_many
+    from ..fitting import fit_many
     from ..plots import save
-
-    check_options(mass_kg=args.mass, mass_sd_kg=args.mass_sd, sag_m=args.sag, start_s=args.start, end_s=args.end,
-                  skip_rows=args.skip_rows)
 
     def progress(i, n, path):
         if n > 1:

@@ -125,3 +125,23 @@ def copy(name: str, dest: str | Path, *, overwrite: bool = False) -> Path:
     except OSError as exc:
         raise ProfileError(f"{dest}: cannot write ({exc.strerror})") from None
     return dest
+
+
+def dump(d: dict, prefix: str = "") -> str:
+    """A profile dict as TOML text (tables, inline ``motors``, scalars); keys starting with _ are left out."""
+    import json
+    scalars, tables = [], []
+    for k, v in d.items():
+        if k.startswith("_"):
+            continue
+        if isinstance(v, dict) and k != "motors":
+            tables.append((k, v))
+        elif isinstance(v, dict):
+            scalars.append(f"{k} = {{ " + ", ".join(f"{a} = {json.dumps(b)}" for a, b in v.items()) + " }")
+        else:
+            scalars.append(f"{k} = {json.dumps(v)}")
+    text = "\n".join(scalars) + ("\n" if scalars else "")
+    for k, v in tables:
+        name = f"{prefix}{k}"
+        text += f"\n[{name}]\n" + dump(v, name + ".")
+    return text

@@ -1,0 +1,20 @@
+"""The checks every stage makes on the numbers it is given, in one place."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .errors import ParameterError
+
+
+def is_number(v) -> bool:
+    """A real number (numpy's too), and not a bool (``True`` is no mass)."""
+    return isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, (bool, np.bool_))
+
+
+def positive(name: str, v):
+    """``v`` unchanged when it is None or a finite number > 0; otherwise a ParameterError naming ``name``."""
+    if v is not None and not (is_number(v) and math.isfinite(v) and v > 0):
+        raise ParameterError(f"{name} must be a positive number (finite, > 0), not {v!r}")
+    return v
