@@ -144,6 +144,7 @@ def throughput(n=100_000) -> None:
     got = 0
     for i in range(0, len(blob), 1500):  # datagram-sized chunks
         got += len(p.feed(blob[i:i + 1500]))
+    got += len(p.flush())
     parse = time.perf_counter() - t
     t = time.perf_counter()
     for i in range(n):  # the floor: frames already aligned, unpack only

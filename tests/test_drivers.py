@@ -106,7 +106,7 @@ def test_wt901wifi_udp_stream_with_lost_datagrams():
                 break
             continue
         t, data = got
-        for s in parser.feed(data):
+        for s in parser.feed(data, boundary=True):   # a datagram holds whole frames
             samples.append(s)
             host.append(t)
     sender.stop()
@@ -140,6 +140,7 @@ def test_tcp_listener_receives_the_stream():
         if r:
             got += parser.feed(r[1])
     listener.close()
+    got += parser.flush()   # a byte stream: the last frame counts once the stream has ended
     assert len(got) == 3 and got[0].acc_g[2] == pytest.approx(1.0, abs=1e-3)
 
 

@@ -45,7 +45,7 @@ def test_wifi_payload_may_contain_crlf():
     frame = hand_wifi_frame(acc=(0x0A0D, 0x0A0D, 0))
     assert b"\r\n" in frame[20:52]
     p = wm.Wt901WifiParser()
-    got = p.feed(frame + frame)
+    got = p.feed(frame + frame) + p.flush()
     assert len(got) == 2 and got[0].acc_g[0] == pytest.approx(0x0A0D * 16 / 32768)
 
 
@@ -113,16 +113,54 @@ def interleave_and_split(frames, garbage, cuts):
 
 @settings(max_examples=80, deadline=None)
 @given(data=st.data())
-def test_wifi_stream_returns_every_frame(data):
+def test_wifi_datagrams_return_every_frame_after_any_garbage(data):
+    # over UDP a datagram ends where the sensor's frame ends: each frame counts at the datagram's
+    # end, whatever garbage came before it
     n = data.draw(st.integers(1, 6))
     frames = [hand_wifi_frame(acc=tuple(data.draw(st.lists(words, min_size=3, max_size=3))),
                               angle=tuple(data.draw(st.lists(words, min_size=3, max_size=3)))) for _ in range(n)]
-    garbage = [data.draw(no_header(ord("W"))) for _ in range(n + 1)]
-    stream, chunks = interleave_and_split(frames, garbage, data.draw(st.lists(st.integers(0, 400), max_size=8)))
+    garbage = [data.draw(no_header(ord("W"))) for _ in range(n)]
     p = wm.Wt901WifiParser()
-    got = [s for c in chunks for s in p.feed(c)]
+    got = [s for g, f in zip(garbage, frames) for s in p.feed(g + f, boundary=True)]
     assert [s.acc_g for s in got] == [wm.decode_wifi_frame(f).acc_g for f in frames]
-    assert p.rejected_bytes + len(p.buf) == sum(map(len, garbage))
+    assert p.rejected_bytes == sum(map(len, garbage)) and not p.buf
+
+
+@settings(max_examples=80, deadline=None)
+@given(data=st.data())
+def test_wifi_byte_stream_returns_every_frame_however_the_reads_cut_it(data):
+    # over TCP or a capture file there are no message ends: a frame counts when the next header
+    # follows it (or the stream ends), so back-to-back frames after any leading garbage all count
+    n = data.draw(st.integers(1, 6))
+    frames = [hand_wifi_frame(acc=tuple(data.draw(st.lists(words, min_size=3, max_size=3)))) for _ in range(n)]
+    lead = data.draw(no_header(ord("W")))
+    stream = lead + b"".join(frames)
+    pts = sorted({min(c, len(stream)) for c in data.draw(st.lists(st.integers(0, 400), max_size=8))})
+    p = wm.Wt901WifiParser()
+    got = [s for a, b in zip([0] + pts, pts + [len(stream)]) for s in p.feed(stream[a:b])] + p.flush()
+    assert [s.acc_g for s in got] == [wm.decode_wifi_frame(f).acc_g for f in frames]
+    assert p.rejected_bytes == len(lead)
+
+
+def test_a_truncated_wifi_fragment_is_no_sample_and_keeps_the_frame_after_it():
+    # a 20-byte fragment then a whole frame whose magnetometer word is 0D 0A: the 54 bytes from the
+    # fragment's start pass the trailer and clock checks, and only the next-header rule tells
+    # them apart from a frame; without it the fragment became a sample and the real frame was lost
+    good = hand_wifi_frame(mag=(0x0A0D, 0, 0), acc=(0, 0, 2048))
+    fragment = good[:20]
+    assert wm.decode_wifi_frame((fragment + good)[:54]) is not None   # the trailer check alone is fooled
+    for boundary in (False, True):
+        p = wm.Wt901WifiParser()
+        got = p.feed(good + fragment + good + good, boundary=boundary) + p.flush()
+        assert len(got) == 3 and all(s.acc_g == (0.0, 0.0, 1.0) for s in got)
+        assert p.rejected_bytes == 20
+
+
+def test_a_wifi_frame_followed_by_garbage_on_a_byte_stream_is_refused():
+    p = wm.Wt901WifiParser()
+    f = hand_wifi_frame()
+    assert p.feed(f + b"xyzw" + f) == [] and p.flush() != []   # the first one cannot be vouched for
+    assert p.rejected_bytes == 54 + 4
 
 
 @settings(max_examples=80, deadline=None)
@@ -209,11 +247,12 @@ def test_decode_a_wifi_capture_into_imu_csv(run_cli, tmp_path):
     raw.write_bytes(b"junk" + frames + b"\x00\x01")
     code, _, err = run_cli("decode", "--format", "wt901wifi", raw, "--out", tmp_path / "imu.csv")
     assert code == 0, err
-    assert "50 samples" in err and "rejected" in err
+    # the last frame is followed by two stray bytes, not a header: nothing vouches that it is whole
+    assert "49 samples" in err and "(60 rejected)" in err
     sig = read_signal(tmp_path / "imu.csv")  # the imu.csv schema: acc_z_g is found by default
     assert sig.signal_column == "acc_z_g"
-    np.testing.assert_allclose(sig.t, np.arange(50) * 0.005, atol=1e-9)
-    np.testing.assert_allclose(sig.y, (2048 + np.arange(50)) * 16 / 32768, atol=1e-6)
+    np.testing.assert_allclose(sig.t, np.arange(49) * 0.005, atol=1e-9)
+    np.testing.assert_allclose(sig.y, (2048 + np.arange(49)) * 16 / 32768, atol=1e-6)
 
 
 def test_decode_refuses_what_it_cannot_time_or_find(run_cli, tmp_path):
@@ -269,16 +308,87 @@ def test_the_vectorised_wifi_decode_finds_exactly_the_parsers_frames(data):
         pieces.append(f)
     stream = b"".join(pieces)
     parser = wm.Wt901WifiParser()
-    want = [(s.device_time_s, s.acc_g) for s in parser.feed(stream)]
+    want = [(s.device_time_s, s.acc_g) for s in parser.feed(stream) + parser.flush()]
     with tempfile.TemporaryDirectory() as d:
         raw = Path(d) / "cap.bin"
         raw.write_bytes(stream)
         old = dec.CHUNK
         dec.CHUNK = data.draw(st.integers(60, 400))             # blocks cut through frames
         try:
-            got = [(dv, tuple(v[:3])) for vals, dev, _ in dec._wifi_blocks(raw) for v, dv in zip(vals, dev)]
+            got = [(dv, tuple(v[:3])) for vals, dev, _ in dec._fixed_blocks(raw, "wt901wifi") for v, dv in zip(vals, dev)]
         finally:
             dec.CHUNK = old
     assert len(got) == len(want)
     for (dg, ag), (dw, aw) in zip(got, want):
         assert dg == pytest.approx(dw) and ag == pytest.approx(aw)
+
+
+@settings(max_examples=60, deadline=None)
+@given(data=st.data())
+def test_the_vectorised_ble_decode_finds_exactly_the_parsers_frames(data):
+    # the same agreement for the BWT901BLE's unchecked 55 61 frames, whose payload may hold 55 61
+    import tempfile
+    from olident.acquisition import decode as dec
+    n = data.draw(st.integers(1, 8))
+    frames = [b"\x55\x61" + struct.pack("<9h", *data.draw(st.lists(words, min_size=9, max_size=9))) for _ in range(n)]
+    pieces = []
+    for f in frames:
+        pieces.append(data.draw(st.binary(max_size=12)))
+        if data.draw(st.booleans()):
+            pieces.append(f[:data.draw(st.integers(1, 19))])    # a truncated copy first
+        pieces.append(f)
+    stream = b"".join(pieces)
+    parser = wm.BleParser()
+    want = [s.angle_deg + s.acc_g for s in parser.feed(stream) + parser.flush()]
+    with tempfile.TemporaryDirectory() as d:
+        raw = Path(d) / "cap.bin"
+        raw.write_bytes(stream)
+        old = dec.CHUNK
+        dec.CHUNK = data.draw(st.integers(24, 200))             # blocks cut through frames
+        try:
+            got = [tuple(v[6:9]) + tuple(v[:3]) for vals, _, _ in dec._fixed_blocks(raw, "bwt901ble") for v in vals]
+            rejected = [r for _, _, r in dec._fixed_blocks(raw, "bwt901ble")][-1]
+        finally:
+            dec.CHUNK = old
+    assert len(got) == len(want)
+    np.testing.assert_allclose(np.array(got).reshape(-1, 6), np.array(want).reshape(-1, 6), atol=1e-9)
+    assert rejected == len(stream) - 20 * len(want)
+
+
+@settings(max_examples=60, deadline=None)
+@given(data=st.data())
+def test_the_vectorised_wired_decode_makes_exactly_the_parsers_samples(data):
+    # wired WT901 packets with checksums, in any order of kinds, with garbage and truncated packets
+    # between them: the array decoder of `olident decode` must give the streaming parser's samples
+    # (a sample per angle packet from the latest acc, gyro and time before it, across chunk cuts)
+    import tempfile
+    from olident.acquisition import decode as dec
+    kinds = data.draw(st.lists(st.sampled_from(["acc", "gyro", "angle", "time", "mag"]), min_size=1, max_size=14))
+    pieces = []
+    for k in kinds:
+        if k == "time":
+            body = bytes([26, 12, 14, data.draw(st.integers(0, 23)), data.draw(st.integers(0, 59)),
+                          data.draw(st.integers(0, 59))]) + struct.pack("<H", data.draw(st.integers(0, 999)))
+        else:
+            body = tuple(data.draw(st.lists(words, min_size=4, max_size=4)))
+        pkt = wm.encode_packet(k, body)
+        pieces.append(data.draw(st.binary(max_size=8)))
+        if data.draw(st.booleans()):
+            pieces.append(pkt[:data.draw(st.integers(1, 10))])
+        pieces.append(pkt)
+    stream = b"".join(pieces)
+    parser = wm.Wt901Parser()
+    want = [(np.nan if s.device_time_s is None else s.device_time_s, *s.acc_g, *s.gyro_dps, *s.angle_deg, s.temp_c)
+            for s in parser.feed(stream)]
+    with tempfile.TemporaryDirectory() as d:
+        raw = Path(d) / "cap.bin"
+        raw.write_bytes(stream)
+        old = dec.CHUNK
+        dec.CHUNK = data.draw(st.integers(12, 120))
+        try:
+            got = [(dv, *v) for vals, dev, _ in dec._blocks(raw, "wt901") for v, dv in zip(vals, dev)]
+        finally:
+            dec.CHUNK = old
+    assert len(got) == len(want)
+    if want:
+        np.testing.assert_allclose(np.array(got, float), np.array(want, float), atol=1e-9)

@@ -2,10 +2,11 @@
 from __future__ import annotations
 
 import math
-import re
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
+import pyarrow.csv as pa_csv
 
 from ..errors import DecodeError, ParameterError
 from ..recording import IMU_COLUMNS
@@ -35,36 +36,17 @@ def _check(raw, fmt, rate_hz) -> Path:
     return raw
 
 
-def _chunks(raw: Path, fmt: str):
-    """(parser, samples) per CHUNK of the capture, fed as a stream the way the driver sees it."""
-    parser = witmotion.PARSERS[fmt]()
-    with open(raw, "rb") as fh:
-        while True:
-            data = fh.read(CHUNK)
-            if not data:
-                if hasattr(parser, "flush"):
-                    yield parser, parser.flush()   # the capture's end: its last whole frame counts
-                return
-            yield parser, parser.feed(data)
-
-
 class _Clock:
-    """The device clock (time of day, s) unwrapped across midnights, one sample at a time; ``ok``
-    stays true while every stamp is finite and later than the one before."""
+    """The device clock (time of day, s) unwrapped across midnights, a block of stamps at a time;
+    ``ok`` stays true while every stamp is finite and later than the one before."""
 
     def __init__(self):
         self.first = self.last = self.prev = None
         self.days = 0
         self.ok = True
 
-    def __call__(self, dev):
-        if dev is None or not math.isfinite(dev):
-            self.ok = False
-            return math.nan
-        return float(self.block(np.array([dev]))[0])
-
     def block(self, dev: np.ndarray) -> np.ndarray:
-        """``__call__`` for a whole array of stamps at once."""
+        """Seconds since the first stamp, for the next array of stamps."""
         if dev.size == 0:
             return dev
         if not np.all(np.isfinite(dev)):
@@ -83,50 +65,83 @@ class _Clock:
 
 
 
-def _columns(samples, t) -> dict:
-    arr = lambda get: np.array([get(s) for s in samples], float)  # noqa: E731
-    cols = {"t_s": t, "device_time_s": arr(lambda s: np.nan if s.device_time_s is None else s.device_time_s)}
-    for i, ax in enumerate("xyz"):
-        cols[f"acc_{ax}_g"] = arr(lambda s: s.acc_g[i])
-    for i, ax in enumerate("xyz"):
-        cols[f"gyro_{ax}_dps"] = arr(lambda s: s.gyro_dps[i])
-    for i, name in enumerate(("roll", "pitch", "yaw")):
-        cols[f"{name}_deg"] = arr(lambda s: s.angle_deg[i])
-    cols["temp_c"] = arr(lambda s: math.nan if s.temp_c is None else s.temp_c)
-    return {k: cols[k] for k in IMU_COLUMNS}
-
-
 def _survey(raw: Path, fmt: str) -> tuple[int, bool, int, int]:
     """First pass: how many samples, whether the device clock is usable, rejected bytes, size."""
     n, clock, rejected = 0, _Clock(), 0
-    if fmt == "wt901wifi":
-        for vals, dev, rejected in _wifi_blocks(raw):
-            clock.block(dev)
-            n += len(dev)
-        return n, clock.ok and n > 1 and clock.last > clock.first, rejected, raw.stat().st_size
-    for parser, samples in _chunks(raw, fmt):
-        for s in samples:
-            clock(s.device_time_s)
-        n += len(samples)
-        rejected = parser.rejected_bytes
-    usable = clock.ok and n > 1 and clock.last > clock.first
-    return n, usable, rejected, raw.stat().st_size
+    for vals, dev, rejected in _blocks(raw, fmt):
+        clock.block(dev)
+        n += len(dev)
+    return n, clock.ok and n > 1 and clock.last > clock.first, rejected, raw.stat().st_size
 
 
-# -- the WT901WIFI, vectorised: whole chunks of frames at once ---------------------------------------
-_WIFI_HEAD = re.compile(rb"WT5[35][0-9]{8}")   # prefix and the 8 digits of the device ID
-_WIFI_SCALES = np.array([witmotion.ACC_G] * 3 + [witmotion.GYRO_DPS] * 3 + [witmotion.ANGLE_DEG] * 3)
+# -- frames of fixed length (WT901WIFI, BWT901BLE), vectorised: whole chunks of frames at once ------
+_SCALES = np.array([witmotion.ACC_G] * 3 + [witmotion.GYRO_DPS] * 3 + [witmotion.ANGLE_DEG] * 3)
 
 
-def _wifi_blocks(raw: Path):
-    """(values, device_time_s, rejected_bytes) per CHUNK of a WT901WIFI capture, decoded with numpy.
+def _heads(a: np.ndarray, limit: int, prefixes: tuple[bytes, ...], digits: int = 0) -> np.ndarray:
+    """Every position ≤ limit where one of ``prefixes`` starts (followed by ``digits`` ASCII digits)."""
+    n = len(prefixes[0]) + digits
+    a = a[:limit + n]
+    if a.size < n:
+        return np.zeros(0, np.int64)
+    i = np.flatnonzero(a[:a.size - n + 1] == prefixes[0][0])
+    ok = np.zeros(i.size, bool)
+    for h in prefixes:
+        ok |= np.all([a[i + k] == h[k] for k in range(1, len(h))], axis=0)
+    i = i[ok]
+    for k in range(len(prefixes[0]), n):
+        i = i[(a[i + k] >= ord("0")) & (a[i + k] <= ord("9"))]
+    return i[i <= limit].astype(np.int64)
 
-    The same frames as ``Wt901WifiParser`` (every header position tried in order, a valid frame
-    taken whole, the search going on after it), at numpy speed: candidates are found by one regex
-    pass, checked (trailer, clock ranges) and decoded as arrays; only the choice between
-    overlapping candidates, which real streams never have, is a Python loop over valid ones.
+
+class _Wifi:
+    L, prefixes, digits = witmotion.WIFI_LEN, witmotion.WIFI_PREFIXES, 8
+
+    @staticmethod
+    def check(f: np.ndarray) -> np.ndarray:
+        ms = f[:, 18].astype(np.int64) | (f[:, 19].astype(np.int64) << 8)
+        return ((f[:, 52] == 13) & (f[:, 53] == 10) & (f[:, 13] <= 12) & (f[:, 14] <= 31) & (f[:, 15] <= 23)
+                & (f[:, 16] <= 59) & (f[:, 17] <= 59) & (ms <= 999))
+
+    @staticmethod
+    def values(f: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        words = f[:, 20:52].copy().view("<i2").astype(np.float64)
+        vals = np.empty((len(f), 10))
+        vals[:, :6] = words[:, 0:6] * _SCALES[0:6]
+        vals[:, 6:9] = words[:, 9:12] * _SCALES[6:9]
+        vals[:, 9] = words[:, 12] / 100.0
+        ms = f[:, 18].astype(np.int64) | (f[:, 19].astype(np.int64) << 8)
+        return vals, f[:, 15] * 3600.0 + f[:, 16] * 60.0 + f[:, 17] + ms / 1000.0
+
+
+class _Ble:
+    L, prefixes, digits = witmotion.BleParser.frame_len, witmotion.BleParser.headers, 0
+
+    @staticmethod
+    def check(f: np.ndarray) -> np.ndarray:
+        return np.ones(len(f), bool)   # no check over the frame: only the next-header rule
+
+    @staticmethod
+    def values(f: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        vals = np.full((len(f), 10), np.nan)   # no temperature, no device clock
+        vals[:, :9] = f[:, 2:20].copy().view("<i2").astype(np.float64) * _SCALES
+        return vals, np.full(len(f), np.nan)
+
+
+_FIXED = {"wt901wifi": _Wifi, "bwt901ble": _Ble}
+
+
+def _fixed_blocks(raw: Path, fmt: str):
+    """(values, device_time_s, rejected_bytes) per CHUNK of a capture of fixed-length frames.
+
+    The same frames as the streaming parser (``witmotion.PARSERS[fmt]``) fed the whole capture and
+    flushed: every header position tried in order; a frame taken whole when its checks pass and
+    the next header follows it, or the capture ends there; the search going on after it. At numpy
+    speed: candidates are found, checked and decoded as arrays; only the choice between
+    overlapping candidates, which real streams almost never have, is a Python loop.
     """
-    L = witmotion.WIFI_LEN
+    spec = _FIXED[fmt]
+    L, H = spec.L, len(spec.prefixes[0])
     tail, rejected = b"", 0
     with open(raw, "rb") as fh:
         while True:
@@ -135,39 +150,110 @@ def _wifi_blocks(raw: Path):
             if not buf:
                 return
             a = np.frombuffer(buf, np.uint8)
-            limit = len(buf) - L   # a candidate must be whole
-            starts = np.fromiter((m.start() for m in _WIFI_HEAD.finditer(buf) if m.start() <= limit), np.int64)
+            # a candidate must be whole, and (until the capture ends) so must the header after it
+            limit = len(buf) - L - (H if data else 0)
+            starts = _heads(a, limit, spec.prefixes, spec.digits)
+            keep, f = np.zeros(0, np.int64), None
             if starts.size:
                 f = a[starts[:, None] + np.arange(L)]
-                ms = f[:, 18].astype(np.int64) | (f[:, 19].astype(np.int64) << 8)
-                ok = ((f[:, 52] == 13) & (f[:, 53] == 10) & (f[:, 13] <= 12) & (f[:, 14] <= 31) & (f[:, 15] <= 23)
-                      & (f[:, 16] <= 59) & (f[:, 17] <= 59) & (ms <= 999))
-                keep, end = [], -1
-                for i in np.flatnonzero(ok):   # greedy, in order, never overlapping
-                    if starts[i] >= end:
-                        keep.append(i)
-                        end = starts[i] + L
-                keep = np.array(keep, np.int64)
-            else:
-                keep, end = np.zeros(0, np.int64), -1
-            # bytes before nxt are settled; the rest could still begin a frame the next read completes
-            nxt = max(end, len(buf) - (L - 1), 0) if data else len(buf)
-            rejected += nxt - L * keep.size
-            tail = buf[nxt:]
+                ok = spec.check(f)
+                after = starts + L
+                whole = np.flatnonzero(after + H <= len(buf))
+                nxt = np.zeros(starts.size, bool)
+                if whole.size:
+                    g = a[after[whole, None] + np.arange(H)]
+                    nxt[whole] = np.any([np.all(g == np.frombuffer(h, np.uint8), axis=1) for h in spec.prefixes], axis=0)
+                ok &= nxt | (after == len(buf))   # after == len only happens once the capture has ended
+                keep = np.flatnonzero(ok)
+                if np.any(np.diff(starts[keep]) < L):   # overlapping candidates: greedy, in order
+                    picked, end = [], -1
+                    for i in keep:
+                        if starts[i] >= end:
+                            picked.append(i)
+                            end = starts[i] + L
+                    keep = np.array(picked, np.int64)
+            end = starts[keep[-1]] + L if keep.size else -1
+            # bytes before `settled` are decided; the rest could still begin a frame the next read completes
+            settled = max(end, len(buf) - (L + H - 1), 0) if data else len(buf)
+            rejected += int(settled - L * keep.size)
+            tail = buf[settled:]
             if keep.size:
-                fk = f[keep]
-                words = fk[:, 20:52].copy().view("<i2").astype(np.float64)
-                vals = np.empty((keep.size, 10))
-                vals[:, :3] = words[:, 0:3] * _WIFI_SCALES[0:3]
-                vals[:, 3:6] = words[:, 3:6] * _WIFI_SCALES[3:6]
-                vals[:, 6:9] = words[:, 9:12] * _WIFI_SCALES[6:9]
-                vals[:, 9] = words[:, 12] / 100.0
-                dev = fk[:, 15] * 3600.0 + fk[:, 16] * 60.0 + fk[:, 17] + ms[keep] / 1000.0
+                vals, dev = spec.values(f[keep])
                 yield vals, dev, rejected
             elif not data:
                 yield np.zeros((0, 10)), np.zeros(0), rejected
             if not data:
                 return
+
+
+def _wired_blocks(raw: Path):
+    """(values, device_time_s, rejected_bytes) per CHUNK of a wired WT901 capture (11-byte packets).
+
+    The same samples as ``Wt901Parser``: packets are taken in order where ``55``, a known type and
+    a good checksum meet; a sample is made at each angle packet from the latest acceleration, rate
+    and time packets before it (carried across chunks); found, checked and assembled as arrays.
+    """
+    known = np.zeros(256, bool)
+    known[list(witmotion.WIRED_TYPES)] = True
+    kind_of = {v: k for k, v in witmotion.WIRED_TYPES.items()}
+    T, A, G, ANG = (kind_of[k] for k in ("time", "acc", "gyro", "angle"))
+    last = {"acc": np.full(4, np.nan), "gyro": np.full(3, np.nan), "time": np.nan}
+    tail, rejected = b"", 0
+    with open(raw, "rb") as fh:
+        while True:
+            data = fh.read(CHUNK)
+            buf = tail + data
+            if not buf:
+                return
+            a = np.frombuffer(buf, np.uint8)
+            limit = len(buf) - 11
+            i = np.flatnonzero(a[:max(limit + 1, 0)] == 0x55).astype(np.int64)
+            i = i[known[a[i + 1]]]
+            keep = np.zeros(0, np.int64)
+            if i.size:
+                f = a[i[:, None] + np.arange(11)]
+                keep = np.flatnonzero((f[:, :10].sum(axis=1, dtype=np.int64) & 0xFF) == f[:, 10])
+                if np.any(np.diff(i[keep]) < 11):   # overlapping candidates: in order, as the parser takes them
+                    picked, end = [], -1
+                    for k in keep:
+                        if i[k] >= end:
+                            picked.append(k)
+                            end = i[k] + 11
+                    keep = np.array(picked, np.int64)
+            end = i[keep[-1]] + 11 if keep.size else -1
+            settled = max(end, len(buf) - 10, 0) if data else len(buf)
+            rejected += int(settled - 11 * keep.size)
+            tail = buf[settled:]
+            if keep.size:
+                pk = f[keep]
+                kind = pk[:, 1]
+                words = pk[:, 2:10].copy().view("<i2").astype(np.float64)
+                pos = np.arange(keep.size)
+
+                def latest(code, values, before):
+                    """Each packet's most recent ``code`` packet's values (at or before it), else ``before``."""
+                    j = np.maximum.accumulate(np.where(kind == code, pos, -1))
+                    out = np.where((j >= 0)[:, None], values[np.maximum(j, 0)], before)
+                    return out, (values[j[-1]] if j[-1] >= 0 else before)
+
+                acc, last["acc"] = latest(A, np.column_stack([words[:, :3] * witmotion.ACC_G, words[:, 3] / 100.0]),
+                                          last["acc"])
+                gyro, last["gyro"] = latest(G, words[:, :3] * witmotion.GYRO_DPS, last["gyro"])
+                ms = pk[:, 8].astype(np.float64) + 256.0 * pk[:, 9]
+                clock = pk[:, 5] * 3600.0 + pk[:, 6] * 60.0 + pk[:, 7] + ms / 1000.0
+                tm, t_last = latest(T, clock[:, None], np.array([last["time"]]))
+                last["time"] = float(t_last[0])
+                at = kind == ANG
+                vals = np.column_stack([acc[at, :3], gyro[at], words[at, :3] * witmotion.ANGLE_DEG, acc[at, 3]])
+                yield vals, tm[at, 0], rejected
+            elif not data:
+                yield np.zeros((0, 10)), np.zeros(0), rejected
+            if not data:
+                return
+
+
+def _blocks(raw: Path, fmt: str):
+    return _fixed_blocks(raw, fmt) if fmt in _FIXED else _wired_blocks(raw)
 
 
 def decode_capture(raw: str | Path, fmt: str, rate_hz: float | None = None) -> tuple[dict, dict]:
@@ -206,27 +292,13 @@ def _decode(raw, fmt, rate_hz):
         raise DecodeError("the capture has no usable device clock (not set, or not streamed): "
                           "give the sample rate as rate_hz")
     clock, k = _Clock(), 0
-    if fmt == "wt901wifi":
-        for vals, dev, _ in _wifi_blocks(raw):
-            if not len(dev):
-                continue
-            t = clock.block(dev) if clock_ok else (k + np.arange(len(dev))) / rate_hz
-            k += len(dev)
-            cols = {"t_s": t, "device_time_s": dev if clock_ok else np.full(len(dev), np.nan)}
-            cols.update(zip(IMU_COLUMNS[2:], vals.T))
-            yield cols, counts
-        return
-    for _, samples in _chunks(raw, fmt):
-        if not samples:
+    for vals, dev, _ in _blocks(raw, fmt):
+        if not len(dev):
             continue
-        if clock_ok:
-            t = np.array([clock(s.device_time_s) for s in samples])
-        else:
-            t = (k + np.arange(len(samples))) / rate_hz
-        k += len(samples)
-        cols = _columns(samples, t)
-        if not clock_ok:
-            cols["device_time_s"] = np.full(len(samples), np.nan)
+        t = clock.block(dev) if clock_ok else (k + np.arange(len(dev))) / rate_hz
+        k += len(dev)
+        cols = {"t_s": t, "device_time_s": dev if clock_ok else np.full(len(dev), np.nan)}
+        cols.update(zip(IMU_COLUMNS[2:], vals.T))
         yield cols, counts
 
 
@@ -243,22 +315,29 @@ def decode_to_csv(raw: str | Path, fmt: str, out: str | Path, rate_hz: float | N
         raise DecodeError(f"{out} is a folder; give the imu.csv file to write")
     if out.exists() and not stat.S_ISREG(out.stat().st_mode):
         raise DecodeError(f"{out} is not a regular file (a device or a FIFO); give the imu.csv file to write")
-    counts, first = None, True
+    counts = None
     try:
         fd, name = tempfile.mkstemp(prefix=f".{out.name}.", suffix=".part", dir=out.parent if str(out.parent) else ".")
     except OSError as exc:
         raise DecodeError(f"{out}: cannot write there ({exc.strerror or exc})") from None
     tmp = Path(name)
     try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="") as fh:
-            line = ",".join(["%.6f"] * len(IMU_COLUMNS))
+        with os.fdopen(fd, "wb") as fh, ThreadPoolExecutor(1) as pool:
+            # Arrow formats and writes one chunk (releasing the GIL) while the next is decoded
+            writer, pending = None, None
             for cols, counts in _decode(raw, fmt, rate_hz):
-                if first:
-                    fh.write(",".join(IMU_COLUMNS) + "\n")
-                    first = False
-                rows = np.column_stack([cols[k] for k in IMU_COLUMNS]).tolist()
-                text = "\n".join([line % tuple(r) for r in rows]) + "\n"
-                fh.write(text.replace(",nan", ","))   # an unknown value is an empty cell
+                table = _fixed_point_table(cols)
+                if writer is None:   # Arrow would quote the header's names: it is written here, bare
+                    fh.write((",".join(IMU_COLUMNS) + "\n").encode())
+                    writer = pa_csv.CSVWriter(fh, table.schema, write_options=pa_csv.WriteOptions(
+                        include_header=False, quoting_style="none"))
+                if pending is not None:
+                    pending.result()
+                pending = pool.submit(writer.write_table, table)
+            if pending is not None:
+                pending.result()
+            if writer is not None:
+                writer.close()
         tmp.replace(out)    # a failed decode leaves no half-written imu.csv behind
     except OSError as exc:
         raise DecodeError(f"{out}: cannot write ({exc.strerror or exc})") from None
@@ -266,3 +345,26 @@ def decode_to_csv(raw: str | Path, fmt: str, out: str | Path, rate_hz: float | N
         if tmp.exists():
             tmp.unlink()
     return counts
+
+
+DECIMALS = 6   # every imu.csv value is written with 6 decimals (1 µs, 1 µg, 1 µ°): finer than any sensor
+
+
+def _fixed_point_table(cols: dict):
+    """The columns as an Arrow table of decimals (6 places; NaN → an empty cell) for its CSV writer.
+
+    Built straight from the rounded integers (a decimal128 is a 128-bit two's-complement integer),
+    so no value goes through Python objects or string formatting.
+    """
+    import pyarrow as pa
+    arrays = []
+    for name in IMU_COLUMNS:
+        v = np.asarray(cols[name], np.float64)
+        missing = ~np.isfinite(v)
+        q = np.round(np.where(missing, 0.0, v) * 10 ** DECIMALS).astype(np.int64)
+        words = np.empty((v.size, 2), np.int64)
+        words[:, 0], words[:, 1] = q, q >> 63    # low word, sign extension
+        valid = pa.array(~missing).buffers()[1] if missing.any() else None
+        arrays.append(pa.Array.from_buffers(pa.decimal128(18, DECIMALS), v.size, [valid, pa.py_buffer(words)],
+                                            null_count=int(missing.sum())))
+    return pa.table(arrays, names=list(IMU_COLUMNS))

@@ -111,7 +111,7 @@ def listen_wt901wifi(bind: str, port: int, seconds: float) -> list[dict]:
             except socket.timeout:
                 continue
             s = senders.setdefault(addr, {"parser": witmotion.Wt901WifiParser(), "ids": set(), "frames": 0})
-            for sample in s["parser"].feed(data):
+            for sample in s["parser"].feed(data, boundary=True):
                 s["frames"] += 1
                 s["ids"].add(sample.extra.get("device_id"))
     finally:

@@ -181,6 +181,7 @@ class ImuStream(Device):
         self.device_id = ids[0] if ids else None
         self.route = {i: (IMU_CSV if k == 0 else imu_stream_of(i)) for k, i in enumerate(ids)}
         self.source = None
+        self._datagrams = transport == "udp"   # each datagram ends where a frame ends
         if transport == "udp":
             self.source = UdpListener(bind, port, sensor)
             self._read = self.source.recv
@@ -219,6 +220,7 @@ class ImuStream(Device):
         self._queued, self._qlock = 0, threading.Lock()
         rx = threading.Thread(target=self._receive, args=(stop, q), name=f"{self.state.name}-rx", daemon=True)
         rx.start()
+        last = None
         try:
             while not (stop.is_set() and q.empty()):
                 try:
@@ -229,22 +231,29 @@ class ImuStream(Device):
                     continue
                 with self._qlock:
                     self._queued -= len(data)
-                for s in self.parser.feed(data):
-                    row = (clock(t), s.device_time_s, *s.acc_g, *s.gyro_dps, *s.angle_deg, s.temp_c)
-                    if self.route:
-                        stream = self.route.get((s.extra or {}).get("device_id"))
-                        if stream is None:
-                            self.dropped["foreign_device_id"] += 1
-                            continue
-                        if stream != self.stream:
-                            self.emit_to(stream, row)
-                            continue
-                    emit(row)
-                    self.state.last = f"acc_z {s.acc_g[2]:.3f} g"
+                last = t
+                self._emit(self.parser.feed(data, boundary=self._datagrams), clock(t), emit)
                 self._count()
+            if last is not None and hasattr(self.parser, "flush"):
+                # the stream has ended: a whole frame left at its very end counts, received at `last`
+                self._emit(self.parser.flush(), clock(last), emit)
         finally:
             rx.join(1.0)
             self._count()
+
+    def _emit(self, samples, t_s: float, emit) -> None:
+        for s in samples:
+            row = (t_s, s.device_time_s, *s.acc_g, *s.gyro_dps, *s.angle_deg, s.temp_c)
+            if self.route:
+                stream = self.route.get((s.extra or {}).get("device_id"))
+                if stream is None:
+                    self.dropped["foreign_device_id"] += 1
+                    continue
+                if stream != self.stream:
+                    self.emit_to(stream, row)
+                    continue
+            emit(row)
+            self.state.last = f"acc_z {s.acc_g[2]:.3f} g"
 
     def streams(self) -> list[str]:
         return [self.stream] + [s for s in self.route.values() if s != self.stream]

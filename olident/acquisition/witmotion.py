@@ -50,12 +50,13 @@ class _FixedFrameParser:
     search from the current position (never a rescan of the whole buffer per header kind), and
     consumed bytes are cut off once per ``feed``.
 
-    With ``next_header`` (framings with no check over the frame, the BLE ``55 61`` one), a frame
-    is accepted only when the next header follows right after it, or at the end of the stream
-    (``flush()``): without that rule a truncated fragment would be decoded into a sample and
-    swallow the start of the real frame after it. (Accepting a frame because a read happened to
-    end there is not enough: a serial read often returns the next frame's first byte alone.) The WT901WIFI frame has its own end check (the ``\\r\\n``
-    trailer, digits in the device ID, clock ranges).
+    The framings with no check over the frame (the BLE ``55 61`` one, and the WT901WIFI one, whose
+    ``\\r\\n`` trailer and clock ranges are a weak check only) set ``next_header``: a frame is
+    accepted only when the next header follows right after it, at the end of a message (``feed(data,
+    boundary=True)`` for a UDP datagram, which the sensor sends whole) or at the end of the stream
+    (``flush()``). Without that rule a truncated fragment would be decoded into a sample and swallow
+    the start of the real frame after it. (Accepting a frame because a serial or TCP read happened
+    to end there is not enough: a read often returns the next frame's first byte alone.)
     """
     frame_len = 0
     headers: tuple[bytes, ...] = ()
@@ -71,17 +72,18 @@ class _FixedFrameParser:
     def decode(self, frame: bytes) -> ImuSample | None:
         raise NotImplementedError
 
-    def _followed_by_header(self, end: int) -> bool | None:
+    def _followed_by_header(self, end: int, boundary: bool = False) -> bool | None:
         """True/False: a header does / does not start at ``end``; None: too few bytes yet to tell."""
         n = len(self.buf)
         if n == end:
-            return None            # wait: the next bytes say whether this frame is whole
+            return True if boundary else None   # else wait: the next bytes say whether it is whole
         if n - end < self._hlen:
             tail = bytes(self.buf[end:n])
             return None if any(h.startswith(tail) for h in self.headers) else False
         return self._header.match(self.buf, end) is not None
 
-    def feed(self, data: bytes) -> list[ImuSample]:
+    def feed(self, data: bytes, boundary: bool = False) -> list[ImuSample]:
+        """The samples completed by ``data``; ``boundary``: ``data`` ends a message (a datagram)."""
         buf = self.buf
         buf += data
         out, pos, L = [], 0, self.frame_len
@@ -96,7 +98,7 @@ class _FixedFrameParser:
             pos = m.start()
             if len(buf) - pos < L:
                 break
-            nxt = self._followed_by_header(pos + L) if self.next_header else True
+            nxt = self._followed_by_header(pos + L, boundary) if self.next_header else True
             if nxt is None:
                 break      # wait for the bytes that say whether this frame is whole
             sample = self.decode(bytes(buf[pos:pos + L])) if nxt else None
@@ -127,6 +129,7 @@ class _FixedFrameParser:
 class Wt901WifiParser(_FixedFrameParser):
     """Incremental parser of the WT901WIFI 54-byte frame."""
     frame_len, headers = WIFI_LEN, WIFI_PREFIXES
+    next_header = True
 
     def decode(self, frame: bytes) -> ImuSample | None:
         return decode_wifi_frame(frame)
@@ -239,7 +242,8 @@ class Wt901Parser:
             out.append(pkt)
         return out
 
-    def feed(self, data: bytes) -> list[ImuSample]:
+    def feed(self, data: bytes, boundary: bool = False) -> list[ImuSample]:
+        """The samples completed by ``data`` (``boundary`` is not needed: every packet has a checksum)."""
         samples = []
         for pkt in self.feed_packets(data):
             self._latest[pkt.kind] = pkt.values
