@@ -299,6 +299,10 @@ def _read_recording(folder: Path, label: str, time, signal, time_unit=None) -> S
         streams = [s for s in streams if s in listed]
         streams += sorted(s for s in listed if isinstance(s, str) and EXTRA_IMU.match(s) and (folder / s).exists())
     if not streams:
+        if meta.get("status") == "failed" and not listed:
+            reason = run.get("reason")
+            raise InputError(f"{label}: the recording failed before any row was written"
+                             + (f" ({reason})" if isinstance(reason, str) else ""))
         raise InputError(f"{label}: a folder, but it holds none of {', '.join(STREAMS)}"
                          + (" that its run.json lists" if listed is not None else ""))
     stream, column = None, signal

@@ -131,6 +131,14 @@ def make_setup(*, line=None, k_N_m=None, c_Ns_m=None, mass_kg=None, forcing="pap
     T = _positive("duration_s", duration_s if duration_s is not None else pl.get("duration_s", 5.0))
     if T > MAX_DURATION_S:
         raise ParameterError(f"duration_s must be at most {MAX_DURATION_S:g} s, not {T:g}")
+    period = 2 * math.pi / bench.omega_n
+    if not (bench.zeta < 1 and 1e-2 <= period <= MAX_DURATION_S):
+        # a shaper needs an oscillating line; the model's 1 ms grid needs periods of 10 ms or more
+        raise ParameterError(
+            f"the line (k = {chosen['k']:.4g} N/m, c = {chosen['c']:.4g} N·s/m, mass = {chosen['mass']:.4g} kg) has "
+            + (f"damping ratio {bench.zeta:.3g} ≥ 1: it does not oscillate" if bench.zeta >= 1 else
+               f"a natural period of {period:.3g} s, outside what the model simulates "
+               f"(0.01 to {MAX_DURATION_S:g} s)") + "; check k_N_m, c_Ns_m and mass_kg")
     start = tuple(math.radians(v) for v in pl.get("start_deg", (0.0, 90.0)))
     end = tuple(math.radians(v) for v in pl.get("end_deg", (18.0, 30.0)))
     node = _positive("node_s", node_s) if node_s is not None else pl.get("node_s", NODE_S[span_m] * T / 5.0)

@@ -18,6 +18,10 @@ from .conftest import ROOT, SAMPLES
     (["fit", SAMPLES[0], "--plot", "fit.txt"], 2, "a figure is written as one of"),
     (["simulate", "--duration", "1e9"], 2, "--duration must be at most"),
     (["simulate", "--node", "9"], 2, "--node 9 must be inside the motion"),
+    # a line the model cannot simulate: it used to end in numpy's "Maximum allowed size exceeded"
+    (["simulate", "--mass", "1e300"], 2, "natural period of 7.81e+148 s, outside what the model simulates"),
+    (["simulate", "--mass", "1e-6"], 2, "does not oscillate"),
+    (["record", "--rig", "sim", "--duration", "1e308", "--out", "r"], 2, "--duration must be at most 31622400 s"),
 ])
 def test_bad_options_are_usage_errors(run_cli, tmp_path, monkeypatch, args, code, words):
     monkeypatch.chdir(tmp_path)

@@ -117,3 +117,32 @@ def test_the_live_status_shows_one_line_per_device_and_gaps_reach_run_json(tmp_p
     assert capsys.readouterr().err == ""
     run = json.loads((tmp_path / "run.json").read_text())
     assert all("gaps" in s for s in run["streams"].values())
+
+
+def test_a_stream_that_cannot_be_created_fails_the_run_in_run_json(tmp_path, run_cli):
+    # a folder named imu.csv where the stream must go: nothing can be recorded, and run.json (the
+    # folder is writable) says "failed" with the reason instead of being absent; fit says why
+    out = tmp_path / "r"
+    (out / "imu.csv").mkdir(parents=True)
+    code, _, err = run_cli("record", "--rig", "sim", "--duration", "1", "--out", out, "--force")
+    assert code == 1 and "cannot create the streams" in err and "Errno" not in err
+    run = json.loads((out / "run.json").read_text())
+    assert run["status"] == "failed" and "cannot create the streams" in run["reason"] and run["streams"] == {}
+    code, _, err = run_cli("fit", out)
+    assert code == 1 and "failed before any row was written" in err
+
+
+def test_when_not_even_run_json_can_be_written_the_error_says_so(tmp_path):
+    # a folder where neither the stream nor run.json can be created (folders in their place: the
+    # same on every machine, root or not): the error says that no run.json was written
+    out = tmp_path / "r"
+    (out / "imu.csv").mkdir(parents=True)
+    (out / "run.json.tmp").mkdir()
+    cfg = rigs.load("sim")
+    devices, sim = build_devices(cfg, tmp_path)
+    try:
+        with pytest.raises(OSError, match="no run.json could be written"):
+            Recorder(out, devices, {}).run(1.0, status_line=False)
+    finally:
+        sim.stop()
+    assert not (out / "run.json").exists()

@@ -50,6 +50,9 @@ STORAGE_ERRNOS = {errno.ENOSPC, errno.EDQUOT, errno.EROFS, errno.EACCES, errno.E
 class StorageError(OSError):
     """Writing the Recording failed (disk full, read-only, I/O error): the run cannot go on."""
 
+    def __str__(self) -> str:   # the message alone, without OSError's "[Errno N]"
+        return self.strerror or super().__str__()
+
 
 class Stop(BaseException):
     """A termination signal, raised in the main thread to end the run like Ctrl-C."""
@@ -445,7 +448,12 @@ class Recorder:
         except OSError as exc:
             for w in self.writers.values():
                 w.close()
-            raise StorageError(exc.errno, f"cannot create the streams in {self.folder}: {exc.strerror or exc}") from None
+            why = f"cannot create the streams in {self.folder}: {exc.strerror or exc}"
+            try:   # say so in run.json where the folder allows it; nothing was recorded
+                self._write_run("failed", reason=why, streams={}, end_utc=utc_now(), duration_s=0.0)
+            except OSError:
+                why += f" (and no {RUN_JSON} could be written there)"
+            raise StorageError(exc.errno, why) from None
         t0 = time.monotonic() if t0 is None else t0
         t_begin = time.monotonic()
         clock = lambda t: t - t0  # noqa: E731 - one clock and one t0 for all streams

@@ -174,6 +174,9 @@ class RecordedRun:
         return "<pre>" + html.escape(self.report()) + "</pre>"
 
 
+MAX_RECORD_S = 366 * 86400.0   # longer is a typo, not a plan: without a duration it records until stopped
+
+
 def record(out: str | Path, *, rig: str | Path = "sim", experiment: str = "free-vibration",
            duration_s: float | None = None, plan: str | Path | None = None, desired_from: str | Path | None = None,
            strategy: str | None = None, plan_start_s: float = 1.0, load_kg: float | None = None,
@@ -213,6 +216,9 @@ def record(out: str | Path, *, rig: str | Path = "sim", experiment: str = "free-
         raise ParameterError(f"experiment must be one of {', '.join(EXPERIMENTS)}, not {experiment!r}")
     for name, v in (("duration_s", duration_s), ("load_kg", load_kg), ("sag_m", sag_m)):
         positive(name, v)
+    if duration_s is not None and duration_s > MAX_RECORD_S:
+        raise ParameterError(f"duration_s must be at most {MAX_RECORD_S:.0f} s (a year), not {duration_s:.4g}; "
+                             "leave it out to record until Ctrl-C")
     if not (isinstance(plan_start_s, (int, float)) and math.isfinite(plan_start_s) and plan_start_s >= 0):
         raise ParameterError(f"plan_start_s must be a finite time of 0 s or more, not {plan_start_s!r}")
     cfg = rigs.load(rig)
