@@ -156,6 +156,8 @@ RUN = {
             "masses": {"type": "object", "properties": {k: {**v, "maximum": 1e5}
                                                         for k, v in MASSES["properties"].items()}}}},
         "streams": {"type": ["object", "null"]},
+        "operator": {"type": "string", "maxLength": 200},
+        "notes": {"type": "string", "maxLength": 4000},
     },
 }
 

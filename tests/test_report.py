@@ -1,56 +1,212 @@
-"""`olident report`: the PDF opens, holds every section, says what the stages said, and is
-byte-identical for identical inputs."""
+"""`olident report` as a document a lab signs: every input number has a source (run.json or an
+option) or is absent and said to be; the summary answers first; tables match the stages' JSON to
+the printed precision; no glyph outside the margins; fonts embedded; an outline of every section;
+page n of N; A4 and letter; byte-identical for identical inputs."""
 import json
+import shutil
 
+import pdfplumber
 import pypdf
 import pytest
+
+import olident
+from olident.constants import G
 
 from .conftest import ROOT, SAMPLES
 
 TRIALS = sorted((ROOT / "data" / "trajectory").iterdir())
+MM = 72 / 25.4
+MARGIN = 15 * MM   # docs/report.md: nothing closer than 15 mm to the paper's edge
 
 
-def text_of(pdf):
+def text_of(pdf) -> str:
     return "\n".join(page.extract_text() for page in pypdf.PdfReader(pdf).pages)
 
 
-def test_report_of_the_bundled_data(run_cli, tmp_path):
-    out = tmp_path / "r.pdf"
-    code, stdout, err = run_cli("report", *SAMPLES, *TRIALS, "--out", out)
+def rows_of(pdf, page_no: int) -> list[list[str]]:
+    """The words of one page grouped into lines (top to bottom), as a reader sees the table rows."""
+    with pdfplumber.open(pdf) as doc:
+        words = doc.pages[page_no].extract_words(keep_blank_chars=False, use_text_flow=False)
+    lines: dict = {}
+    for w in words:
+        lines.setdefault(round(w["top"]), []).append(w)
+    return [[w["text"] for w in sorted(ws, key=lambda w: w["x0"])] for _, ws in sorted(lines.items())]
+
+
+@pytest.fixture(scope="module")
+def bundled(tmp_path_factory):
+    out = tmp_path_factory.mktemp("report") / "bundled.pdf"
+    return olident.report([*SAMPLES, *TRIALS], out, mass_kg=6.6, sag_m=0.09)
+
+
+def test_the_document_has_its_sections_in_contents_and_outline_and_page_n_of_n(bundled):
+    reader = pypdf.PdfReader(bundled.path)
+    titles = [o.title for o in reader.outline]
+    assert titles == bundled.sections and len(titles) == 6
+    assert [t.split(maxsplit=1)[1] for t in titles] == [
+        "Summary", "Identification of the line", "The rigid–flexible coupled model", "The experiment",
+        "Inputs and where each number came from", "Configuration"]
+    n = len(reader.pages)
+    assert n == bundled.pages
+    for i, page in enumerate(reader.pages, 1):
+        assert f"page {i} of {n}" in page.extract_text()
+    first = reader.pages[0].extract_text()
+    assert "Contents" in first and all(t.split(maxsplit=1)[1] in first for t in titles)
+    # the summary comes first, right after the title page
+    assert reader.pages[1].extract_text().lstrip().startswith("1 Summary") or "1 Summary" in reader.pages[1].extract_text()[:40]
+
+
+def test_no_glyph_lies_outside_the_margins(bundled, tmp_path):
+    letter = olident.report([SAMPLES[0], TRIALS[0]], tmp_path / "letter.pdf", mass_kg=6.6, paper="letter")
+    for pdf, size in ((bundled.path, (595.3, 841.9)), (letter.path, (612, 792))):
+        with pdfplumber.open(pdf) as doc:
+            for page in doc.pages:
+                assert (round(page.width, 1), round(page.height, 1)) == pytest.approx(size, abs=0.2)
+                assert page.chars, "a page without text"
+                for c in page.chars:
+                    assert c["x0"] >= MARGIN - 0.5 and c["x1"] <= page.width - MARGIN + 0.5, (pdf.name, page.page_number, c["text"])
+                    assert c["top"] >= MARGIN - 0.5 and c["bottom"] <= page.height - MARGIN + 0.5, (pdf.name, page.page_number, c["text"])
+
+
+def test_every_font_is_embedded(bundled):
+    reader = pypdf.PdfReader(bundled.path)
+    seen = 0
+    for page in reader.pages:
+        stack = [page["/Resources"]]
+        while stack:   # page fonts, and the fonts of the figures laid in as form XObjects
+            res = stack.pop().get_object()
+            for font in (res.get("/Font") or {}).values():
+                font = font.get_object()
+                if font.get("/Subtype") == "/Type3":   # glyphs drawn by the font's own procedures
+                    seen += 1
+                    continue
+                desc = font.get("/FontDescriptor")
+                if desc is None and "/DescendantFonts" in font:
+                    desc = font["/DescendantFonts"][0].get_object().get("/FontDescriptor")
+                assert desc is not None, font.get("/BaseFont")
+                desc = desc.get_object()
+                assert any(k in desc for k in ("/FontFile", "/FontFile2", "/FontFile3")), font.get("/BaseFont")
+                seen += 1
+            for xo in (res.get("/XObject") or {}).values():
+                xo = xo.get_object()
+                if "/Resources" in xo:
+                    stack.append(xo["/Resources"])
+    assert seen > 10
+
+
+def test_the_identified_line_matches_fit_json_to_the_printed_precision(bundled, run_cli):
+    code, out, _ = run_cli("fit", *SAMPLES, "--mass", 6.6, "--json")
+    agg = json.loads(out)[-1]["params"]
+    rows = {}
+    for r in rows_of(bundled.path, 1):   # the summary's table is the first on the page with these rows
+        if r and r[0] in ("ωn", "ζ", "k", "c"):
+            rows.setdefault(r[0], r)
+    for sym, key, dec in (("ωn", "omega_n", 3), ("ζ", "zeta", 5), ("k", "k", 1), ("c", "c", 3)):
+        a = agg[key]
+        want = [f"{a['value']:.{dec}f}", f"{a['ci95'][0]:.{dec}f}", f"{a['ci95'][1]:.{dec}f}"]
+        assert rows[sym][-4:-1] == want, (sym, rows[sym])
+
+
+def test_every_cell_of_the_strategy_table_matches_analyze_json(bundled, run_cli, tmp_path):
+    code, out, _ = run_cli("fit", *SAMPLES, "--mass", 6.6, "--json")
+    fit_json = tmp_path / "fit.json"
+    fit_json.write_text(out)
+    code, out, err = run_cli("analyze", *TRIALS, "--line", fit_json, "--json")
     assert code == 0, err
-    text = text_of(out)
-    for title in ("olident report", "1. Identification of the line", "2. The rigid–flexible coupled model",
-                  "3. The experiment", "Table 3", "Table 4", "Appendix: configuration", "ωn", "ζ",
-                  "Rig: simulated 2 m bench", "Recorded: 2026", "ζ and ωn against amplitude", "rigid vs flexible"):
-        assert title in text, title
-    # the numbers are those of the stages' own JSON
-    code, fit_json, _ = run_cli("fit", *SAMPLES, "--mass", 6.6, "--json")
-    agg = json.loads(fit_json)[-1]["params"]
-    assert f"{agg['k']['value']:.6g}" in text and f"{agg['zeta']['value']:.6g}" in text
-    code, an_json, _ = run_cli("analyze", *TRIALS, "--json")
-    for t in json.loads(an_json)["trials"]:
-        assert f"{t['error']['mean_mm']:.2f}" in text
+    doc = json.loads(out)
+    rows = {r[0]: r for r in rows_of(bundled.path, 1) if r and r[0] in doc["strategies"]}
+    assert set(rows) == set(doc["strategies"])
+    for s, v in doc["strategies"].items():
+        imp = doc["improvement"].get(s)
+        want = [s, str(v["trials"])]
+        for src in ("error", "model_error"):
+            want += [f"{v[src][k]['mean']:.2f}" for k in ("max_mm", "mean_mm", "rmse_mm")]
+            want.append(f"{imp[src]['ratio']:.2f}" if imp else "—")
+        assert rows[s] == want
+
+
+def test_each_strategy_has_one_verdict_line_citing_the_figure(bundled):
+    text = text_of(bundled.path)
+    for s, v in bundled.summary()["verdicts"].items():
+        word = "agree" if v["agree"] else "disagree"
+        assert f"{s}: experiment and model {word} within the error budget" in text
+        assert f"{v['difference_mm']:.2f} mm" in text
+    assert text.count("(Figure 5)") == 3 and "Figure 5." in text
+
+
+def test_a_non_paper_mass_and_sag_show_and_give_their_k_and_c(tmp_path):
+    rep = olident.report(SAMPLES[:2], tmp_path / "m12.pdf", mass_kg=12.0, mass_sd_kg=0.05, sag_m=0.04)
+    text = text_of(rep.path)
+    fits = [olident.fit(s, mass_kg=12.0) for s in SAMPLES[:2]]
+    k = sum(f.params["k"].value for f in fits) / 2
+    c = sum(f.params["c"].value for f in fits) / 2
+    assert f"{k:.1f}" in text and f"{c:.3f}" in text
+    assert f"{12.0 * G / 0.04:.0f}" in text          # the static m·g/sag of these numbers, not the paper's 719
+    prov = {q["name"]: q for q in rep.provenance}
+    assert prov["test mass m"]["value"] == 12.0 and prov["test mass m"]["source"] == "option --mass"
+    assert prov["static sag of the test mass"]["value"] == 0.04
+    assert prov["mass standard uncertainty σm"]["value"] == 0.05
+    assert "6.6" not in text.replace("6.6 kg load", "")   # no paper mass anywhere
+
+
+def test_a_csv_without_a_mass_gives_no_k_or_c_and_says_why(tmp_path):
+    rep = olident.report(SAMPLES[:2], tmp_path / "nomass.pdf")
+    text = text_of(rep.path)
+    assert "no test mass" in text
+    paper_k = olident.fit(SAMPLES[0], mass_kg=6.6).params["k"].value
+    assert f"{paper_k:.1f}" not in text and "k [N/m]" in text
+    k_row = next(r for r in rows_of(rep.path, 1) if r and r[0] == "k")
+    assert k_row[2:5] == ["—", "—", "—"]
+    assert "Not computed" in text          # no line, so no model
+    assert {q["name"]: q["value"] for q in rep.provenance}["test mass m"] is None
+
+
+def test_a_recordings_run_json_is_the_source_of_its_mass_sag_and_geometry(tmp_path):
+    fv = tmp_path / "fv"
+    fv.mkdir()
+    shutil.copy(SAMPLES[0], fv / "imu.csv")
+    run = json.loads((TRIALS[0] / "run.json").read_text())
+    run["experiment"] = {"kind": "free-vibration", "load_kg": 12.0, "sag_m": 0.04}
+    run["rig"]["masses"]["m0_kg"] = 12.0
+    run["operator"], run["notes"] = "A. Lab", "span 3, after re-tensioning"
+    run["streams"] = {"imu.csv": {"rows": 10}}
+    (fv / "run.json").write_text(json.dumps(run))
+    rep = olident.report([fv], tmp_path / "rec.pdf")
+    prov = {q["name"]: q for q in rep.provenance}
+    assert prov["test mass m"]["value"] == 12.0 and prov["test mass m"]["source"] == "run.json of fv"
+    assert prov["mass m0"]["value"] == 12.0 and prov["mass m0"]["source"] == "run.json of fv"
+    text = text_of(rep.path)
+    assert "A. Lab" in text and "span 3, after re-tensioning" in text
+    assert f"{12.0 * G / 0.04:.0f}" in text
+
+
+def test_trials_without_a_line_leave_the_experiment_out_and_say_why(tmp_path):
+    rep = olident.report(TRIALS[:2], tmp_path / "t.pdf")
+    text = text_of(rep.path)
+    assert "trajectory trials need a line" in text and "--line" in text
 
 
 def test_identical_inputs_give_identical_bytes(run_cli, tmp_path, monkeypatch):
     monkeypatch.setenv("SOURCE_DATE_EPOCH", "1765584000")
     a, b = tmp_path / "a.pdf", tmp_path / "b.pdf"
-    assert run_cli("report", *SAMPLES[:2], "--out", a)[0] == 0
-    assert run_cli("report", *SAMPLES[:2], "--out", b)[0] == 0
+    assert run_cli("report", SAMPLES[0], TRIALS[0], "--mass", 6.6, "--out", a)[0] == 0
+    assert run_cli("report", SAMPLES[0], TRIALS[0], "--mass", 6.6, "--out", b)[0] == 0
     assert a.read_bytes() == b.read_bytes()
+    assert "2025-12-13 00:00 UTC" in text_of(a)
 
 
-def test_free_vibration_only_still_builds(run_cli, tmp_path):
-    out = tmp_path / "fv.pdf"
-    code, _, err = run_cli("report", SAMPLES[0], "--out", out)
-    assert code == 0, err
-    assert "No trajectory trial among the inputs" in text_of(out)
-
-
-def test_bad_inputs(run_cli, tmp_path):
+def test_bad_inputs_and_options(run_cli, tmp_path):
     code, _, err = run_cli("report", tmp_path / "missing", "--out", tmp_path / "x.pdf")
     assert code == 1 and "no such file" in err
     j = tmp_path / "other.json"
     j.write_text('{"schema": "something/1"}')
     code, _, err = run_cli("report", j, "--out", tmp_path / "x.pdf")
     assert code == 1 and "not the JSON of olident" in err
+    for args, words in ((["--mass", "-1"], "--mass must be a finite number"),
+                        (["--mass-sd", "0.1"], "--mass-sd needs --mass"),
+                        (["--title", ""], "title must be one line")):
+        code, _, err = run_cli("report", SAMPLES[0], "--out", tmp_path / "x.pdf", *args)
+        assert code == 2 and words in err and "Traceback" not in err, err
+    code, _, err = run_cli("report", SAMPLES[0], "--paper", "a5")
+    assert code == 2 and "invalid choice" in err
+    assert not (tmp_path / "x.pdf").exists()

@@ -180,7 +180,8 @@ MAX_RECORD_S = 366 * 86400.0   # longer is a typo, not a plan: without a duratio
 def record(out: str | Path, *, rig: str | Path = "sim", experiment: str = "free-vibration",
            duration_s: float | None = None, plan: str | Path | None = None, desired_from: str | Path | None = None,
            strategy: str | None = None, plan_start_s: float = 1.0, load_kg: float | None = None,
-           sag_m: float | None = None, force: bool = False) -> RecordedRun:
+           sag_m: float | None = None, operator: str | None = None, notes: str | None = None,
+           force: bool = False) -> RecordedRun:
     """Record every device of a rig profile into one Recording folder.
 
     Parameters
@@ -203,6 +204,8 @@ def record(out: str | Path, *, rig: str | Path = "sim", experiment: str = "free-
         Trajectory: when the plan starts on the recording's clock [s].
     load_kg, sag_m : float, optional
         Free vibration: the test weight [kg] (default the rig's m0) and its static mid-span sag [m].
+    operator, notes : str, optional
+        Who ran the test and what to remember about it; kept in run.json and shown by the report.
     force : bool
         Write into a folder that is not empty.
 
@@ -216,6 +219,10 @@ def record(out: str | Path, *, rig: str | Path = "sim", experiment: str = "free-
         raise ParameterError(f"experiment must be one of {', '.join(EXPERIMENTS)}, not {experiment!r}")
     for name, v in (("duration_s", duration_s), ("load_kg", load_kg), ("sag_m", sag_m)):
         positive(name, v)
+    for name, v, most in (("operator", operator, 200), ("notes", notes, 4000)):
+        if v is not None and not (isinstance(v, str) and len(v) <= most
+                                  and all(c.isprintable() or c in "\n\t" for c in v)):
+            raise ParameterError(f"{name} must be printable text of at most {most} characters")
     if duration_s is not None and duration_s > MAX_RECORD_S:
         raise ParameterError(f"duration_s must be at most {MAX_RECORD_S:.0f} s (a year), not {duration_s:.4g}; "
                              "leave it out to record until Ctrl-C")
@@ -236,7 +243,8 @@ def record(out: str | Path, *, rig: str | Path = "sim", experiment: str = "free-
             if f.is_file() or f.is_symlink():
                 f.unlink()
     try:
-        return _record(out, cfg, experiment, duration_s, plan, desired_from, strategy, plan_start_s, load_kg, sag_m)
+        return _record(out, cfg, experiment, duration_s, plan, desired_from, strategy, plan_start_s, load_kg, sag_m,
+                       {k: v for k, v in (("operator", operator), ("notes", notes)) if v is not None})
     finally:
         os.close(lock)
 
@@ -257,7 +265,7 @@ def _lock(out: Path) -> int:
     return fd
 
 
-def _record(out, cfg, experiment, duration_s, plan, desired_from, strategy, plan_start_s, load_kg, sag_m):
+def _record(out, cfg, experiment, duration_s, plan, desired_from, strategy, plan_start_s, load_kg, sag_m, about):
     from .recorder import Recorder, StorageError
 
     rig_cfg = cfg.get("rig", {})
@@ -279,7 +287,7 @@ def _record(out, cfg, experiment, duration_s, plan, desired_from, strategy, plan
     devices, sim = build_devices(cfg, out, motion)
     info = {"rig": {"profile": cfg["_source"], **rig_cfg,
                     "devices": {k: cfg[k] for k in ("imu", "laser_x", "laser_y", "joints") if k in cfg}},
-            "experiment": exp}
+            "experiment": exp, **about}
     if sim:
         info["simulation"] = {k: cfg.get(k) for k in ("line", "free_vibration", "noise")}
     try:

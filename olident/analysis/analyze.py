@@ -39,7 +39,7 @@ def model_prediction(trial: Trial, line: Line, forcing: str = "newton", dt: floa
     th2, th3 = plan.theta2(tau), plan.theta3(tau)
     _, ey_rigid = gm.forearm_end(geo, 0.0, th2, th3)
     y0_t = np.interp(tau, grid, y0)
-    return {"y_end": ey_rigid + y0_t, "y0": y0_t, "forcing": forcing}
+    return {"y_end": ey_rigid + y0_t, "y0": y0_t, "y_plan": ey_rigid, "forcing": forcing}
 
 
 def analyze_trial(trial: Trial, line: Line, forcing: str = "newton") -> dict:
@@ -59,6 +59,8 @@ def analyze_trial(trial: Trial, line: Line, forcing: str = "newton") -> dict:
     resid = e - sum(parts.values())
     budget = {k: 1e3 * float(np.mean(np.abs(v))) for k, v in parts.items()}
     budget["closure_mm"] = 1e3 * float(np.max(np.abs(resid)))  # the four parts add up to e
+    # what the model leaves out: it moves the joints exactly as planned and keeps the arm level
+    omits = {"tracking": 1e3 * float(np.mean(np.abs(ey_joints - model["y_plan"]))), "pitch": budget["pitch"]}
     return {
         "recording": trial.recording, "strategy": trial.strategy,
         "error": error_metrics(trial.t, e),
@@ -67,6 +69,7 @@ def analyze_trial(trial: Trial, line: Line, forcing: str = "newton") -> dict:
                         "model_mean_mm": 1e3 * float(model["y0"].mean()), "model_p2p_mm": 1e3 * float(np.ptp(model["y0"])),
                         "rms_difference_mm": 1e3 * float(np.sqrt(np.mean((yb - model["y0"]) ** 2)))},
         "budget_mean_abs_mm": budget,
+        "model_omits_mm": omits,
         "alignment": trial.alignment,
         "series": {"t_s": trial.t, "tau_s": trial.tau, "y_measured_mm": 1e3 * ey, "y_desired_mm": 1e3 * yd,
                    "y_model_mm": 1e3 * model["y_end"], "base_measured_mm": 1e3 * yb, "base_model_mm": 1e3 * model["y0"],

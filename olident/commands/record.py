@@ -42,6 +42,8 @@ def add_parser(sub) -> None:
     p.add_argument("--out", type=Path, required=True, metavar="DIR", help="the Recording folder to create")
     p.add_argument("--load-kg", type=float, help="test weight (default the rig's m0)")
     p.add_argument("--sag-m", type=float, help="static mid-span sag of the test weight")
+    p.add_argument("--operator", metavar="NAME", help="who runs the test (kept in run.json, shown in the report)")
+    p.add_argument("--notes", metavar="TEXT", help="what to remember about this run (kept in run.json)")
     p.add_argument("--force", action="store_true", help="write into a non-empty folder")
     p.set_defaults(func=cmd_record)
 
@@ -51,6 +53,6 @@ def cmd_record(args) -> int:
 
     run = record(args.out, rig=args.rig, experiment=args.experiment, duration_s=args.duration, plan=args.plan,
                  desired_from=args.desired_from, strategy=args.strategy, plan_start_s=args.plan_start,
-                 load_kg=args.load_kg, sag_m=args.sag_m, force=args.force)
+                 load_kg=args.load_kg, sag_m=args.sag_m, operator=args.operator, notes=args.notes, force=args.force)
     print(f"olident record: {run.status}; recording in {run.folder}", file=sys.stderr)
     return {"complete": 0, "interrupted": 130}.get(run.status, 1)

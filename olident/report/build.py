@@ -1,309 +1,412 @@
-"""Assemble the report: gather the stages (from JSON files, or computed from Recordings on the fly)
-and write one PDF with matplotlib. ``report`` is ``olident.report``.
+"""Assemble the report: gather the stages (``inputs.gather``) and lay them out as a document
+(``document.Writer``) with the answer first. ``report`` is ``olident.report``.
 
-Why matplotlib alone: the figures are matplotlib's already, its PDF backend embeds TrueType
-(Type 42) fonts so the text and the monospaced tables are real, extractable text, DejaVu renders
-the Greek letters and units, and with a fixed creation date the output is byte-identical for
-identical inputs. A layout engine (ReportLab, fpdf2) would add a dependency for prettier tables only.
+Sections: a title page and contents; 1 Summary (the identified line, the strategy table for the
+experiment and the model side by side, a verdict per strategy, the warnings that change the
+reading); 2 Identification; 3 The coupled model; 4 The experiment; appendix A inputs and the
+provenance of every input number; appendix B configuration. A section whose inputs are absent
+says what is missing and how to supply it.
 """
 from __future__ import annotations
 
-import hashlib
 import html
-import json
-import os
 import platform
 from dataclasses import dataclass, field
-from datetime import datetime, timezone
 from pathlib import Path
 
 import numpy as np
 
 from .. import __version__
-from .. import constants as C
-from ..errors import OlidentError, ReportError
+from ..errors import ParameterError, ReportError
+from .document import PAPERS, Writer, kind_of_warning, number, source_date
+from .inputs import Gathered, gather
 
-LINES_PER_PAGE = 62
-
-
-
-
-def _sha(path: Path) -> str:
-    h = hashlib.sha256()
-    files = sorted(p for p in path.rglob("*") if p.is_file()) if path.is_dir() else [path]
-    for f in files:
-        h.update(f.name.encode())
-        h.update(f.read_bytes())
-    return h.hexdigest()[:16]
+METRIC_COLUMNS = (("max_mm", "max |e|"), ("mean_mm", "mean |e|"), ("rmse_mm", "RMSE"))
+PARAMS = (("omega_n", "ωn", "rad/s", 3), ("f_n", "fn", "Hz", 4), ("zeta", "ζ", "1", 5), ("k", "k", "N/m", 1),
+          ("c", "c", "N·s/m", 3))
 
 
-def gather(inputs: list[Path], forcing_models=("paper", "newton")) -> dict:
-    """Classify the inputs and compute the missing stages."""
-    from ..fitting import fit
-    from ..identify import aggregate
-    from ..analysis.analyze import analyze_trial, summarize
-    from ..analysis.trial import AnalysisError, load_trial
-    from ..model import coupled
-    from ..model.params import Line
-    from ..recording import InputError, read_run_json
-
-    fits, fit_results, trials, sims, sim_runs, analyses, listing = [], [], [], {}, {}, None, []
-    for p in inputs:
-        if not p.exists():
-            raise ReportError(f"{p}: no such file or folder")
-        entry = {"input": str(p), "sha256_16": _sha(p)}
-        listing.append(entry)
-        if p.is_dir() or p.suffix.lower() in (".csv", ".txt", ".tsv"):
-            kind = None
-            if p.is_dir():
-                try:
-                    run = read_run_json(p)
-                except InputError as exc:
-                    raise ReportError(str(exc)) from None
-                kind = (run.get("experiment") or {}).get("kind")
-                entry.update({"rig": (run.get("rig") or {}).get("name"), "start_utc": run.get("start_utc"),
-                              "status": run.get("status"), "kind": kind})
-            if kind == "trajectory":
-                trials.append(p)
-                continue
-            try:
-                res = fit(str(p), mass_kg=C.PAPER_MASS_KG if not p.is_dir() else None)
-            except OlidentError as exc:
-                raise ReportError(str(exc) if str(exc).startswith(str(p)) else f"{p}: {exc}") from None
-            fits.append(res.summary())
-            fit_results.append(res)
-        else:
-            try:
-                doc = json.loads(p.read_text())
-            except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-                raise ReportError(f"{p}: not JSON ({exc})") from None
-            docs = doc if isinstance(doc, list) else [doc]
-            schema = docs[0].get("schema") if docs and isinstance(docs[0], dict) else None
-            if schema == "olident.fit/1":
-                fits += [d for d in docs if d.get("kind") != "aggregate"]
-            elif schema == "olident.simulate/1":
-                sims[doc["forcing"]] = doc
-            elif schema == "olident.analyze/1":
-                analyses = doc
-            else:
-                raise ReportError(f"{p}: not the JSON of olident fit, simulate or analyze (schema {schema!r})")
-    runs = [d for d in fits if d.get("kind") == "run"]
-    agg = None
-    if fit_results and len(fit_results) > 1:
-        agg = aggregate(fit_results, runs[0].get("mass_kg"))
-    elif len(runs) > 1:  # from JSON: aggregate the documented values
-        agg = {}
-        for name in runs[0]["params"]:
-            v = np.array([r["params"][name]["value"] for r in runs if name in r["params"]])
-            from scipy import stats
-            half = stats.t.ppf(0.975, v.size - 1) * v.std(ddof=1) / np.sqrt(v.size)
-            agg[name] = {"value": float(v.mean()), "sd": float(v.std(ddof=1)), "ci95": [v.mean() - half, v.mean() + half],
-                         "unit": runs[0]["params"][name]["unit"], "n": int(v.size)}
-    line = Line()
-    if agg and "k" in agg:
-        line = Line(agg["k"]["value"], agg["c"]["value"], runs[0].get("mass_kg") or C.PAPER_MASS_KG)
-    elif runs and "k" in runs[0]["params"]:
-        line = Line(runs[0]["params"]["k"]["value"], runs[0]["params"]["c"]["value"],
-                    runs[0].get("mass_kg") or C.PAPER_MASS_KG)
-    for model in forcing_models:
-        if model not in sims:
-            setup = coupled.Setup(line=line, forcing=model)
-            sim_runs[model] = {n: coupled.run_strategy(setup, n) for n in coupled.STRATEGIES}
-            sims[model] = {"schema": "olident.simulate/1", "forcing": model,
-                           "line": {"k": line.k, "c": line.c, "mass": line.mass, "omega_n": line.omega_n, "zeta": line.zeta},
-                           "strategies": {n: r.metrics for n, r in sim_runs[model].items()}}
-    if trials and analyses is None:
-        try:
-            results = [analyze_trial(load_trial(t), line) for t in trials]
-        except AnalysisError as exc:
-            raise ReportError(str(exc)) from None
-        strategies, imp = summarize(results)
-        analyses = {"schema": "olident.analyze/1", "trials": [{k: v for k, v in r.items() if k != "series"} for r in results],
-                    "strategies": strategies, "improvement": imp, "_series": results}
-    return {"inputs": listing, "fits": runs, "aggregate": agg, "fit_results": fit_results, "line": line,
-            "simulations": sims, "simulation_runs": sim_runs, "analysis": analyses}
+def _name(path) -> str:
+    return Path(str(path)).name
 
 
-def _creation_date() -> datetime:
-    epoch = int(os.environ.get("SOURCE_DATE_EPOCH", "0"))  # fixed: identical inputs, identical bytes
-    return datetime.fromtimestamp(epoch, tz=timezone.utc)
+# -- 1 summary -------------------------------------------------------------------------------------
+
+def _line_rows(g: Gathered) -> tuple[list, str]:
+    """(rows of the identified-line table, what they are)."""
+    agg = g.aggregate or {}
+    rows = []
+    if agg:
+        what = f"mean of {len(g.fits)} runs; 95 % interval mean ± t·sd/√n"
+        for key, sym, unit, dec in PARAMS:
+            a = agg.get(key)
+            if a and a.get("value") is not None:
+                rows.append([sym, unit, number(a["value"], dec), number(a["ci95"][0], dec), number(a["ci95"][1], dec),
+                             str(a.get("n", len(g.fits)))])
+            elif key in ("k", "c"):
+                rows.append([sym, unit, "—", "—", "—", g.absent.get("k and c", "runs at different masses")])
+    elif g.fits:
+        d = g.fits[0]
+        what = f"one run ({_name(d['input'])}); 95 % interval ± 1.96 standard errors"
+        for key, sym, unit, dec in PARAMS:
+            p = d["params"].get(key)
+            if p and p.get("value") is not None and p.get("stderr") is not None:
+                rows.append([sym, unit, number(p["value"], dec), number(p["value"] - 1.96 * p["stderr"], dec),
+                             number(p["value"] + 1.96 * p["stderr"], dec), "1"])
+            elif key in ("k", "c"):
+                rows.append([sym, unit, "—", "—", "—", g.absent.get("k and c", "not determined")])
+    else:
+        return [], ""
+    return rows, what
 
 
-def _page(figsize=(8.27, 11.69)):
-    from matplotlib.figure import Figure
-    return Figure(figsize=figsize)
+def _amplitude_range(g: Gathered) -> str | None:
+    ranges = [d["amplitude_dependence"]["amplitude_range"] for d in g.fits
+              if (d.get("amplitude_dependence") or {}).get("amplitude_range")]
+    if not ranges:
+        return None
+    unit = g.fits[0].get("unit") or ""
+    return f"{min(r[0] for r in ranges):.3g} to {max(r[1] for r in ranges):.3g} {unit}".strip()
 
 
-def _text_page(pdf, title: str, lines: list[str]):
-    for start in range(0, max(len(lines), 1), LINES_PER_PAGE):
-        fig = _page()
-        fig.text(0.06, 0.965, title, fontsize=13, weight="bold", va="top")
-        fig.text(0.06, 0.93, "\n".join(lines[start:start + LINES_PER_PAGE]), fontsize=7.2, family="DejaVu Sans Mono",
-                 va="top")
-        pdf.savefig(fig)
+def strategy_rows(an: dict) -> list[list[str]]:
+    """The summary's strategy table: experiment and model side by side, as printed (2 decimals)."""
+    rows = []
+    for s, v in an["strategies"].items():
+        imp = an["improvement"].get(s)
+        row = [s, str(v["trials"])]
+        for src in ("error", "model_error"):
+            row += [number(v[src][k]["mean"], 2) for k, _ in METRIC_COLUMNS]
+            row.append(number(imp[src]["ratio"], 2) if imp else "—")
+        rows.append(row)
+    return rows
 
 
-def write_pdf(data: dict, out: Path) -> dict:
-    import matplotlib
-    from matplotlib.backends.backend_pdf import PdfPages
+def verdicts(an: dict) -> dict:
+    """Per strategy: do experiment and model agree within the error budget?
 
-    from ..identify.result import format_pm
+    The model moves the joints exactly as planned and keeps the arm level; the measured end error
+    also holds the joints' tracking error and the pitch β1. So the measured mean |e| may differ
+    from the model's by their mean |part| (``model_omits_mm``), plus the trials' own scatter (2
+    standard errors of the mean when repeated). Agreement: |experiment − model| of the mean |e|
+    within that allowance; the rest must be the line's, and the model explains it.
+    """
+    out = {}
+    for s, v in an["strategies"].items():
+        trials = [t for t in an["trials"] if t["strategy"] == s]
+        omitted = float(np.mean([sum(t["model_omits_mm"].values()) for t in trials])) \
+            if all("model_omits_mm" in t for t in trials) else 0.0
+        sd, n = v["error"]["mean_mm"]["sd"], v["error"]["mean_mm"]["n"]
+        scatter = 2 * sd / np.sqrt(n) if n > 1 and sd == sd else 0.0
+        exp, mod = v["error"]["mean_mm"]["mean"], v["model_error"]["mean_mm"]["mean"]
+        allowance = omitted + scatter
+        out[s] = {"experiment_mm": exp, "model_mm": mod, "difference_mm": abs(exp - mod), "allowance_mm": allowance,
+                  "omitted_mm": omitted, "scatter_mm": scatter, "agree": bool(abs(exp - mod) <= allowance)}
+    return out
+
+
+def _reading_warnings(g: Gathered) -> list[str]:
+    items = [f"Left out — {what}: {why}." for what, why in g.absent.items()]
+    for i in g.inputs:
+        if i.get("status") and i["status"] != "complete":
+            items.append(f"{_name(i['input'])}: run.json says the recording is '{i['status']}'.")
+    for kind, (text, runs) in _warning_groups(g).items():
+        items.append(f"{text} ({len(runs)} of {len(g.fits)} runs)" if len(runs) > 1 else f"{_name(runs[0])}: {text}")
+    return items
+
+
+def _warning_groups(g: Gathered) -> dict:
+    groups: dict = {}
+    for d in g.fits:
+        for w in d.get("warnings", []):
+            kind = kind_of_warning(w)
+            text, runs = groups.setdefault(kind, (w, []))
+            runs.append(d["input"])
+    return groups
+
+
+def _summary(w: Writer, g: Gathered, figs: dict) -> None:
+    w.heading("Summary")
+    rows, what = _line_rows(g)
+    if rows:
+        amp = _amplitude_range(g)
+        w.para(f"The line identified from {len(g.fits)} free-vibration run{'s' if len(g.fits) != 1 else ''} ({what})"
+               + (f"; the decays span envelope amplitudes of {amp}." if amp else "."))
+        w.table(["quantity", "unit", "value", "95 % low", "95 % high", "runs"], rows,
+                "The identified line.", widths=[1.1, 1, 1.4, 1.4, 1.4, 2.4], numeric=[False, False, True, True, True, False])
+    else:
+        w.para("No free-vibration record among the inputs: the line was not identified here.")
+    an = g.analysis
+    if an:
+        w.table(["strategy", "trials", "exp. max |e| [mm]", "exp. mean |e| [mm]", "exp. RMSE [mm]", "exp. ratio",
+                 "model max |e| [mm]", "model mean |e| [mm]", "model RMSE [mm]", "model ratio"],
+                strategy_rows(an), f"The strategies: end error against the desired path, measured and as the model "
+                f"({an['forcing']} forcing) predicts it, each the mean over the strategy's trials; ratio: the "
+                "original's mean |e| over the strategy's (the paper's improvement).",
+                widths=[1.3, 0.8, 1, 1, 1, 0.9, 1, 1, 1, 0.9], numeric=[False] + [True] * 9)
+        w.para("Verdicts (experiment against model, mean |e|):")
+        fig_ref = f" (Figure {figs['experiment']})" if figs.get("experiment") else ""
+        for s, v in verdicts(an).items():
+            word = "agree" if v["agree"] else "disagree"
+            w.bullets([f"{s}: experiment and model {word} within the error budget — |{v['experiment_mm']:.2f} − "
+                       f"{v['model_mm']:.2f}| = {v['difference_mm']:.2f} mm {'≤' if v['agree'] else '>'} "
+                       f"{v['allowance_mm']:.2f} mm (the joints' tracking error and the pitch, which the model "
+                       f"leaves out, {v['omitted_mm']:.2f} mm, plus the trials' scatter, {v['scatter_mm']:.2f} mm)"
+                       f"{fig_ref}."])
+    elif "the experiment section" in g.absent:
+        w.para(f"Strategies: not compared — {g.absent['the experiment section']}.")
+    else:
+        w.para("No trajectory trial among the inputs: no strategy was compared.")
+    items = _reading_warnings(g)
+    if items:
+        w.para("What changes the reading:")
+        w.bullets(items, "small")
+
+
+# -- 2 identification ------------------------------------------------------------------------------
+
+def _identification(w: Writer, g: Gathered) -> None:
+    w.heading("Identification of the line")
+    if not g.fits:
+        w.para("No free-vibration record or fit document among the inputs.")
+        return
+    rows = []
+    for d in g.fits:
+        p = d["params"]
+
+        def cell(key, dec):
+            q = p.get(key) or {}
+            return number(q.get("value"), dec), number(q.get("stderr"), dec)
+        row = [_name(d["input"]), f"{d['window']['start_s']:.2f}–{d['window']['end_s']:.2f}", number(d.get("snr_db"), 1)]
+        for key, dec in (("omega_n", 3), ("zeta", 5), ("k", 1), ("c", 3)):
+            row += list(cell(key, dec))
+        rows.append(row)
+    w.table(["run", "window [s]", "SNR [dB]", "ωn [rad/s]", "σ ωn", "ζ", "σ ζ", "k [N/m]", "σ k", "c [N·s/m]", "σ c"],
+            rows, "Each run's fit: value and standard error (σ, at the Cramér–Rao bound for the model fitted; "
+            "k and c only with a mass).", widths=[1.6, 1.3, 0.8, 1.1, 0.8, 1, 0.9, 1, 0.8, 1, 0.8],
+            numeric=[False, False] + [True] * 9)
+    agg = g.aggregate
+    if agg:
+        arows = [[sym, unit, number(agg[k]["value"], dec), number(agg[k]["sd"], dec), number(agg[k]["ci95"][0], dec),
+                  number(agg[k]["ci95"][1], dec), str(agg[k]["n"])]
+                 for k, sym, unit, dec in PARAMS if k in agg and agg[k].get("value") is not None]
+        w.table(["quantity", "unit", "mean", "sd", "95 % low", "95 % high", "n"], arows,
+                "Across the runs: mean, standard deviation, and the 95 % interval of the mean (Student t; the "
+                "mass's uncertainty, shared by every run, added to k and c in quadrature).",
+                widths=[1.1, 1, 1.3, 1.2, 1.3, 1.3, 0.6], numeric=[False, False, True, True, True, True, True])
+    static = [d for d in g.fits if d.get("stiffness")]
+    if static:
+        w.table(["run", "sag [m]", "static m·g/sag [N/m]", "dynamic k [N/m]", "ratio"],
+                [[_name(d["input"]), number(d["stiffness"]["sag_m"], 4), number(d["stiffness"]["static_N_m"], 0),
+                  number(d["stiffness"]["dynamic_N_m"], 0), number(d["stiffness"]["ratio"], 2)] for d in static],
+                "Static against dynamic stiffness: a ratio above 1 means the line stiffens as it deflects, so k is "
+                "the tangent stiffness at the loaded state.", widths=[2, 1, 1.4, 1.4, 0.8],
+                numeric=[False, True, True, True, True])
+    elif "static stiffness check" in g.absent:
+        w.para(f"Static stiffness check: left out — {g.absent['static stiffness check']}.", "small")
+    groups = _warning_groups(g)
+    if groups:
+        w.table(["warning", "runs"], [[text, ", ".join(_name(r) for r in runs)] for text, runs in groups.values()],
+                "The fits' warnings, each kind once (the text of its first run; the numbers may differ between runs).",
+                widths=[4, 1.6])
     from ..plots import fit_figure
+    for res in g.fit_results[:2]:
+        fig = fit_figure(res, _name(res.input))
+        fig.set_size_inches(8.27, 9)
+        w.figure(fig, f"The decay of {_name(res.input)}, its fit over the window, the residuals and the envelope "
+                 "on a log scale.", 0.62)
+    amp = [(_name(d["input"]), d.get("amplitude_dependence") or {}) for d in g.fits]
+    amp = [(n, a) for n, a in amp if len(a.get("windows", [])) >= 2]
+    if amp:
+        from matplotlib.figure import Figure
+        fig = Figure(figsize=(8.27, 6.5), layout="constrained")
+        ax = fig.subplots(2, 1)
+        for i, (name, a) in enumerate(amp):
+            ws = a["windows"]
+            A = [x["amplitude"] for x in ws]
+            ax[0].errorbar(A, [x["zeta"] for x in ws], [x["zeta_stderr"] for x in ws], fmt="o-", ms=3, color=f"C{i}",
+                           label=name)
+            ax[1].errorbar(A, [x["omega_n"] for x in ws], [x["omega_n_stderr"] for x in ws], fmt="o-", ms=3,
+                           color=f"C{i}")
+        ax[0].set_ylabel("ζ [1]")
+        ax[1].set_ylabel("ωn [rad/s]")
+        ax[1].set_xlabel(f"envelope amplitude [{amp[0][1].get('unit', '')}]")
+        ax[0].legend(fontsize=7)
+        w.figure(fig, "ζ and ωn against the envelope amplitude (sliding windows of four cycles, ± 1 standard "
+                 "error): a linear line gives flat curves.", 0.5)
 
-    out.parent.mkdir(parents=True, exist_ok=True)
-    sections = []
-    # TrueType fonts (the text stays text), only for this document: a notebook's settings are left alone
-    with matplotlib.rc_context({"pdf.fonttype": 42, "svg.hashsalt": "olident"}), PdfPages(out, metadata={"Title": "olident report", "Creator": f"olident {__version__}",
-                                 "CreationDate": _creation_date(), "ModDate": _creation_date()}) as pdf:
-        # title page
-        import lmfit
-        import scipy
-        lines = [f"olident {__version__} — Python {platform.python_version()}, numpy {np.__version__}, "
-                 f"scipy {scipy.__version__}, lmfit {lmfit.__version__}, matplotlib {matplotlib.__version__}", "",
-                 "Inputs (sha256, first 16 hex digits):"]
-        lines += [f"  {i['sha256_16']}  {i['input']}" for i in data["inputs"]]
-        rigs = sorted({i["rig"] for i in data["inputs"] if i.get("rig")})
-        dates = sorted(i["start_utc"] for i in data["inputs"] if i.get("start_utc"))
-        lines += ["", "Rig: " + (", ".join(rigs) if rigs else "not stated by the inputs (plain CSV or JSON)"),
-                  "Recorded: " + (f"{dates[0]} … {dates[-1]} (UTC)" if dates else "no Recording among the inputs")]
-        _text_page(pdf, "olident report: overhead-line robot experiment", lines)
-        sections.append("title")
 
-        # identification
-        fits, agg = data["fits"], data["aggregate"]
-        lines = []
-        if not fits:
-            lines.append(f"No free-vibration input: the line below is the paper's (k = {C.PAPER_K_N_M:g} N/m, "
-                         f"c = {C.PAPER_C_NS_M:g} N·s/m).")
-        for d in fits:
-            p = d["params"]
-            lines.append(f"{Path(d['input']).name}: window {d['window']['start_s']:.3f}–{d['window']['end_s']:.3f} s, "
-                         f"SNR {d['snr_db']:.1f} dB")
-            for name in ("omega_n", "f_n", "zeta", "k", "c"):
-                if name in p:
-                    bound = d["crlb"].get(name)
-                    lines.append(f"    {name:<8} {format_pm(p[name]['value'], p[name]['stderr']):>24} {p[name]['unit']:<6}"
-                                 + (f"  CRLB {bound:.3g}" if bound else ""))
-            for w in d["warnings"]:
-                lines.append(f"    ! {w}")
-        if agg:
-            lines += ["", f"Aggregate over {len(fits)} runs (mean, sd, 95 % interval):"]
-            for name in ("omega_n", "f_n", "zeta", "k", "c"):
-                if name in agg:
-                    a = agg[name]
-                    lines.append(f"    {name:<8} {a['value']:.6g} sd {a['sd']:.3g}  95 % [{a['ci95'][0]:.6g}, "
-                                 f"{a['ci95'][1]:.6g}] {a['unit']}")
-            if "k" in agg and fits and fits[0].get("mass_kg"):
-                m = fits[0]["mass_kg"]
-                lines += ["", f"Consistency (docs/model.md §1): with a {C.PAPER_SAG_M:g} m sag, "
-                          f"m·g/sag = {m * C.G / C.PAPER_SAG_M:.0f} N/m "
-                          f"against the dynamic k = {agg['k']['value']:.0f} N/m: the line stiffens as it deflects."]
-        _text_page(pdf, "1. Identification of the line", lines)
-        sections.append("identification")
-        for res, d in list(zip(data["fit_results"], fits))[:2]:
-            fig = fit_figure(res, Path(d["input"]).name)   # vector graphics, not a picture of one
-            fig.set_size_inches(8.27, 9)
-            pdf.savefig(fig)
+# -- 3 model ---------------------------------------------------------------------------------------
 
-        amp = [(Path(d["input"]).name, d.get("amplitude_dependence") or {}) for d in fits]
-        amp = [(n, a) for n, a in amp if len(a.get("windows", [])) >= 2]
-        if amp:
-            fig = _page((8.27, 8))
-            fig.set_layout_engine("constrained")
-            ax = fig.subplots(2, 1)
-            for i, (name, a) in enumerate(amp):
-                w = a["windows"]
-                A = [x["amplitude"] for x in w]
-                ax[0].errorbar(A, [x["zeta"] for x in w], [x["zeta_stderr"] for x in w], fmt="o-", ms=3, color=f"C{i}",
-                               label=name)
-                ax[1].errorbar(A, [x["omega_n"] for x in w], [x["omega_n_stderr"] for x in w], fmt="o-", ms=3,
-                               color=f"C{i}")
-            ax[0].set_ylabel("ζ")
-            ax[1].set_ylabel("ωn [rad/s]")
-            ax[1].set_xlabel(f"envelope amplitude [{amp[0][1].get('unit', '')}]")
-            ax[0].set_title("ζ and ωn against amplitude (sliding windows): a linear line is flat", fontsize=10)
-            ax[0].legend(fontsize=7)
-            pdf.savefig(fig)
-        # model
-        lines = []
-        for model, doc in data["simulations"].items():
-            ln = doc["line"]
-            lines += [f"{model} forcing — k = {ln['k']:.1f} N/m, c = {ln['c']:.3g} N·s/m, ωn = {ln['omega_n']:.3f} rad/s, "
-                      f"ζ = {ln['zeta']:.4f}", f"  {'strategy':<10}{'peak f0 N':>12}{'min y0 mm':>12}{'p2p y0 mm':>12}"
-                      f"{'residual mm':>13}{'e mean mm':>11}{'e RMSE mm':>11}"]
-            for name, m in doc["strategies"].items():
-                e = m["end_error"]
-                lines.append(f"  {name:<10}{m['f0_peak_N']:>12.4g}{m['y0_min_mm']:>12.4g}{m['y0_p2p_mm']:>12.4g}"
-                             f"{m['residual_mm']:>13.4g}{e['mean_mm']:>11.4g}{e['rmse_mm']:>11.4g}")
-            lines.append("")
-        _text_page(pdf, "2. The rigid–flexible coupled model", lines)
-        sections.append("model")
+def _model(w: Writer, g: Gathered) -> None:
+    w.heading("The rigid–flexible coupled model")
+    if not g.simulations:
+        why = g.absent.get("the model and the experiment's model side") or g.absent.get("the model section")
+        w.para(f"Not computed — {why}.")
+        return
+    if g.line is not None:
+        w.para(f"The line: k = {g.line.k:.1f} N/m, c = {g.line.c:.3f} N·s/m, mass {g.line.mass:g} kg "
+               f"(ωn = {g.line.omega_n:.3f} rad/s, ζ = {g.line.zeta:.4f}); the arm as appendix A lists it. "
+               "The motion is olident simulate's plan (the paper's Table 2).")
+    for model, doc in g.simulations.items():
+        rows = [[name, number(m["f0_peak_N"], 2), number(m["y0_min_mm"], 3), number(m["y0_p2p_mm"], 3),
+                 number(m["residual_mm"], 3), number(m["end_error"]["mean_mm"], 3), number(m["end_error"]["rmse_mm"], 3)]
+                for name, m in doc["strategies"].items()]
+        w.table(["strategy", "peak f0 [N]", "min y0 [mm]", "p2p y0 [mm]", "residual [mm]", "mean |e| [mm]", "RMSE [mm]"],
+                rows, f"The model with {model} forcing: peak force on the line, base displacement y0 (minimum, "
+                "peak to peak, residual vibration after the motion) and the end error against the rigid path.",
+                widths=[1.3, 1, 1, 1, 1, 1, 1], numeric=[False] + [True] * 6)
+    if g.simulation_runs:
+        from matplotlib.figure import Figure
         from ..model import coupled
-        fig = _page((8.27, 10))
-        fig.set_layout_engine("constrained")
-        ax = fig.subplots(len(data["simulations"]), 1, squeeze=False)
-        for row, model in enumerate(data["simulations"]):
-            setup = coupled.Setup(line=data["line"], forcing=model)
-            computed = data["simulation_runs"].get(model, {})  # stages given as JSON carry no series
-            for i, name in enumerate(("original", "adjust1", "adjust2", "zv")):
-                r = computed.get(name) or coupled.simulate(setup, coupled.build(setup, name))
+        models = list(g.simulation_runs)
+        fig = Figure(figsize=(8.27, 3.4 * len(models)), layout="constrained")
+        ax = fig.subplots(len(models), 1, squeeze=False)
+        for row, model in enumerate(models):
+            runs = g.simulation_runs[model]
+            for i, name in enumerate(n for n in ("original", "adjust1", "adjust2", "zv") if n in coupled.STRATEGIES):
+                r = runs[name]
                 if i == 0:
                     ax[row, 0].plot(r.t, 1e3 * r.y_rigid, "k:", lw=1.2, label="original, rigid line (desired)")
                 ax[row, 0].plot(r.t, 1e3 * r.y_flex, color=f"C{i}", lw=1, label=f"{name}, flexible line")
-            ax[row, 0].set_title(f"end effector Y, rigid vs flexible ({model} forcing)", fontsize=10)
-            ax[row, 0].set_ylabel("y [mm]")
+            ax[row, 0].set_title(f"{model} forcing", fontsize=9)
+            ax[row, 0].set_ylabel("end Y [mm]")
             ax[row, 0].legend(fontsize=7)
         ax[-1, 0].set_xlabel("time [s]")
-        pdf.savefig(fig)
+        w.figure(fig, "The end effector's Y on the rigid line (the desired path) and on the flexible line, per "
+                 "strategy and forcing model.", 0.6)
 
-        # experiment
-        an = data["analysis"]
-        lines = []
-        if an is None:
-            lines.append("No trajectory trial among the inputs: the experiment section is empty "
-                         "(record one with `olident record --experiment trajectory`).")
-        else:
-            lines += ["Table 3 — end error against the desired path (mm, mm/s)",
-                      f"  {'trial':<22}{'strategy':<10}{'max':>9}{'mean':>9}{'RMSE':>9}{'Δv':>9}"]
-            for t in an["trials"]:
-                e = t["error"]
-                lines.append(f"  {Path(t['recording']).name:<22}{t['strategy']:<10}{e['max_mm']:>9.2f}{e['mean_mm']:>9.2f}"
-                             f"{e['rmse_mm']:>9.2f}{e['velocity_change_mm_s']:>9.2f}")
-            lines += ["", "Table 4 — model vs experiment (mean |e|, RMSE; mm)"]
-            for s, v in an["strategies"].items():
-                lines.append(f"  {s:<10} model {v['model_error']['mean_mm']['mean']:.2f} / {v['model_error']['rmse_mm']['mean']:.2f}"
-                             f"   experiment {v['error']['mean_mm']['mean']:.2f} / {v['error']['rmse_mm']['mean']:.2f}")
-            lines.append("")
-            for s, v in an["improvement"].items():
-                lines.append(f"  {s}: {v['error']['ratio']:.2f}× ({v['error']['reduction_pct']:.2f} %), model "
-                             f"{v['model_error']['ratio']:.2f}×")
-            lines += ["", "Error budget (mean |part|, mm):"]
-            for t in an["trials"]:
-                lines.append(f"  {Path(t['recording']).name:<22}" + ", ".join(
-                    f"{k} {v:.2f}" for k, v in t["budget_mean_abs_mm"].items() if k != "closure_mm"))
-        _text_page(pdf, "3. The experiment", lines)
-        sections.append("experiment")
-        if an is not None and an.get("_series"):
-            fig = _page()
-            ax = fig.subplots(2, 1)
-            for i, r in enumerate(an["_series"]):
-                s = r["series"]
-                ax[0].plot(s["tau_s"], s["y_measured_mm"], color=f"C{i}", lw=0.8, label=Path(r["recording"]).name)
-                ax[1].plot(s["tau_s"], s["base_measured_mm"], color=f"C{i}", lw=0.8)
-                ax[1].plot(s["tau_s"], s["base_model_mm"], color=f"C{i}", lw=0.8, ls="--")
-            ax[0].plot(s["tau_s"], s["y_desired_mm"], "k:", label="desired")
-            ax[0].set_ylabel("end Y [mm]")
-            ax[0].legend(fontsize=6)
-            ax[1].set_ylabel("base motion [mm] (dashed: model y0)")
-            ax[1].set_xlabel("time since the plan started [s]")
-            pdf.savefig(fig)
 
-        # appendix
-        cfg = {"line": {"k": data["line"].k, "c": data["line"].c, "mass": data["line"].mass},
-               "inputs": data["inputs"], "forcing_models": list(data["simulations"])}
-        _text_page(pdf, "Appendix: configuration", json.dumps(cfg, indent=2, ensure_ascii=False).splitlines())
-        sections.append("appendix")
-    return {"sections": sections, "pdf": str(out)}
+# -- 4 experiment ----------------------------------------------------------------------------------
+
+def _experiment(w: Writer, g: Gathered, figs: dict) -> None:
+    w.heading("The experiment")
+    an = g.analysis
+    if an is None:
+        w.para("Not computed — " + g.absent["the experiment section"] + "." if "the experiment section" in g.absent
+               else "No trajectory trial among the inputs (record one with olident record --experiment trajectory).")
+        return
+    w.table(["trial", "strategy", "max |e| [mm]", "mean |e| [mm]", "RMSE [mm]", "Δv [mm/s]"],
+            [[_name(t["recording"]), t["strategy"]] + [number(t["error"][k], 2) for k in
+                                                      ("max_mm", "mean_mm", "rmse_mm", "velocity_change_mm_s")]
+             for t in an["trials"]],
+            "Measured end error against the desired path, per trial (the paper's Table 3).",
+            widths=[1.8, 1.2, 1, 1, 1, 1], numeric=[False, False, True, True, True, True])
+    rows = []
+    for s, v in an["strategies"].items():
+        e, m = v["error"], v["model_error"]
+        rows.append([s, str(v["trials"]), number(e["mean_mm"]["mean"], 2), number(e["mean_mm"]["sd"], 2),
+                     number(m["mean_mm"]["mean"], 2), number(e["rmse_mm"]["mean"], 2), number(e["rmse_mm"]["sd"], 2),
+                     number(m["rmse_mm"]["mean"], 2)])
+    w.table(["strategy", "trials", "exp. mean |e| [mm]", "sd [mm]", "model mean |e| [mm]", "exp. RMSE [mm]", "sd [mm]",
+             "model RMSE [mm]"], rows,
+            f"Model ({an['forcing']} forcing, k = {an['line']['k']:.0f} N/m) against experiment (the paper's Table 4); "
+            "sd over the strategy's trials.", widths=[1.3, 0.7, 1.1, 0.8, 1.1, 1.1, 0.8, 1.1],
+            numeric=[False] + [True] * 7)
+    if an["improvement"]:
+        w.table(["strategy", "exp. ratio", "exp. reduction [%]", "model ratio", "model reduction [%]"],
+                [[s, number(v["error"]["ratio"], 2), number(v["error"]["reduction_pct"], 2),
+                  number(v["model_error"]["ratio"], 2), number(v["model_error"]["reduction_pct"], 2)]
+                 for s, v in an["improvement"].items()],
+                "Improvement over the original: ratio of mean |e| and its reduction, measured and modelled.",
+                widths=[1.3, 1, 1.2, 1, 1.2], numeric=[False, True, True, True, True])
+    parts = ("joints", "pitch", "static_sag", "vibration", "closure_mm")
+    w.table(["trial", "joints [mm]", "pitch β1 [mm]", "static sag [mm]", "vibration [mm]", "closure [mm]"],
+            [[_name(t["recording"])] + [number(t["budget_mean_abs_mm"][k], 3) for k in parts] for t in an["trials"]],
+            "Error budget: the mean |part| of the end error due to the joints, the arm's pitch, the line's static "
+            "sag and its vibration; closure: the largest amount by which the four parts fail to add up to e.",
+            widths=[1.8, 1, 1, 1, 1, 1], numeric=[False] + [True] * 5)
+    if g.analysis_result is not None:
+        fig = g.analysis_result.plot()
+        fig.set_size_inches(8.27, 7.5)
+        figs["experiment"] = w.figure(fig, "Measured (solid) and modelled (dashed) end trajectories against the "
+                                      "desired path (dotted), and the base motion: measured (rebuilt from the "
+                                      "lasers) and the model's y0.", 0.6)
+
+
+# -- appendices ------------------------------------------------------------------------------------
+
+def _value(q) -> str:
+    if q.value is None:
+        return "—"
+    if isinstance(q.value, float):
+        return f"{q.value:.6g}"
+    return str(q.value)
+
+
+def _appendices(w: Writer, g: Gathered) -> None:
+    w.heading("Inputs and where each number came from", number="A")
+    w.table(["input", "kind", "sha256 (16 hex)", "status"],
+            [[i["input"], i.get("kind") or "", i["sha256_16"], i.get("status") or ""] for i in g.inputs],
+            "The inputs, each with the first 16 hex digits of its sha256 (a folder: its files and their names).",
+            widths=[2.6, 1.4, 1.5, 0.9])
+    w.table(["quantity", "value", "unit", "source"], [[q.name, _value(q), q.unit, q.source] for q in g.quantities],
+            "Every input quantity of the report, its value, and where it came from (absent: not used, and what "
+            "depends on it left out).", widths=[1.8, 1.4, 0.6, 2.8], numeric=[False, True, False, False])
+    w.heading("Configuration", number="B")
+    import lmfit
+    import matplotlib
+    import reportlab
+    import scipy
+    w.table(["software", "version"],
+            [["olident", __version__], ["Python", platform.python_version()], ["numpy", np.__version__],
+             ["scipy", scipy.__version__], ["lmfit", lmfit.__version__], ["matplotlib", matplotlib.__version__],
+             ["ReportLab", reportlab.Version]], "The software that made this report.", widths=[1, 1])
+    if g.geometry:
+        geo, masses = g.geometry["geometry"], g.geometry["masses"]
+        w.table(["quantity", "value", "unit"], [[k, f"{v:g}", "m" if k.endswith("_m") else "°"] for k, v in geo.items()]
+                + [[k, f"{v:g}", "kg"] for k, v in masses.items()],
+                f"The arm's geometry and masses ({g.geometry['source']}).", widths=[1.4, 1, 0.6],
+                numeric=[False, True, False])
+    for name, run in g.recordings.items():
+        devices = ((run.get("rig") or {}).get("devices") or {})
+        if not devices:
+            continue
+        w.table(["device", "settings"],
+                [[dev, ", ".join(f"{k} = {v}" for k, v in sorted(cfg.items()) if not isinstance(v, (dict, list)))]
+                 for dev, cfg in devices.items() if isinstance(cfg, dict)],
+                f"The devices of {_name(name)} as its run.json records them.", widths=[1, 4.5])
+
+
+# -- the document ----------------------------------------------------------------------------------
+
+def _title(w: Writer, g: Gathered, title: str) -> None:
+    w.para(title, "title")
+    w.para("Overhead-line robot: identification of the line, the rigid–flexible coupled model, and the "
+           "trajectory experiment", "subtitle")
+    rigs = sorted({i["rig"] for i in g.inputs if i.get("rig")})
+    dates = sorted(i["start_utc"] for i in g.inputs if i.get("start_utc"))
+    operators = sorted({i["operator"] for i in g.inputs if i.get("operator")})
+    notes = [(i["input"], i["notes"]) for i in g.inputs if i.get("notes")]
+    rows = [["rig", ", ".join(rigs) if rigs else "not stated by the inputs (plain CSV or JSON)"],
+            ["recorded (UTC)", f"{dates[0]} to {dates[-1]}" if dates else "no Recording among the inputs"],
+            ["operator", ", ".join(operators) if operators else "not recorded (olident record --operator)"],
+            ["inputs", f"{len(g.inputs)}: {sum(1 for i in g.inputs if i.get('kind') == 'trajectory')} trajectory trials, "
+                       f"{len(g.fits)} free-vibration runs (hashes in appendix A)"],
+            ["made by", f"olident {__version__}" + (f", {source_date()}" if source_date() else "")]]
+    rows += [[f"notes ({_name(n)})", text] for n, text in notes]
+    w.table(None, rows, "About this report.", widths=[1, 3.6])
+    w.contents()
+    w.page_break()
+
+
+def write_pdf(g: Gathered, out: Path, paper: str = "a4", title: str = "olident report") -> dict:
+    out.parent.mkdir(parents=True, exist_ok=True)
+    w = Writer(PAPERS[paper], f"{title} — olident {__version__}")
+    _title(w, g, title)
+    # the summary cites the experiment's figure, which comes after the identification's and the model's
+    amp = any(len((d.get("amplitude_dependence") or {}).get("windows", [])) >= 2 for d in g.fits)
+    figs = {"experiment": min(2, len(g.fit_results)) + amp + bool(g.simulation_runs) + 1} \
+        if g.analysis_result is not None else {}
+    _summary(w, g, figs)
+    _identification(w, g)
+    _model(w, g)
+    placed: dict = {}
+    _experiment(w, g, placed)
+    assert placed.get("experiment") == figs.get("experiment"), "the summary cites the wrong figure"
+    _appendices(w, g)
+    pages = w.build(out, title)
+    return {"sections": w.outline, "pages": pages, "pdf": str(out)}
 
 
 @dataclass(frozen=True)
@@ -315,42 +418,58 @@ class Report:
     path : Path
         The PDF.
     sections : list of str
-        The sections it holds.
+        Its numbered section headings, as the contents and the PDF outline list them.
     inputs : list of dict
         Each input with its hash (sha256, first 16 hex digits) and, for a Recording, its rig and date.
+    pages : int
+        The number of pages.
+    provenance : list of dict
+        Each input quantity, its value, unit and source (``None`` values were absent).
     """
     path: Path
     sections: list
     inputs: list = field(default_factory=list)
-    data: dict = field(default_factory=dict, repr=False, compare=False)
+    pages: int = 0
+    provenance: list = field(default_factory=list)
+    data: Gathered | None = field(default=None, repr=False, compare=False)
 
     def summary(self) -> dict:
-        """The PDF's path, its sections and its inputs, as plain data."""
-        return {"pdf": str(self.path), "sections": list(self.sections), "inputs": list(self.inputs)}
+        """The PDF's path, sections, pages, inputs and the provenance table, as plain data."""
+        out = {"pdf": str(self.path), "sections": list(self.sections), "pages": self.pages,
+               "inputs": list(self.inputs), "provenance": list(self.provenance)}
+        if self.data is not None and self.data.analysis:
+            out["verdicts"] = verdicts(self.data.analysis)
+        return out
 
     def report(self) -> str:
         """A few lines naming the PDF, its sections and inputs."""
-        lines = [f"olident report — {self.path}: {', '.join(self.sections)}"]
+        lines = [f"olident report — {self.path} ({self.pages} pages): {'; '.join(self.sections)}"]
         lines += [f"  {i['sha256_16']}  {i['input']}" for i in self.inputs]
+        lines += [f"  absent: {q['name']} ({q['source']})" for q in self.provenance if q["value"] is None]
         return "\n".join(lines)
 
     def plot(self, ax=None):
-        """The model's end trajectories for the report's line (its model section's figure).
+        """The model's end trajectories for the report's line and arm (its model section's figure).
 
         Returns
         -------
         matplotlib.figure.Figure
         """
         from ..simulation import simulate
-        line = self.data.get("line")
-        return simulate(strategies=("original", "adjust1", "adjust2"), line=line, forcing="newton").plot(ax)
+        if self.data is None or self.data.line is None:
+            raise ReportError("the report has no line to simulate (see its provenance table)")
+        return simulate(strategies=("original", "adjust1", "adjust2"), line=self.data.line, forcing="newton").plot(ax)
 
     def _repr_html_(self) -> str:
         return "<pre>" + html.escape(self.report()) + "</pre>"
 
 
-def report(inputs, out: str | Path = "report.pdf") -> Report:
-    """Write one PDF from Recordings (free-vibration or trajectory) and stage JSON documents.
+def report(inputs, out: str | Path = "report.pdf", *, mass_kg: float | None = None, mass_sd_kg: float | None = None,
+           sag_m: float | None = None, line=None, rig=None, paper: str = "a4", title: str = "olident report") -> Report:
+    """Write one PDF from Recordings (free-vibration or trajectory), CSV records and stage JSON.
+
+    Every input number comes from a Recording's run.json or from these arguments; what is absent
+    stays absent, and the report says so where the number would be and leaves out what depends on it.
 
     Parameters
     ----------
@@ -359,6 +478,18 @@ def report(inputs, out: str | Path = "report.pdf") -> Report:
         stages missing among them are computed.
     out : path
         The PDF to write (its folder is created).
+    mass_kg, mass_sd_kg : float, optional
+        The test mass [kg] and its standard uncertainty [kg] for every free-vibration input (default:
+        each Recording's run.json load; a CSV has none, and without a mass there is no k or c).
+    sag_m : float, optional
+        The static mid-span sag of the test mass [m] (default: run.json's), for the static check.
+    line : path, FitResult, FitSet, Line or dict, optional
+        The line for the model and the experiment (default: the one identified from the inputs).
+    rig : str or path, optional
+        A rig profile whose geometry and masses the model uses (default: the Recordings' run.json).
+    paper : {"a4", "letter"}
+    title : str
+        The document's title.
 
     Returns
     -------
@@ -371,16 +502,20 @@ def report(inputs, out: str | Path = "report.pdf") -> Report:
     """
     inputs = [Path(p) for p in inputs]
     if not inputs:
-        from ..errors import ParameterError
         raise ParameterError("inputs: give at least one Recording, CSV or stage JSON")
+    if paper not in PAPERS:
+        raise ParameterError(f"paper must be one of {', '.join(PAPERS)}, not {paper!r}")
+    if not isinstance(title, str) or not title.strip() or len(title) > 120 or not title.isprintable():
+        raise ParameterError("title must be one line of printable text, at most 120 characters")
     out = Path(out)
     if out.is_dir():
         raise ReportError(f"{out} is a folder; give the PDF's file name (e.g. {out / 'report.pdf'})")
     if out.suffix.lower() != ".pdf":
         raise ReportError(f"{out}: the report is a PDF; give a name ending in .pdf")
-    data = gather(inputs)
+    g = gather(inputs, mass_kg=mass_kg, mass_sd_kg=mass_sd_kg, sag_m=sag_m, line=line, rig=rig)
     try:
-        info = write_pdf(data, out)
+        info = write_pdf(g, out, paper, title.strip())
     except OSError as exc:
         raise ReportError(f"{out}: cannot write the PDF ({exc.strerror or exc})") from None
-    return Report(Path(out), info["sections"], data["inputs"], data)
+    prov = [{"name": q.name, "value": q.value, "unit": q.unit, "source": q.source} for q in g.quantities]
+    return Report(out, info["sections"], g.inputs, info["pages"], prov, g)

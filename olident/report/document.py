@@ -1,0 +1,321 @@
+"""The report typeset with ReportLab's platypus: a title page, contents, numbered sections, ruled
+tables, vector figures with numbered captions, "page n of N", embedded fonts, A4 or US letter.
+
+Why ReportLab: it is the maintained Python library made for laying out documents (flowing text,
+tables that split across pages with their header repeated, a table of contents, PDF outlines),
+it embeds TrueType subsets, and with ``invariant`` its output is byte-identical for identical
+inputs. matplotlib's figures go in as vector drawings (SVG read by svglib), not pictures.
+"""
+from __future__ import annotations
+
+import io
+import os
+import re
+from pathlib import Path
+
+from reportlab.lib import colors
+from reportlab.lib.pagesizes import A4, letter
+from reportlab.lib.styles import ParagraphStyle
+from reportlab.lib.units import mm
+from reportlab.pdfbase import pdfmetrics
+from reportlab.pdfbase.ttfonts import TTFont
+from reportlab.pdfgen import canvas as rl_canvas
+from reportlab.platypus import (BaseDocTemplate, CondPageBreak, Flowable, Frame, KeepTogether, PageBreak,
+                                PageTemplate, Paragraph, Spacer, Table, TableStyle)
+from reportlab.platypus.tableofcontents import TableOfContents
+
+PAPERS = {"a4": A4, "letter": letter}
+MARGIN = 15 * mm            # nothing is drawn closer to the paper's edge than this
+FRAME = {"left": 20 * mm, "right": 20 * mm, "top": 22 * mm, "bottom": 24 * mm}
+FONT = "DejaVuSans"         # matplotlib's own font: Greek letters, units and ± render everywhere
+
+
+def _fonts() -> None:
+    if FONT in pdfmetrics.getRegisteredFontNames():
+        return
+    import matplotlib
+    from reportlab.lib.fonts import addMapping
+    ttf = Path(matplotlib.get_data_path()) / "fonts" / "ttf"
+    for name, file, bold, italic in ((FONT, "DejaVuSans.ttf", 0, 0), (FONT + "-Bold", "DejaVuSans-Bold.ttf", 1, 0),
+                                     (FONT + "-Oblique", "DejaVuSans-Oblique.ttf", 0, 1),
+                                     (FONT + "-BoldOblique", "DejaVuSans-BoldOblique.ttf", 1, 1)):
+        pdfmetrics.registerFont(TTFont(name, str(ttf / file)))
+        addMapping(FONT, bold, italic, name)
+
+
+def styles() -> dict:
+    _fonts()
+    base = ParagraphStyle("body", fontName=FONT, bulletFontName=FONT, fontSize=9.5, leading=12.5, spaceAfter=5)
+    return {
+        "body": base,
+        "small": ParagraphStyle("small", parent=base, fontSize=8, leading=10, spaceAfter=3),
+        "cell": ParagraphStyle("cell", parent=base, fontSize=7.6, leading=9.2, spaceAfter=0),
+        "head": ParagraphStyle("head", parent=base, fontName=FONT + "-Bold", fontSize=7.6, leading=9.2, spaceAfter=0),
+        "caption": ParagraphStyle("caption", parent=base, fontSize=8.2, leading=10.4, spaceBefore=3, spaceAfter=10,
+                                  textColor=colors.HexColor("#333333")),
+        "title": ParagraphStyle("title", parent=base, fontName=FONT + "-Bold", fontSize=20, leading=25, spaceAfter=8),
+        "subtitle": ParagraphStyle("subtitle", parent=base, fontSize=12, leading=16, spaceAfter=18),
+        "h1": ParagraphStyle("h1", parent=base, fontName=FONT + "-Bold", fontSize=14, leading=18, spaceBefore=4,
+                             spaceAfter=8),
+        "h2": ParagraphStyle("h2", parent=base, fontName=FONT + "-Bold", fontSize=11, leading=14, spaceBefore=8,
+                             spaceAfter=5),
+        "verdict": ParagraphStyle("verdict", parent=base, leftIndent=10, bulletIndent=0, spaceAfter=4),
+    }
+
+
+def esc(text) -> str:
+    """Plain text for a Paragraph (which reads a little XML)."""
+    return str(text).replace("&", "&amp;").replace("<", "&lt;").replace(">", "&gt;")
+
+
+class _NumberedCanvas(rl_canvas.Canvas):
+    """Holds every page back until the end so that each can say "page n of N"."""
+
+    header = ""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self._held = []
+
+    def showPage(self):
+        self._held.append(dict(self.__dict__))
+        self._startPage()
+
+    def save(self):
+        n = len(self._held)
+        for state in self._held:
+            self.__dict__.update(state)
+            self._furniture(n)
+            super().showPage()
+        super().save()
+
+    def _furniture(self, total: int) -> None:
+        w, h = self._pagesize
+        self.saveState()
+        self.setFont(FONT, 7.5)
+        self.setFillColor(colors.HexColor("#555555"))
+        page = self._pageNumber
+        self.drawRightString(w - FRAME["right"], MARGIN + 2.5 * mm, f"page {page} of {total}")
+        if page > 1:
+            self.drawString(FRAME["left"], MARGIN + 2.5 * mm, self.header)
+            self.setStrokeColor(colors.HexColor("#999999"))
+            self.setLineWidth(0.4)
+            self.line(FRAME["left"], MARGIN + 6 * mm, w - FRAME["right"], MARGIN + 6 * mm)
+        self.restoreState()
+
+
+class _Doc(BaseDocTemplate):
+    def __init__(self, out, pagesize, title):
+        super().__init__(str(out), pagesize=pagesize, title=title, author="olident", creator="olident",
+                         subject="overhead-line robot: line identification, coupled model, experiment",
+                         invariant=1, initialFontName=FONT,   # else every page names Helvetica, unembedded
+                         leftMargin=FRAME["left"], rightMargin=FRAME["right"],
+                         topMargin=FRAME["top"], bottomMargin=FRAME["bottom"])
+        frame = Frame(self.leftMargin, self.bottomMargin, self.width, self.height, id="body",
+                      leftPadding=0, rightPadding=0, topPadding=0, bottomPadding=0)
+        self.addPageTemplates([PageTemplate(id="page", frames=[frame])])
+        self._keys = 0
+
+    def beforeDocument(self):
+        self._keys = 0   # the same keys on every pass, or the contents never settle
+
+    def afterFlowable(self, flowable):
+        mark = getattr(flowable, "_outline", None)
+        if mark is None:
+            return
+        level, text = mark
+        key = f"section-{self._keys}"
+        self._keys += 1
+        self.canv.bookmarkPage(key)
+        self.canv.addOutlineEntry(text, key, level=level, closed=False)
+        self.notify("TOCEntry", (level, text, self.page, key))
+
+
+class Figure(Flowable):
+    """A matplotlib figure, kept as the vector PDF matplotlib writes, scaled to a width.
+
+    ReportLab cannot place a PDF page, so the flowable only reserves the space and records where
+    it landed; ``place_figures`` then lays matplotlib's page there with pypdf (text stays text,
+    fonts embedded). Converting through SVG (svglib) was 20× slower on figures with many markers.
+    """
+
+    def __init__(self, fig, width: float, max_height: float, placements: list):
+        super().__init__()
+        import matplotlib
+        buf = io.BytesIO()
+        with matplotlib.rc_context({"pdf.fonttype": 42}):
+            fig.savefig(buf, format="pdf", metadata={"CreationDate": None, "ModDate": None, "Creator": None,
+                                                     "Producer": None})
+        self.pdf = buf.getvalue()
+        w_in, h_in = fig.get_size_inches()
+        self.fig_w, self.fig_h = 72.0 * w_in, 72.0 * h_in
+        self.scale = min(width / self.fig_w, max_height / self.fig_h)
+        self.width, self.height = self.fig_w * self.scale, self.fig_h * self.scale
+        self.placements = placements
+
+    def wrap(self, aw, ah):
+        return self.width, self.height
+
+    def draw(self):
+        x, y = self.canv.absolutePosition(0, 0)
+        self.placements.append((self.canv.getPageNumber(), x, y, self))
+
+
+def place_figures(out: Path, placements: list) -> None:
+    """Lay each figure's PDF page onto the page and position its flowable recorded."""
+    from pypdf import PdfReader, PdfWriter, Transformation
+    writer = PdfWriter(clone_from=PdfReader(str(out)))
+    for page, x, y, fig in placements:
+        src = PdfReader(io.BytesIO(fig.pdf)).pages[0]
+        writer.pages[page - 1].merge_transformed_page(src, Transformation().scale(fig.scale).translate(x, y))
+    tmp = out.with_name(out.name + ".part")
+    with open(tmp, "wb") as fh:
+        writer.write(fh)
+    os.replace(tmp, out)
+
+
+class Writer:
+    """Builds the story: numbered headings, tables and figures with numbered captions."""
+
+    def __init__(self, pagesize, header: str):
+        self.st = styles()
+        self.pagesize = pagesize
+        self.width = pagesize[0] - FRAME["left"] - FRAME["right"]
+        self.height = pagesize[1] - FRAME["top"] - FRAME["bottom"]
+        self.story: list = []
+        self.header = header
+        self.section = 0
+        self.sub = 0
+        self.tables = 0
+        self.figures = 0
+        self.outline: list[str] = []
+        self.placements: list = []
+
+    # -- text --------------------------------------------------------------------------------------
+    def heading(self, text: str, level: int = 0, number: str | None = None) -> None:
+        if level == 0:
+            self.section += 1
+            self.sub = 0
+            label = f"{number or self.section}  {text}"
+            self.story.append(CondPageBreak(self.height * 0.25))
+        else:
+            self.sub += 1
+            label = f"{number or self.section}.{self.sub}  {text}"
+            self.story.append(CondPageBreak(50 * mm))
+        p = Paragraph(esc(label), self.st["h1" if level == 0 else "h2"])
+        p._outline = (level, label)
+        self.outline.append(label)
+        self.story.append(p)
+
+    def para(self, text: str, style: str = "body", markup: bool = False) -> None:
+        self.story.append(Paragraph(text if markup else esc(text), self.st[style]))
+
+    def bullets(self, items: list[str], style: str = "body") -> None:
+        for it in items:
+            self.story.append(Paragraph(esc(it), self.st[style], bulletText="•"))
+
+    def space(self, h_mm: float = 3) -> None:
+        self.story.append(Spacer(1, h_mm * mm))
+
+    def page_break(self) -> None:
+        self.story.append(PageBreak())
+
+    # -- tables ------------------------------------------------------------------------------------
+    def table(self, header: list[str] | None, rows: list[list], caption: str, widths: list[float] | None = None,
+              numeric: list[bool] | None = None) -> int:
+        """A ruled table (no header row when ``header`` is None); ``numeric`` columns are
+        right-aligned (each formatted to one number of decimals, so the decimal points line up),
+        the others wrap."""
+        self.tables += 1
+        n = len(header) if header else len(rows[0])
+        numeric = numeric or [False] * n
+        widths = widths or [1.0] * n
+        total = sum(widths)
+        col = [self.width * w / total for w in widths]
+        data = []
+        if header:
+            data.append([Paragraph(esc(h), ParagraphStyle("hr", parent=self.st["head"], alignment=2 if numeric[i] else 0))
+                         for i, h in enumerate(header)])
+        first = len(data)
+        for r in rows:
+            data.append([esc(v) if numeric[i] else Paragraph(esc(v), self.st["cell"]) for i, v in enumerate(r)])
+        t = Table(data, colWidths=col, repeatRows=first, hAlign="LEFT")
+        style = [("FONT", (0, 0), (-1, -1), FONT, 7.6), ("VALIGN", (0, 0), (-1, -1), "TOP"),
+                 ("LINEABOVE", (0, 0), (-1, 0), 0.9, colors.black), ("LINEBELOW", (0, -1), (-1, -1), 0.9, colors.black),
+                 ("TOPPADDING", (0, 0), (-1, -1), 1.6), ("BOTTOMPADDING", (0, 0), (-1, -1), 1.6),
+                 ("LEFTPADDING", (0, 0), (-1, -1), 3), ("RIGHTPADDING", (0, 0), (-1, -1), 3)]
+        if header:
+            style.append(("LINEBELOW", (0, 0), (-1, 0), 0.5, colors.black))
+        style += [("ALIGN", (i, first), (i, -1), "RIGHT") for i in range(n) if numeric[i]]
+        t.setStyle(TableStyle(style))
+        cap = Paragraph(f"<b>Table {self.tables}.</b> {esc(caption)}", self.st["caption"])
+        if len(rows) < 25:
+            self.story.append(KeepTogether([cap, t]))
+        else:   # long tables split across pages, their header repeated
+            self.story += [cap, t]
+        self.space(2)
+        return self.tables
+
+    # -- figures -----------------------------------------------------------------------------------
+    def figure(self, fig, caption: str, height_frac: float = 0.55) -> int:
+        self.figures += 1
+        f = Figure(fig, self.width, self.height * height_frac, self.placements)
+        cap = Paragraph(f"<b>Figure {self.figures}.</b> {esc(caption)}", self.st["caption"])
+        self.story.append(KeepTogether([f, cap]))
+        return self.figures
+
+    def contents(self) -> None:
+        toc = TableOfContents()
+        toc.levelStyles = [ParagraphStyle("toc0", parent=self.st["body"], fontName=FONT + "-Bold", fontSize=10,
+                                          leftIndent=0, firstLineIndent=0, spaceBefore=4, leading=13),
+                           ParagraphStyle("toc1", parent=self.st["body"], fontSize=9, leftIndent=14,
+                                          firstLineIndent=0, leading=11.5, spaceAfter=0)]
+        toc.dotsMinLevel = 0
+        toc.tableStyle = TableStyle([("FONT", (0, 0), (-1, -1), FONT, 9), ("VALIGN", (0, 0), (-1, -1), "TOP"),
+                                     ("RIGHTPADDING", (0, 0), (-1, -1), 0), ("LEFTPADDING", (0, 0), (-1, -1), 0)])
+        self.story.append(Paragraph("Contents", self.st["h1"]))
+        self.story.append(toc)
+
+    def build(self, out: Path, title: str) -> int:
+        """Write the PDF; returns its page count."""
+        doc = _Doc(out, self.pagesize, title)
+        header = self.header
+
+        class Canvas(_NumberedCanvas):
+            pass
+        Canvas.header = header
+        pages = []
+
+        class Counting(Canvas):
+            def save(self):
+                pages.append(len(self._held))
+                super().save()
+        passes = []
+
+        def new_pass():   # only the last pass's positions count
+            self.placements.clear()
+            passes.append(1)
+        doc.beforeDocument = lambda: (setattr(doc, "_keys", 0), new_pass())
+        doc.multiBuild(self.story, canvasmaker=Counting)
+        place_figures(Path(out), self.placements)
+        return pages[-1]
+
+
+def number(v, decimals: int) -> str:
+    """A number to fixed decimals (the table's column alignment relies on it); "—" for none."""
+    if v is None or (isinstance(v, float) and v != v):
+        return "—"
+    return f"{v:,.{decimals}f}".replace(",", " ") if abs(v) >= 1e4 else f"{v:.{decimals}f}"
+
+
+def kind_of_warning(text: str) -> str:
+    """Warnings that differ only in their numbers are one kind."""
+    return re.sub(r"[-+]?\d[\d.,]*(e[-+]?\d+)?", "#", text)
+
+
+def source_date() -> str | None:
+    epoch = os.environ.get("SOURCE_DATE_EPOCH", "").strip()
+    if not epoch.isdigit():
+        return None
+    from datetime import datetime, timezone
+    return datetime.fromtimestamp(int(epoch), tz=timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
