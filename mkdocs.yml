@@ -16,9 +16,10 @@ theme:
     - content.code.copy
     - search.highlight
 
-# the hook's source sits in docs/ beside the pages; it is not a page of the site
+# the hook's source and the page-rendering script sit in docs/ beside the pages; they are not pages
 exclude_docs: |
   hooks/
+  render_report_pages.py
 
 hooks:
   - docs/hooks/cli_help.py

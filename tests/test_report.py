@@ -52,6 +52,8 @@ def test_the_document_has_its_sections_in_contents_and_outline_and_page_n_of_n(b
         assert f"page {i} of {n}" in page.extract_text()
     first = reader.pages[0].extract_text()
     assert "Contents" in first and all(t.split(maxsplit=1)[1] in first for t in titles)
+    from matplotlib.figure import Figure
+    assert isinstance(bundled.plot(), Figure)   # the model section's runs, not a new simulation on defaults
     # the summary comes first, right after the title page
     assert reader.pages[1].extract_text().lstrip().startswith("1 Summary") or "1 Summary" in reader.pages[1].extract_text()[:40]
 
@@ -159,6 +161,9 @@ def test_a_csv_without_a_mass_gives_no_k_or_c_and_says_why(tmp_path):
     assert k_row[2:5] == ["—", "—", "—"]
     assert "Not computed" in text          # no line, so no model
     assert {q["name"]: q["value"] for q in rep.provenance}["test mass m"] is None
+    from olident.errors import ReportError
+    with pytest.raises(ReportError, match="no model section"):
+        rep.plot()
 
 
 def test_a_recordings_run_json_is_the_source_of_its_mass_sag_and_geometry(tmp_path):

@@ -97,9 +97,9 @@ def verdicts(an: dict) -> dict:
         omitted = float(np.mean([sum(t["model_omits_mm"].values()) for t in trials])) \
             if all("model_omits_mm" in t for t in trials) else 0.0
         sd, n = v["error"]["mean_mm"]["sd"], v["error"]["mean_mm"]["n"]
-        scatter = 2 * sd / np.sqrt(n) if n > 1 and sd == sd else 0.0
+        scatter = 2 * sd / np.sqrt(n) if n > 1 and sd == sd else None   # one trial: no scatter to measure
         exp, mod = v["error"]["mean_mm"]["mean"], v["model_error"]["mean_mm"]["mean"]
-        allowance = omitted + scatter
+        allowance = omitted + (scatter or 0.0)
         out[s] = {"experiment_mm": exp, "model_mm": mod, "difference_mm": abs(exp - mod), "allowance_mm": allowance,
                   "omitted_mm": omitted, "scatter_mm": scatter, "agree": bool(abs(exp - mod) <= allowance)}
     return out
@@ -151,8 +151,9 @@ def _summary(w: Writer, g: Gathered, figs: dict) -> None:
             w.bullets([f"{s}: experiment and model {word} within the error budget — |{v['experiment_mm']:.2f} − "
                        f"{v['model_mm']:.2f}| = {v['difference_mm']:.2f} mm {'≤' if v['agree'] else '>'} "
                        f"{v['allowance_mm']:.2f} mm (the joints' tracking error and the pitch, which the model "
-                       f"leaves out, {v['omitted_mm']:.2f} mm, plus the trials' scatter, {v['scatter_mm']:.2f} mm)"
-                       f"{fig_ref}."])
+                       f"leaves out, {v['omitted_mm']:.2f} mm"
+                       + (f", plus the trials' scatter, {v['scatter_mm']:.2f} mm)" if v["scatter_mm"] is not None
+                          else "; one trial, so no scatter allowed for)") + f"{fig_ref}."])
     elif "the experiment section" in g.absent:
         w.para(f"Strategies: not compared — {g.absent['the experiment section']}.")
     else:
@@ -352,20 +353,17 @@ def _appendices(w: Writer, g: Gathered) -> None:
             [["olident", __version__], ["Python", platform.python_version()], ["numpy", np.__version__],
              ["scipy", scipy.__version__], ["lmfit", lmfit.__version__], ["matplotlib", matplotlib.__version__],
              ["ReportLab", reportlab.Version]], "The software that made this report.", widths=[1, 1])
-    if g.geometry:
-        geo, masses = g.geometry["geometry"], g.geometry["masses"]
-        w.table(["quantity", "value", "unit"], [[k, f"{v:g}", "m" if k.endswith("_m") else "°"] for k, v in geo.items()]
-                + [[k, f"{v:g}", "kg"] for k, v in masses.items()],
-                f"The arm's geometry and masses ({g.geometry['source']}).", widths=[1.4, 1, 0.6],
-                numeric=[False, True, False])
+    groups: dict = {}   # recordings with the same devices share one table
     for name, run in g.recordings.items():
         devices = ((run.get("rig") or {}).get("devices") or {})
-        if not devices:
-            continue
+        if devices:
+            import json
+            groups.setdefault(json.dumps(devices, sort_keys=True), (devices, []))[1].append(_name(name))
+    for devices, names in groups.values():
         w.table(["device", "settings"],
                 [[dev, ", ".join(f"{k} = {v}" for k, v in sorted(cfg.items()) if not isinstance(v, (dict, list)))]
                  for dev, cfg in devices.items() if isinstance(cfg, dict)],
-                f"The devices of {_name(name)} as its run.json records them.", widths=[1, 4.5])
+                f"The devices of {', '.join(names)}, as run.json records them.", widths=[1, 4.5])
 
 
 # -- the document ----------------------------------------------------------------------------------
@@ -455,10 +453,14 @@ class Report:
         -------
         matplotlib.figure.Figure
         """
-        from ..simulation import simulate
-        if self.data is None or self.data.line is None:
-            raise ReportError("the report has no line to simulate (see its provenance table)")
-        return simulate(strategies=("original", "adjust1", "adjust2"), line=self.data.line, forcing="newton").plot(ax)
+        from ..simulation import Simulation
+        runs = (self.data.simulation_runs if self.data is not None else {}).get("newton")
+        if not runs:
+            raise ReportError("the report has no model section (its line or arm was absent: see the provenance table)")
+        from ..model import coupled
+        setup = coupled.Setup(arm=self.data.arm, line=self.data.line, forcing="newton")
+        keep = {n: runs[n] for n in ("original", "adjust1", "adjust2")}
+        return Simulation(setup, keep, {"source": "report"}).plot(ax)
 
     def _repr_html_(self) -> str:
         return "<pre>" + html.escape(self.report()) + "</pre>"

@@ -61,6 +61,13 @@ def sha16(path: Path) -> str:
     return h.hexdigest()[:16]
 
 
+def _sources(sources: list[str]) -> str:
+    """"run.json of fv1, fv2" for several run.json sources; the others as they are."""
+    runs = [s[len("run.json of "):] for s in sources if s.startswith("run.json of ")]
+    rest = sorted({s for s in sources if not s.startswith("run.json of ")})
+    return "; ".join(rest + ([f"run.json of {', '.join(dict.fromkeys(runs))}"] if runs else []))
+
+
 def _check_options(mass_kg, mass_sd_kg, sag_m):
     for name, v, zero_ok in (("mass_kg", mass_kg, False), ("mass_sd_kg", mass_sd_kg, True), ("sag_m", sag_m, False)):
         if v is None:
@@ -144,9 +151,8 @@ def _identification(g, masses_seen, mass_kg, mass_sd_kg, sag_m, aggregate):
     if mass_kg is not None:
         g.quantities.append(Quantity("test mass m", mass_kg, "kg", "option --mass"))
     elif distinct:
-        sources = sorted({s for _, s in masses_seen})
         value = distinct[0] if len(distinct) == 1 else ", ".join(f"{m:g}" for m in distinct)
-        g.quantities.append(Quantity("test mass m", value, "kg", "; ".join(sources)))
+        g.quantities.append(Quantity("test mass m", value, "kg", _sources([s for _, s in masses_seen])))
     elif fitted:
         g.quantities.append(Quantity("test mass m", None, "kg", "absent: no run.json load and no --mass"))
         g.absent["k and c"] = "no test mass (run.json has no load and --mass was not given): ωn and ζ only"
