@@ -45,7 +45,7 @@ def test_the_document_has_its_sections_in_contents_and_outline_and_page_n_of_n(b
     assert titles == bundled.sections and len(titles) == 6
     assert [t.split(maxsplit=1)[1] for t in titles] == [
         "Summary", "Identification of the line", "The rigid–flexible coupled model", "The experiment",
-        "Inputs and where each number came from", "Configuration"]
+        "Where each number came from", "Configuration"]
     n = len(reader.pages)
     assert n == bundled.pages
     for i, page in enumerate(reader.pages, 1):
@@ -134,6 +134,8 @@ def test_each_strategy_has_one_verdict_line_citing_the_figure(bundled):
         assert f"{s}: experiment and model {word} within the error budget" in text
         assert f"{v['difference_mm']:.2f} mm" in text
     assert text.count("(Figure 5)") == 3 and "Figure 5." in text
+    first = pypdf.PdfReader(bundled.path).pages[0].extract_text()
+    assert all(i["sha256_16"] in first for i in bundled.inputs)   # the title page lists the inputs, hashed
 
 
 def test_a_non_paper_mass_and_sag_show_and_give_their_k_and_c(tmp_path):

@@ -336,11 +336,7 @@ def _value(q) -> str:
 
 
 def _appendices(w: Writer, g: Gathered) -> None:
-    w.heading("Inputs and where each number came from", number="A")
-    w.table(["input", "kind", "sha256 (16 hex)", "status"],
-            [[i["input"], i.get("kind") or "", i["sha256_16"], i.get("status") or ""] for i in g.inputs],
-            "The inputs, each with the first 16 hex digits of its sha256 (a folder: its files and their names).",
-            widths=[2.6, 1.4, 1.5, 0.9])
+    w.heading("Where each number came from", number="A")
     w.table(["quantity", "value", "unit", "source"], [[q.name, _value(q), q.unit, q.source] for q in g.quantities],
             "Every input quantity of the report, its value, and where it came from (absent: not used, and what "
             "depends on it left out).", widths=[1.8, 1.4, 0.6, 2.8], numeric=[False, True, False, False])
@@ -380,10 +376,14 @@ def _title(w: Writer, g: Gathered, title: str) -> None:
             ["recorded (UTC)", f"{dates[0]} to {dates[-1]}" if dates else "no Recording among the inputs"],
             ["operator", ", ".join(operators) if operators else "not recorded (olident record --operator)"],
             ["inputs", f"{len(g.inputs)}: {sum(1 for i in g.inputs if i.get('kind') == 'trajectory')} trajectory trials, "
-                       f"{len(g.fits)} free-vibration runs (hashes in appendix A)"],
+                       f"{len(g.fits)} free-vibration runs (Table 2)"],
             ["made by", f"olident {__version__}" + (f", {source_date()}" if source_date() else "")]]
     rows += [[f"notes ({_name(n)})", text] for n, text in notes]
     w.table(None, rows, "About this report.", widths=[1, 3.6])
+    w.table(["input", "kind", "sha256 (16 hex)", "status"],
+            [[i["input"], i.get("kind") or "", i["sha256_16"], i.get("status") or ""] for i in g.inputs],
+            "The inputs, each with the first 16 hex digits of its sha256 (a folder: its files and their names).",
+            widths=[2.6, 1.4, 1.5, 0.9])
     w.contents()
     w.page_break()
 

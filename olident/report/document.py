@@ -141,12 +141,7 @@ class Figure(Flowable):
 
     def __init__(self, fig, width: float, max_height: float, placements: list):
         super().__init__()
-        import matplotlib
-        buf = io.BytesIO()
-        with matplotlib.rc_context({"pdf.fonttype": 42}):
-            fig.savefig(buf, format="pdf", metadata={"CreationDate": None, "ModDate": None, "Creator": None,
-                                                     "Producer": None})
-        self.pdf = buf.getvalue()
+        self.fig = fig
         w_in, h_in = fig.get_size_inches()
         self.fig_w, self.fig_h = 72.0 * w_in, 72.0 * h_in
         self.scale = min(width / self.fig_w, max_height / self.fig_h)
@@ -162,12 +157,25 @@ class Figure(Flowable):
 
 
 def place_figures(out: Path, placements: list) -> None:
-    """Lay each figure's PDF page onto the page and position its flowable recorded."""
+    """Lay each figure's PDF page onto the page and position its flowable recorded.
+
+    The figures are written as the pages of one matplotlib PDF, so each font is subset and
+    embedded once for all of them (TrueType, Type 42: what journals' PDF checks accept).
+    """
+    import matplotlib
+    from matplotlib.backends.backend_pdf import PdfPages
     from pypdf import PdfReader, PdfWriter, Transformation
+    if not placements:
+        return
+    buf = io.BytesIO()
+    with matplotlib.rc_context({"pdf.fonttype": 42}), \
+            PdfPages(buf, metadata={"CreationDate": None, "ModDate": None, "Creator": None, "Producer": None}) as pages:
+        for _, _, _, fig in placements:
+            pages.savefig(fig.fig)
+    figures = PdfReader(buf)
     writer = PdfWriter(clone_from=PdfReader(str(out)))
-    for page, x, y, fig in placements:
-        src = PdfReader(io.BytesIO(fig.pdf)).pages[0]
-        writer.pages[page - 1].merge_transformed_page(src, Transformation().scale(fig.scale).translate(x, y))
+    for i, (page, x, y, fig) in enumerate(placements):
+        writer.pages[page - 1].merge_transformed_page(figures.pages[i], Transformation().scale(fig.scale).translate(x, y))
     tmp = out.with_name(out.name + ".part")
     with open(tmp, "wb") as fh:
         writer.write(fh)
@@ -271,6 +279,7 @@ class Writer:
                            ParagraphStyle("toc1", parent=self.st["body"], fontSize=9, leftIndent=14,
                                           firstLineIndent=0, leading=11.5, spaceAfter=0)]
         toc.dotsMinLevel = 0
+        self.story.append(CondPageBreak(70 * mm))
         toc.tableStyle = TableStyle([("FONT", (0, 0), (-1, -1), FONT, 9), ("VALIGN", (0, 0), (-1, -1), "TOP"),
                                      ("RIGHTPADDING", (0, 0), (-1, -1), 0), ("LEFTPADDING", (0, 0), (-1, -1), 0)])
         self.story.append(Paragraph("Contents", self.st["h1"]))
