@@ -49,7 +49,7 @@ def check_options(*, mass_kg=None, mass_sd_kg=0.0, sag_m=None, method="nls", mod
         raise ParameterError(f"end_s {end_s:g} must be after start_s {start_s:g}")
 
 
-def _as_signal(source, time, signal, skip_rows, time_unit, unit) -> Signal:
+def _as_signal(source, time, signal, skip_rows, time_unit, unit, fmt=None) -> Signal:
     if isinstance(source, Signal):
         return source
     for name, v in (("time", time), ("signal", signal)):
@@ -57,7 +57,8 @@ def _as_signal(source, time, signal, skip_rows, time_unit, unit) -> Signal:
             raise ParameterError(f"{name} must be a column name or a 0-based index, not {v!r}")
     if isinstance(source, (str, Path)):
         return read_signal(source, time=None if time is None else str(time),
-                           signal=None if signal is None else str(signal), skip_rows=skip_rows, time_unit=time_unit)
+                           signal=None if signal is None else str(signal), skip_rows=skip_rows, time_unit=time_unit,
+                           fmt=fmt)
     if isinstance(source, tuple) and len(source) == 2:
         try:
             t, y = (np.asarray(a, dtype=float) for a in source)
@@ -78,7 +79,7 @@ def fit(source, *, signal: str | None = None, time: str | None = None, time_unit
         skip_rows: int | None = None, unit: str | None = None, mass_kg: float | None = None,
         mass_sd_kg: float = 0.0, sag_m: float | None = None, method: str = "nls", modes: int = 1,
         start_s: float | None = None, end_s: float | None = None, diagnostics: bool = True,
-        hum: bool = True, offset: str = "auto") -> FitResult:
+        hum: bool = True, offset: str = "auto", fmt: str | None = None) -> FitResult:
     """Identify ωn, ζ and, given a mass, k and c of one free decay.
 
     Parameters
@@ -114,6 +115,9 @@ def fit(source, *, signal: str | None = None, time: str | None = None, time_unit
         Look for mains hum (50/60 Hz and harmonics) and remove it.
     offset : {"auto", "constant"}
         ``auto`` chooses a polynomial offset for slow drift by F-tests; ``constant`` does not.
+    fmt : str, optional
+        The file's format (csv, lvm, tdms, mat, hdf5, parquet, feather, wav), overriding its
+        extension; see ``olident.readers``.
 
     Returns
     -------
@@ -136,7 +140,7 @@ def fit(source, *, signal: str | None = None, time: str | None = None, time_unit
     """
     check_options(mass_kg=mass_kg, mass_sd_kg=mass_sd_kg, sag_m=sag_m, method=method, modes=modes,
                   start_s=start_s, end_s=end_s, offset=offset, skip_rows=skip_rows)
-    sig = _as_signal(source, time, signal, skip_rows, time_unit, unit)
+    sig = _as_signal(source, time, signal, skip_rows, time_unit, unit, fmt)
     mass = mass_kg if mass_kg is not None else sig.meta.get("mass_kg")
     if mass_kg is None and mass is not None and not (math.isfinite(mass) and mass > 0):
         raise InputError(f"{sig.source}: run.json gives the load as {mass!r} kg, not a positive mass; "
@@ -264,6 +268,9 @@ def fit_many(sources: Iterable, *, progress=None, **options) -> FitSet:
         raise ParameterError("sources: give at least one record")
     check_options(**{k: v for k, v in options.items() if k in
                      ("mass_kg", "mass_sd_kg", "sag_m", "method", "modes", "start_s", "end_s", "offset", "skip_rows")})
+    if options.get("fmt") is not None:   # a wrong format is the caller's error, not each record's
+        from .readers import format_of
+        format_of(Path("."), options["fmt"])
     runs, errors, order = [], [], []
     for i, src in enumerate(sources):
         if progress is not None:

@@ -169,21 +169,24 @@ def to_seconds(t: np.ndarray, unit: str) -> np.ndarray:
 
 
 def read_signal(path: str | Path, time: str | None = None, signal: str | None = None,
-                skip_rows: int | None = None, time_unit: str | None = None) -> Signal:
-    """Read one signal from a Recording folder or a delimited text file.
+                skip_rows: int | None = None, time_unit: str | None = None, fmt: str | None = None) -> Signal:
+    """Read one signal from a Recording folder, a delimited text file or a file of another format.
 
     Parameters
     ----------
     path : str or Path
-        A Recording folder or a CSV/TSV/semicolon file with a header row.
+        A Recording folder, a CSV/TSV/semicolon file with a header row, or a LabVIEW ``.lvm``, NI
+        ``.tdms``, MATLAB ``.mat``, HDF5 (``.h5``), Parquet, Feather or WAV file (``olident.readers``).
     time, signal : str, optional
         Column names or 0-based indices; in a Recording ``signal`` may be ``STREAM:COLUMN``
-        (``laser_x:distance_mm``).
+        (``laser_x:distance_mm``); in a TDMS file ``GROUP/CHANNEL``, in HDF5 ``/path/to/dataset``.
     skip_rows : int, optional
         Preamble lines before the header; found automatically when None.
     time_unit : str, optional
         The time column's unit (s, ms, us, µs, ns, min, h), overriding the one its header names
         (``t_ms``, ``Time (s)``, ``time [us]``). Times are returned in seconds.
+    fmt : str, optional
+        The file's format (``olident.readers.FORMATS``), overriding its extension.
 
     Returns
     -------
@@ -206,6 +209,10 @@ def read_signal(path: str | Path, time: str | None = None, signal: str | None = 
         raise InputError(f"{path}: no such file or folder")
     if p.is_dir():
         return _read_recording(p, str(path), time, signal, time_unit)
+    from . import readers
+    kind = readers.format_of(p, fmt)
+    if kind != "csv":
+        return readers.read(p, kind, time, signal, time_unit)
     table = open_table(p, skip_rows)
     return _signal(table, str(path), time, signal, list(table.warnings), None, time_unit)
 

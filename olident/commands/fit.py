@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 
 from ..identify.methods import METHODS
+from ..readers import FORMATS
 from ..schemas import FIT as FIT_SCHEMA
 from .common import describe, flagify
 
@@ -21,6 +22,8 @@ examples:
   olident fit log.csv --time 0 --signal 3 --start 2.1 --end 9 --method logdec
   olident fit daq.csv --time-unit ms --signal accel_g      # kHz DAQ record, stamps in ms
   olident fit drift.csv --offset constant --no-hum         # switch the drift and hum handling off
+  olident fit test.tdms --signal Accel/Z --mass 12          # NI TDMS: GROUP/CHANNEL, time from wf_increment
+  olident fit pluck.mat --signal acc --time t               # MATLAB v5 or v7.3; also .lvm .h5 .parquet .wav
 """
 
 
@@ -28,16 +31,19 @@ def add_parser(sub) -> None:
     fit = sub.add_parser(
         "fit", help="identify ωn, ζ, k and c from free-vibration decays",
         description=describe(FIT_EXAMPLES, "Identify the natural frequency, damping ratio and (given a mass) "
-        "stiffness and damping of one or more free decays. INPUT is a Recording folder or a delimited "
-        "text file (comma, tab or semicolon) with a header row."),
+        "stiffness and damping of one or more free decays. INPUT is a Recording folder, a delimited "
+        "text file (comma, tab or semicolon) with a header row, or a LabVIEW .lvm, NI .tdms, MATLAB .mat, "
+        "HDF5 .h5, Parquet, Feather or WAV file (the format from the extension, or --format)."),
         formatter_class=argparse.RawDescriptionHelpFormatter)
-    fit.add_argument("inputs", nargs="+", metavar="INPUT", help="Recording folder(s) or CSV file(s)")
+    fit.add_argument("inputs", nargs="+", metavar="INPUT", help="Recording folder(s) or record file(s)")
     g = fit.add_argument_group("input")
     g.add_argument("--time", metavar="COL", help="time column, name or 0-based index (default t_s, or the first)")
     g.add_argument("--signal", metavar="COL",
                    help="signal column, name or index; in a Recording STREAM:COLUMN (default acc_z_g, "
                         "then distance_mm, or the only other column)")
     g.add_argument("--skip-rows", type=int, metavar="N", help="preamble lines before the header (default: found)")
+    g.add_argument("--format", dest="fmt", choices=tuple(FORMATS), metavar="FMT",
+                   help="the files' format, overriding their extension: " + ", ".join(FORMATS))
     g.add_argument("--time-unit", choices=("s", "ms", "us", "ns", "min", "h"),
                    help="unit of the time column (default: the header's, as in t_ms, 'Time (s)', 'time [us]'; "
                         "seconds when it names none, but whole-number stamps stepping by 1 or more are refused "
@@ -78,7 +84,7 @@ def cmd_fit(args) -> int:
     fs = fit_many(args.inputs, progress=progress, time=args.time, signal=args.signal, skip_rows=args.skip_rows,
                   time_unit=args.time_unit, method=args.method, modes=args.modes, start_s=args.start,
                   end_s=args.end, mass_kg=args.mass, mass_sd_kg=args.mass_sd, sag_m=args.sag,
-                  diagnostics=not args.no_diagnostics, hum=not args.no_hum, offset=args.offset)
+                  diagnostics=not args.no_diagnostics, hum=not args.no_hum, offset=args.offset, fmt=args.fmt)
     for _, msg in fs.errors:
         print(f"olident fit: error: {flagify(msg)}", file=sys.stderr)
     if args.plot:

@@ -18,6 +18,14 @@ from ..errors import OlidentError, ParameterError, ReportError
 FORCING_MODELS = ("newton", "paper")   # the analysis predicts with newton; the paper's model beside it
 
 
+def _record_suffixes() -> tuple[str, ...]:
+    from ..readers import FORMATS
+    return tuple(e for exts in FORMATS.values() for e in exts)
+
+
+RECORD_SUFFIXES = _record_suffixes()   # a decay record in any format olident reads; .json is a stage
+
+
 @dataclass
 class Quantity:
     """One input quantity: its value (None when absent), unit and where it came from."""
@@ -89,12 +97,13 @@ def gather(inputs: list[Path], *, mass_kg: float | None = None, mass_sd_kg: floa
     g = Gathered()
     trials, sim_docs, analysis_doc = [], {}, None
     masses_seen = []   # (mass, source) per fitted record
+    fit_aggregates = []   # (first run's index, runs, params) of each fit document's own aggregate
     for p in inputs:
         if not p.exists():
             raise ReportError(f"{p}: no such file or folder")
         entry = {"input": str(p), "sha256_16": sha16(p), "kind": None}
         g.inputs.append(entry)
-        if p.is_dir() or p.suffix.lower() in (".csv", ".txt", ".tsv"):
+        if p.is_dir() or p.suffix.lower() in RECORD_SUFFIXES:
             run = None
             if p.is_dir():
                 try:
@@ -129,6 +138,9 @@ def gather(inputs: list[Path], *, mass_kg: float | None = None, mass_sd_kg: floa
             entry["kind"] = schema
             if schema == "olident.fit/1":
                 runs = [d for d in docs if isinstance(d, dict) and d.get("kind") == "run"]
+                aggs = [d for d in docs if isinstance(d, dict) and d.get("kind") == "aggregate" and d.get("params")]
+                if aggs:
+                    fit_aggregates.append((len(g.fits), len(runs), aggs[0]["params"]))
                 g.fits += runs
                 masses_seen += [(d["mass_kg"], f"{p.name} (a fit document)") for d in runs if d.get("mass_kg")]
             elif schema == "olident.simulate/1" and isinstance(doc, dict):
@@ -138,6 +150,8 @@ def gather(inputs: list[Path], *, mass_kg: float | None = None, mass_sd_kg: floa
             else:
                 raise ReportError(f"{p}: not the JSON of olident fit, simulate or analyze (schema {schema!r})")
     _identification(g, masses_seen, mass_kg, mass_sd_kg, sag_m, aggregate)
+    if len(fit_aggregates) == 1 and fit_aggregates[0][:2] == (0, len(g.fits)):
+        g.aggregate = fit_aggregates[0][2]   # the runs are exactly that document's: its own statistics
     _line(g, line)
     _arm(g, rig)
     _model(g, sim_docs)

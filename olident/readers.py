@@ -1,0 +1,317 @@
+"""The files labs already have: LabVIEW .lvm, NI .tdms, MATLAB .mat (v5 and v7.3), HDF5, Parquet,
+Feather and WAV, read into the same ``Signal`` as a CSV (``recording.read_signal`` dispatches here).
+
+Each format is read by its own maintained library (lvm_read, npTDMS, scipy.io, h5py, pyarrow,
+scipy.io.wavfile); this module only finds the signal and its time in what they return:
+
+- tables (Parquet, Feather): columns, chosen as in a CSV (``signal``/``time`` by name or index);
+- named channels (TDMS ``GROUP/CHANNEL``, MAT variables, HDF5 ``/path/to/dataset``, LVM channel
+  names, WAV ``ch0``…): ``signal`` names one; the time is a channel named by ``time``, else one
+  named like a time (``t``, ``time``, ``t_s``…) beside it, else the waveform's own sampling
+  (TDMS ``wf_increment``, an HDF5 ``dt``/``fs`` attribute, MAT ``fs``/``dt`` scalars, LVM
+  ``Delta_X``, the WAV sample rate).
+
+A file with several channels lists them in the error when ``signal`` is missing or wrong.
+"""
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from .errors import InputError
+
+FORMATS = {"csv": (".csv", ".txt", ".tsv", ".dat"), "lvm": (".lvm",), "tdms": (".tdms",), "mat": (".mat",),
+           "hdf5": (".h5", ".hdf5", ".hdf", ".he5"), "parquet": (".parquet", ".pq"),
+           "feather": (".feather", ".arrow", ".ipc"), "wav": (".wav",)}
+_TIME_NAMES = re.compile(r"(?i)^(t|time|t_s|time_s|t_ms|t_us|time_ms|x_value|timestamp|zeit)$")
+_RATE_NAMES = ("fs", "Fs", "FS", "sample_rate", "sample_rate_hz", "sampling_rate", "rate_hz", "sr")
+_STEP_NAMES = ("dt", "Dt", "dt_s", "wf_increment", "sample_interval", "Delta_X")
+_START_NAMES = ("t0", "t0_s", "wf_start_offset", "X0", "start_s")
+MAX_LISTED = 40
+
+
+def format_of(path: Path, fmt: str | None = None) -> str:
+    """The format of ``path``: ``fmt`` when given, else from the extension (CSV for unknown ones)."""
+    if fmt is not None:
+        if fmt not in FORMATS:
+            from .errors import ParameterError
+            raise ParameterError(f"format must be one of {', '.join(FORMATS)}, not {fmt!r}")
+        return fmt
+    ext = path.suffix.lower()
+    return next((f for f, exts in FORMATS.items() if ext in exts), "csv")
+
+
+@dataclass
+class Channels:
+    """What a file offers: named 1-D channels, and for each, how to find its time."""
+    label: str
+    names: list[str]
+    get: Callable[[str], np.ndarray]
+    sampling: Callable[[str], tuple[float, float] | None] = lambda name: None   # (t0, dt) of a channel
+    siblings: Callable[[str], list[str]] | None = None   # channels that could be its time (same group)
+    timebase: Callable[[str, int], np.ndarray | None] | None = None   # overrides sampling (LVM segments)
+    warnings: list = field(default_factory=list)
+
+    def listing(self) -> str:
+        shown = ", ".join(repr(n) for n in self.names[:MAX_LISTED])
+        return shown + (f" … ({len(self.names)} in all)" if len(self.names) > MAX_LISTED else "")
+
+    def pick(self, name: str | None, what: str = "signal") -> str:
+        if not self.names:
+            raise InputError(f"{self.label}: holds no channel of numbers (is it the format its name says?)")
+        if name is None:
+            data = [n for n in self.names if not _TIME_NAMES.match(n.rsplit("/", 1)[-1])]
+            if len(data) == 1:
+                return data[0]
+            raise InputError(f"{self.label}: {len(data)} channels and none chosen; choose one with {what}= "
+                             f"from {self.listing()}")
+        if name in self.names:
+            return name
+        if re.fullmatch(r"\d+", str(name)) and int(name) < len(self.names):
+            return self.names[int(name)]
+        raise InputError(f"{self.label}: no channel {name!r}; the file holds {self.listing()}")
+
+
+def read(path: Path, fmt: str, time: str | None, signal: str | None, time_unit: str | None):
+    """The Signal of ``signal`` in a file of format ``fmt`` (not CSV)."""
+    from .recording import _choose, _validate, regular_file
+    regular_file(path, f"{fmt} file")
+    label = str(path)
+    if fmt in ("parquet", "feather"):
+        table = _arrow(path, fmt, label)
+        cols = list(table.column_names)
+        tcol, ycol = _choose(cols, label, time, signal)
+        t, y = (_as_float(table.column(c).to_numpy(zero_copy_only=False), label, c) for c in (tcol, ycol))
+        return _validate(label, 2, t, y, tcol, ycol, [], None, time_unit)
+    ch = {"lvm": _lvm, "tdms": _tdms, "mat": _mat, "hdf5": _hdf5, "wav": _wav}[fmt](path, label)
+    ycol = ch.pick(signal)
+    y = _as_float(ch.get(ycol), label, ycol)
+    if time is not None:
+        tcol = ch.pick(time, "time")
+        t = _as_float(ch.get(tcol), label, tcol)
+    else:
+        tcol = next((n for n in (ch.siblings(ycol) if ch.siblings else []) if _TIME_NAMES.match(n.rsplit("/", 1)[-1])),
+                    None)
+        if tcol is not None:
+            t = _as_float(ch.get(tcol), label, tcol)
+        else:
+            t = ch.timebase(ycol, y.size) if ch.timebase else _regular(ch, ycol, y.size, label)
+            if t is None:
+                raise InputError(f"{label}: channel {ycol!r} carries no sampling interval and no time channel "
+                                 f"lies beside it; give the time channel with time= (from {ch.listing()})")
+            tcol = "t_s"
+            time_unit = time_unit or "s"
+    if t.shape != y.shape:
+        raise InputError(f"{label}: time {tcol!r} has {t.size} samples and {ycol!r} {y.size}: they must match")
+    return _validate(label, 1, t, y, tcol, ycol, list(ch.warnings), None, time_unit)
+
+
+def _regular(ch: Channels, name: str, n: int, label: str) -> np.ndarray | None:
+    samp = ch.sampling(name)
+    if samp is None:
+        return None
+    t0, dt = samp
+    if not (np.isfinite(dt) and dt > 0 and np.isfinite(t0)):
+        raise InputError(f"{label}: channel {name!r} gives a sampling interval of {dt!r} s from t0 {t0!r}; "
+                         "a positive, finite interval is needed (or give a time channel with time=)")
+    return t0 + dt * np.arange(n)
+
+
+def _as_float(a, label, name) -> np.ndarray:
+    a = np.asarray(a)
+    if a.ndim > 1:
+        a = np.squeeze(a)
+    if a.ndim != 1:
+        raise InputError(f"{label}: {name!r} is not one channel (shape {np.shape(a)}); choose a 1-D one")
+    if a.dtype.kind not in "biuf":
+        raise InputError(f"{label}: {name!r} holds {a.dtype} values, not numbers")
+    return a.astype(np.float64, copy=False)
+
+
+def _guard(label, what):
+    """Turn a library's failure on a bad file into an InputError naming the file."""
+    class _G:
+        def __enter__(self):
+            return self
+
+        def __exit__(self, et, ev, tb):
+            if ev is not None and not isinstance(ev, (InputError, KeyboardInterrupt, MemoryError)):
+                raise InputError(f"{label}: cannot read it as {what} ({type(ev).__name__}: {ev})") from None
+            return False
+    return _G()
+
+
+# -- tables ----------------------------------------------------------------------------------------
+
+def _arrow(path, fmt, label):
+    with _guard(label, fmt.capitalize()):
+        if fmt == "parquet":
+            import pyarrow.parquet as pq
+            return pq.read_table(path)
+        import pyarrow.feather as pf
+        return pf.read_table(path)
+
+
+# -- WAV -------------------------------------------------------------------------------------------
+
+def _wav(path, label):
+    from scipy.io import wavfile
+    with _guard(label, "WAV"):
+        rate, data = wavfile.read(path, mmap=True)
+    data = data.reshape(len(data), -1)
+    names = [f"ch{i}" for i in range(data.shape[1])]
+    return Channels(label, names, lambda n: np.asarray(data[:, names.index(n)]), lambda n: (0.0, 1.0 / rate))
+
+
+# -- LabVIEW .lvm ----------------------------------------------------------------------------------
+
+def _lvm(path, label):
+    """Channels of every segment, concatenated; the time is the X_Value column where the file has one,
+    else each segment's X0 + i·Delta_X (LabVIEW's "X_Columns No")."""
+    import lvm_read
+    with _guard(label, "a LabVIEW measurement file"):
+        lvm = lvm_read.read(str(path), read_from_pickle=False, dump_file=False)   # no cache file beside it
+    segs = [lvm[i] for i in range(lvm.get("Segments", 0)) if isinstance(lvm.get(i), dict) and "data" in lvm[i]]
+    if not segs:
+        raise InputError(f"{label}: no data segment in the LabVIEW measurement file")
+    cols = [n for n in segs[0]["Channel names"] if n != "Comment"]
+    for k, seg in enumerate(segs[1:], 2):
+        if [n for n in seg["Channel names"] if n != "Comment"] != cols:
+            raise InputError(f"{label}: segment {k} holds other channels than segment 1 ({cols}); the segments "
+                             "of one record must hold the same channels")
+    unique = _unique(cols)
+    has_x = bool(unique) and unique[0] == "X_Value"
+    data_names = unique[1:] if has_x else unique
+
+    def column(name):
+        j = unique.index(name)
+        return np.concatenate([seg["data"][:, j] for seg in segs])
+
+    def timebase(name, n):
+        if has_x:
+            x = column("X_Value")
+            if np.isfinite(x).all():
+                return x
+        j = data_names.index(name)
+        parts = []
+        for k, seg in enumerate(segs, 1):
+            try:
+                t0, dt = float(seg["X0"][j]), float(seg["Delta_X"][j])
+            except (KeyError, IndexError, TypeError, ValueError):
+                raise InputError(f"{label}: segment {k} gives no X0 and Delta_X for {name!r} and the file has no "
+                                 "X_Value column: its time is unknown") from None
+            if not (np.isfinite(dt) and dt > 0 and np.isfinite(t0)):
+                raise InputError(f"{label}: segment {k} gives Delta_X = {dt!r} s, X0 = {t0!r} s for {name!r}")
+            parts.append(t0 + dt * np.arange(len(seg["data"])))
+        return np.concatenate(parts)
+
+    return Channels(label, data_names, column, timebase=timebase)
+
+
+def _unique(names: list[str]) -> list[str]:
+    """LabVIEW repeats names ("Untitled"): the second becomes "Untitled (2)"."""
+    seen: dict = {}
+    out = []
+    for n in names:
+        seen[n] = seen.get(n, 0) + 1
+        out.append(n if seen[n] == 1 else f"{n} ({seen[n]})")
+    return out
+
+
+# -- NI .tdms --------------------------------------------------------------------------------------
+
+def _tdms(path, label):
+    from nptdms import TdmsFile
+    with _guard(label, "a TDMS file"):
+        f = TdmsFile.read(path)
+    chans = {f"{g.name}/{c.name}": c for g in f.groups() for c in g.channels()}
+
+    def sampling(name):
+        props = chans[name].properties
+        if "wf_increment" not in props:
+            return None
+        return float(props.get("wf_start_offset", 0.0)), float(props["wf_increment"])
+
+    def siblings(name):
+        group = name.split("/", 1)[0]
+        return [n for n in chans if n.split("/", 1)[0] == group and n != name]
+
+    return Channels(label, list(chans), lambda n: chans[n][:], sampling, siblings)
+
+
+# -- MATLAB .mat (v5 via scipy, v7.3 = HDF5 via h5py) ----------------------------------------------
+
+def _mat(path, label):
+    import scipy.io
+    import h5py
+    try:
+        data = scipy.io.loadmat(path, squeeze_me=True)
+    except Exception as exc:  # noqa: BLE001 - scipy raises many kinds on a bad file
+        if h5py.is_hdf5(path):   # v7.3 (scipy says NotImplementedError): an HDF5 file
+            return _hdf5(path, label, root_only=True)
+        raise InputError(f"{label}: cannot read it as a MATLAB file ({type(exc).__name__}: {exc})") from None
+    arrays = {k: np.asarray(v) for k, v in data.items() if not k.startswith("__")
+              and isinstance(v, (np.ndarray, np.generic, int, float))}
+    names = [k for k, v in arrays.items() if v.size > 1 and v.dtype.kind in "biuf"]
+    scalars = {k: float(v.reshape(-1)[0]) for k, v in arrays.items() if v.size == 1 and v.dtype.kind in "biuf"}
+    return Channels(label, names, lambda n: arrays[n], lambda n: _from_scalars(scalars), lambda n: names)
+
+
+def _from_scalars(attrs: dict) -> tuple[float, float] | None:
+    """(t0, dt) from a rate or a step among scalar attributes or variables."""
+    t0 = next((float(attrs[k]) for k in _START_NAMES if k in attrs), 0.0)
+    for k in _STEP_NAMES:
+        if k in attrs:
+            return t0, float(attrs[k])
+    for k in _RATE_NAMES:
+        if k in attrs and float(attrs[k]) != 0:
+            return t0, 1.0 / float(attrs[k])
+    return None
+
+
+# -- HDF5 ------------------------------------------------------------------------------------------
+
+def _hdf5(path, label, root_only=False):
+    import h5py
+    with _guard(label, "HDF5"):
+        f = h5py.File(path, "r")
+    found: dict = {}
+
+    def visit(name, obj):
+        if isinstance(obj, h5py.Dataset) and obj.ndim >= 1 and obj.size > 1 and obj.dtype.kind in "biuf":
+            found["/" + name] = obj
+    with _guard(label, "HDF5"):
+        f.visititems(visit)
+    if root_only:   # a v7.3 MAT file: its variables are the root's datasets, named without the slash
+        found = {k[1:]: v for k, v in found.items() if k.count("/") == 1}
+
+    def group_of(n):
+        return n.rsplit("/", 1)[0] if "/" in n else ""
+
+    def sampling(name):
+        ds = found[name]
+        attrs = {k: _scalar(v) for k, v in ds.attrs.items()}
+        attrs = {k: v for k, v in attrs.items() if v is not None}
+        got = _from_scalars(attrs)
+        if got is None and ds.parent is not None:   # the group's attributes describe its datasets
+            pattrs = {k: _scalar(v) for k, v in ds.parent.attrs.items()}
+            got = _from_scalars({k: v for k, v in pattrs.items() if v is not None})
+        if got is None and root_only:
+            scalars = {k.lstrip("/"): _scalar(v[()]) for k, v in f.items() if isinstance(v, h5py.Dataset) and v.size == 1}
+            got = _from_scalars({k: v for k, v in scalars.items() if v is not None})
+        return got
+
+    return Channels(label, list(found), lambda n: found[n][()], sampling,
+                    lambda n: [m for m in found if group_of(m) == group_of(n) and m != n])
+
+
+def _scalar(v):
+    try:
+        a = np.asarray(v)
+        return float(a.reshape(-1)[0]) if a.size == 1 and a.dtype.kind in "biuf" else None
+    except (TypeError, ValueError):
+        return None
