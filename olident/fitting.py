@@ -49,6 +49,13 @@ def check_options(*, mass_kg=None, mass_sd_kg=0.0, sag_m=None, method="nls", mod
         raise ParameterError(f"end_s {end_s:g} must be after start_s {start_s:g}")
 
 
+def one_blas_thread():
+    """A fit's matrices are tall and thin (N × a few parameters): BLAS threads only contend, on
+    this machine 2–6× slower than one thread (benchmarks/fit_batch.py), worse beside other work."""
+    from threadpoolctl import threadpool_limits
+    return threadpool_limits(limits=1, user_api="blas")
+
+
 def _as_signal(source, time, signal, skip_rows, time_unit, unit, fmt=None) -> Signal:
     if isinstance(source, Signal):
         return source
@@ -152,9 +159,10 @@ def fit(source, *, signal: str | None = None, time: str | None = None, time_unit
     if mass is None and mass_sd_kg:
         extra_warnings.append("mass_sd_kg given without a mass (mass_kg or run.json's load): k and c are not computed")
     sag = sag_m if sag_m is not None else sig.meta.get("sag_m")
-    res = identify(sig.t, sig.y, method=method, modes=modes, start_s=start_s, end_s=end_s, mass_kg=mass,
-                   mass_sd_kg=mass_sd_kg, sag_m=sag, unit=sig.unit, diagnostics=diagnostics, hum=hum,
-                   drift=offset == "auto")
+    with one_blas_thread():
+        res = identify(sig.t, sig.y, method=method, modes=modes, start_s=start_s, end_s=end_s, mass_kg=mass,
+                       mass_sd_kg=mass_sd_kg, sag_m=sag, unit=sig.unit, diagnostics=diagnostics, hum=hum,
+                       drift=offset == "auto")
     where = str(source) if isinstance(source, (str, Path)) else (None if sig.source == "arrays" else sig.source)
     return replace(res, input=where, signal=sig.signal_column,
                    time_column=sig.time_column, time_unit=sig.time_unit, mass_kg=mass,
@@ -246,7 +254,22 @@ class FitSet:
         return f"<table><tr><th>run</th>{head}</tr>{rows}</table>" + (f"<ul>{errs}</ul>" if errs else "")
 
 
-def fit_many(sources: Iterable, *, progress=None, **options) -> FitSet:
+def _fit_one(src, label: str, options: dict) -> tuple[str, object]:
+    """One record: ("run", FitResult) or ("error", message). A module-level function, so that a
+    worker process (or a Dask worker) can run it."""
+    try:
+        return "run", fit(src, **options)
+    except OlidentError as exc:
+        msg = str(exc)
+        return "error", msg if msg.startswith(label) else f"{label}: {msg}"
+    except Exception as exc:  # a bug of ours: say so plainly, keep going with the other records
+        log.debug("internal error on %s", label, exc_info=True)
+        return "error", (f"{label}: internal error ({type(exc).__name__}: {exc}); please report it "
+                         "with this input")
+
+
+def fit_many(sources: Iterable, *, progress=None, jobs: int = 1, scheduler: str | None = None,
+             **options) -> FitSet:
     """Fit several records of one test and aggregate them.
 
     Parameters
@@ -254,7 +277,14 @@ def fit_many(sources: Iterable, *, progress=None, **options) -> FitSet:
     sources : iterable of str, Path, Signal or (t, y)
         The records; each as for ``fit``.
     progress : callable, optional
-        Called as ``progress(i, n, source)`` before each record.
+        Called as ``progress(done, n, source)`` as each record is finished (``done`` counts from 1),
+        and once as ``progress(0, n, None)`` before the first.
+    jobs : int
+        Worker processes fitting records at once (1: in this process). Memory is bounded by the
+        workers: at most ``2 × jobs`` records are in flight.
+    scheduler : str, optional
+        The address of a Dask distributed scheduler (``tcp://host:8786``): the records are fitted on
+        its workers instead (``pip install 'olident[cluster]'``). Results are the same as locally.
     **options
         Passed to ``fit`` for every record (``mass_kg``, ``method`` …).
 
@@ -262,6 +292,7 @@ def fit_many(sources: Iterable, *, progress=None, **options) -> FitSet:
     -------
     FitSet
         A record that cannot be fitted is listed in ``errors`` with its reason; the others go on.
+        Runs and errors keep the input order whatever the order the workers finished in.
     """
     sources = [sources] if isinstance(sources, (str, Path)) else list(sources)
     if not sources:
@@ -271,23 +302,31 @@ def fit_many(sources: Iterable, *, progress=None, **options) -> FitSet:
     if options.get("fmt") is not None:   # a wrong format is the caller's error, not each record's
         from .readers import format_of
         format_of(Path("."), options["fmt"])
+    if isinstance(jobs, bool) or not isinstance(jobs, int) or not 1 <= jobs <= 1024:
+        raise ParameterError(f"jobs must be a whole number of worker processes from 1 to 1024, not {jobs!r}")
+    labels_ = [str(src) if isinstance(src, (str, Path)) else f"source {i + 1}" for i, src in enumerate(sources)]
+    if progress is not None:
+        progress(0, len(sources), None)
+    if scheduler is not None:
+        from .batch import on_cluster
+        outcomes = on_cluster(scheduler, sources, labels_, options, progress)
+    elif jobs > 1 and len(sources) > 1:
+        from .batch import in_processes
+        outcomes = in_processes(min(jobs, len(sources)), sources, labels_, options, progress)
+    else:
+        outcomes = []
+        for i, (src, label) in enumerate(zip(sources, labels_)):
+            outcomes.append(_fit_one(src, label, options))
+            if progress is not None:
+                progress(i + 1, len(sources), src)
     runs, errors, order = [], [], []
-    for i, src in enumerate(sources):
-        if progress is not None:
-            progress(i, len(sources), src)
-        label = str(src) if isinstance(src, (str, Path)) else f"source {i + 1}"
-        try:
-            runs.append(fit(src, **options))
+    for (kind, value), label in zip(outcomes, labels_):
+        if kind == "run":
+            runs.append(value)
             order.append(("run", len(runs) - 1))
-            continue
-        except OlidentError as exc:
-            msg = str(exc)
-            errors.append((label, msg if msg.startswith(label) else f"{label}: {msg}"))
-        except Exception as exc:  # a bug of ours: say so plainly, keep going with the other records
-            log.debug("internal error on %s", label, exc_info=True)
-            errors.append((label, f"{label}: internal error ({type(exc).__name__}: {exc}); please report it "
-                                  "with this input"))
-        order.append(("error", len(errors) - 1))
+        else:
+            errors.append((label, value))
+            order.append(("error", len(errors) - 1))
     masses = {r.mass_kg for r in runs}
     mass = masses.pop() if len(masses) == 1 else None
     sd = float(options.get("mass_sd_kg", 0.0))

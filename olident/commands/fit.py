@@ -69,36 +69,101 @@ def add_parser(sub) -> None:
     g = fit.add_argument_group("output")
     g.add_argument("--json", action="store_true", help=f"print JSON ({FIT_SCHEMA}) instead of a table")
     g.add_argument("--plot", metavar="FILE.png", type=Path,
-                   help="decay, fit, residuals and envelope; several inputs get -1, -2 … suffixes")
+                   help="decay, fit, residuals and envelope; several inputs get -1, -2 … suffixes "
+                        "(with --group-by: k and ζ against the key)")
+    g.add_argument("--table", metavar="FILE", type=Path,
+                   help="one row per record, fixed columns (docs/fitting.md); .csv or .parquet by the extension")
+    g.add_argument("--group-by", metavar="KEY",
+                   help="aggregate per group: a run.json field (experiment.load_kg) or a file-name pattern "
+                        "with a group ('load(\\d+)kg'); a numeric key also gets the trend of k and ζ")
+    g = fit.add_argument_group("batch")
+    g.add_argument("--jobs", type=int, metavar="N", help="worker processes (default: this machine's cores)")
+    g.add_argument("--scheduler", metavar="ADDRESS",
+                   help="fit on a Dask cluster (tcp://host:8786; default $DASK_SCHEDULER_ADDRESS if set); "
+                        "needs pip install 'olident[cluster]'")
     fit.set_defaults(func=cmd_fit)
 
 
 def cmd_fit(args) -> int:
+    import os
+
+    from .. import batch
+    from ..errors import ParameterError
     from ..fitting import fit_many
     from ..plots import save
 
-    def progress(i, n, path):
-        if n > 1:
-            log.info("fitting %s (%d/%d)", path, i + 1, n)
-
-    fs = fit_many(args.inputs, progress=progress, time=args.time, signal=args.signal, skip_rows=args.skip_rows,
-                  time_unit=args.time_unit, method=args.method, modes=args.modes, start_s=args.start,
-                  end_s=args.end, mass_kg=args.mass, mass_sd_kg=args.mass_sd, sag_m=args.sag,
-                  diagnostics=not args.no_diagnostics, hum=not args.no_hum, offset=args.offset, fmt=args.fmt)
+    inputs = batch.expand_inputs(args.inputs)
+    jobs = batch.default_jobs() if args.jobs is None else args.jobs
+    scheduler = args.scheduler or os.environ.get("DASK_SCHEDULER_ADDRESS") or None
+    if args.table is not None and args.table.suffix.lower() not in (".csv", ".parquet"):
+        raise ParameterError(f"--table {args.table}: give a file ending in .csv or .parquet")
+    with _progress(len(inputs)) as progress:
+        fs = fit_many(inputs, progress=progress, jobs=jobs, scheduler=scheduler, time=args.time,
+                      signal=args.signal, skip_rows=args.skip_rows, time_unit=args.time_unit, method=args.method,
+                      modes=args.modes, start_s=args.start, end_s=args.end, mass_kg=args.mass,
+                      mass_sd_kg=args.mass_sd, sag_m=args.sag, diagnostics=not args.no_diagnostics,
+                      hum=not args.no_hum, offset=args.offset, fmt=args.fmt)
     for _, msg in fs.errors:
         print(f"olident fit: error: {flagify(msg)}", file=sys.stderr)
-    if args.plot:
+    grouped = batch.groups(fs, args.group_by) if args.group_by else None
+    if args.table is not None:
+        try:
+            batch.write_table(batch.table_rows(fs), args.table)
+        except OSError as exc:
+            raise ParameterError(f"--table {args.table}: cannot write it ({exc.strerror or exc})") from None
+        print(f"olident fit: table of {len(inputs)} record(s) written to {args.table}", file=sys.stderr)
+    if args.plot and grouped is not None:
+        if grouped["numeric"] and len(grouped["groups"]) >= 2:
+            save(batch.groups_figure(grouped), args.plot)
+            print(f"olident fit: trend plot written to {args.plot}", file=sys.stderr)
+        else:
+            print("olident fit: no trend plot: the groups' key is not a number, or there is one group",
+                  file=sys.stderr)
+    elif args.plot:
         for i, r in enumerate(fs.runs):
-            out = args.plot if len(args.inputs) == 1 else \
-                args.plot.with_name(f"{args.plot.stem}-{args.inputs.index(r.input) + 1}{args.plot.suffix or '.png'}")
+            out = args.plot if len(inputs) == 1 else \
+                args.plot.with_name(f"{args.plot.stem}-{inputs.index(r.input) + 1}{args.plot.suffix or '.png'}")
             save(r.plot(title=f"{r.input} ({r.signal})"), out)
             print(f"olident fit: plot written to {out}", file=sys.stderr)
     if args.json:
         docs = fs.documents()
-        print(json.dumps(docs[0] if len(args.inputs) == 1 else docs, indent=2, ensure_ascii=False))
+        if grouped is not None:
+            from ..identify.result import plain
+            docs.append(plain({"schema": FIT_SCHEMA, "kind": "groups", **grouped}))
+        print(json.dumps(docs[0] if len(inputs) == 1 and grouped is None else docs, indent=2, ensure_ascii=False))
     elif fs.runs:
         print(flagify(fs.report(errors=False)))   # the refused ones went to stderr above
+        if grouped is not None:
+            print("\n" + batch.format_groups(grouped))
     if fs.errors:
-        print(f"olident fit: {len(fs.errors)} of {len(args.inputs)} input(s) could not be fitted", file=sys.stderr)
+        print(f"olident fit: {len(fs.errors)} of {len(inputs)} input(s) could not be fitted", file=sys.stderr)
         return 1
     return 0
+
+
+class _progress:
+    """A progress bar on stderr for several records (rich), silent when stderr is not a terminal."""
+
+    def __init__(self, n: int):
+        self.n, self.bar = n, None
+
+    def __enter__(self):
+        if self.n > 1 and sys.stderr.isatty():
+            from rich.console import Console
+            from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeRemainingColumn
+            self.bar = Progress("fitting", BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(),
+                                console=Console(stderr=True), transient=True)
+            self.bar.start()
+            self.task = self.bar.add_task("fit", total=self.n)
+        return self.update
+
+    def update(self, done, n, source):
+        if self.bar is not None:
+            self.bar.update(self.task, completed=done)
+        elif n > 1 and source is not None:
+            log.info("fitted %s (%d/%d)", source, done, n)
+
+    def __exit__(self, *exc):
+        if self.bar is not None:
+            self.bar.stop()
+        return False

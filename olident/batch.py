@@ -1,0 +1,307 @@
+"""Fitting many records at once: worker processes on this machine, or a Dask cluster.
+
+Both run ``fitting._fit_one`` per record, the same function the one-process path runs, so a
+record's result does not depend on where it was fitted. Results are put back in input order.
+"""
+from __future__ import annotations
+
+import os
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+
+from .errors import ParameterError
+
+
+def default_jobs() -> int:
+    """The cores this process may use."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:   # not Linux
+        return max(1, os.cpu_count() or 1)
+
+
+def in_processes(jobs: int, sources, labels, options, progress) -> list:
+    """Each record in one of ``jobs`` worker processes; at most 2 × jobs in flight (bounded memory)."""
+    import multiprocessing
+
+    from .fitting import _fit_one
+    out: list = [None] * len(sources)
+    # forkserver: workers start from a clean process, never from a copy of a threaded parent
+    ctx = multiprocessing.get_context("forkserver")
+    ctx.set_forkserver_preload(["olident.fitting"])   # imported once in the server, not per worker
+    with ProcessPoolExecutor(max_workers=jobs, mp_context=ctx) as pool:
+        pending, nxt, done = {}, 0, 0
+        while nxt < len(sources) or pending:
+            while nxt < len(sources) and len(pending) < 2 * jobs:
+                pending[pool.submit(_fit_one, sources[nxt], labels[nxt], options)] = nxt
+                nxt += 1
+            finished, _ = wait(pending, return_when=FIRST_COMPLETED)
+            for fut in finished:
+                i = pending.pop(fut)
+                try:
+                    out[i] = fut.result()
+                except Exception as exc:  # noqa: BLE001 - a worker that died (killed, out of memory)
+                    out[i] = ("error", f"{labels[i]}: the worker fitting it failed ({type(exc).__name__}: {exc})")
+                done += 1
+                if progress is not None:
+                    progress(done, len(sources), sources[i])
+    return out
+
+
+def on_cluster(address: str, sources, labels, options, progress) -> list:
+    """Each record on a worker of the Dask distributed scheduler at ``address``."""
+    try:
+        from distributed import Client, as_completed
+    except ImportError:
+        raise ParameterError("scheduler: Dask is not installed; pip install 'olident[cluster]'") from None
+    from .fitting import _fit_one
+    if not isinstance(address, str) or not address.strip():
+        raise ParameterError(f"scheduler must be a scheduler address such as tcp://host:8786, not {address!r}")
+    try:
+        client = Client(address, timeout="10s")
+    except OSError as exc:
+        raise ParameterError(f"scheduler {address}: cannot connect ({exc})") from None
+    try:
+        # pure=False: two identical records are still two tasks, each reported in its place
+        futures = [client.submit(_fit_one, src, label, options, pure=False) for src, label in zip(sources, labels)]
+        index = {f.key: i for i, f in enumerate(futures)}
+        out: list = [None] * len(sources)
+        done = 0
+        for fut in as_completed(futures):
+            i = index[fut.key]
+            try:
+                out[i] = fut.result()
+            except Exception as exc:  # noqa: BLE001 - a worker lost mid-task
+                out[i] = ("error", f"{labels[i]}: the Dask worker fitting it failed ({type(exc).__name__}: {exc})")
+            done += 1
+            if progress is not None:
+                progress(done, len(sources), sources[i])
+        return out
+    finally:
+        client.close()
+
+
+# -- the inputs: files, folders, globs ---------------------------------------------------------------
+
+def expand_inputs(items) -> list[str]:
+    """Files as given; a Recording folder (it has run.json) as one record; any other folder as the
+    record files inside it (any depth, sorted, hidden ones skipped); a glob pattern as its matches."""
+    import glob
+    from pathlib import Path
+
+    from .errors import InputError
+    from .readers import FORMATS
+    suffixes = {e for exts in FORMATS.values() for e in exts}
+    out: list[str] = []
+    for item in items:
+        s = str(item)
+        p = Path(s)
+        if not p.exists() and any(c in s for c in "*?["):
+            matches = sorted(glob.glob(s, recursive=True))
+            if not matches:
+                raise InputError(f"{s}: the pattern matches no file")
+            out += expand_inputs(matches)
+        elif p.is_dir() and not (p / "run.json").exists():
+            found = sorted(str(f) for f in p.rglob("*") if f.is_file() and f.suffix.lower() in suffixes
+                           and not any(part.startswith(".") for part in f.relative_to(p).parts))
+            recs = sorted({str(f.parent) for f in p.rglob("run.json")})
+            inside = [f for f in found if not any(f.startswith(r + "/") for r in recs)]
+            if not inside and not recs:
+                raise InputError(f"{s}: a folder with no record file ({', '.join(sorted(suffixes))}) and no Recording")
+            out += recs + inside
+        else:
+            out.append(s)
+    return out
+
+
+# -- the table: one row per record, fixed columns ----------------------------------------------------
+
+QUANTITIES = ("omega_n", "zeta", "f_n", "k", "c")
+TABLE_COLUMNS = (("input", "signal", "window_start_s", "window_end_s")
+                 + tuple(f"{q}{s}" for q in QUANTITIES for s in ("", "_stderr", "_crlb"))
+                 + ("snr_db", "n_warnings", "error"))
+
+
+def table_rows(fs) -> list[dict]:
+    """One row per input, in input order: its fit (SI units: rad/s, 1, Hz, N/m, N·s/m), or its error."""
+    rows = []
+    order = fs.order or tuple(("run", i) for i in range(len(fs.runs)))
+    for kind, i in order:
+        row = dict.fromkeys(TABLE_COLUMNS)
+        if kind == "error":
+            row["input"], row["error"] = fs.errors[i]
+        else:
+            r = fs.runs[i]
+            row.update(input=r.input, signal=r.signal, window_start_s=r.window.start_s,
+                       window_end_s=r.window.end_s, snr_db=r.snr_db, n_warnings=len(r.warnings), error="")
+            for q in QUANTITIES:
+                p = r.params.get(q)
+                if p is not None and getattr(p, "determined", True):
+                    row[q], row[f"{q}_stderr"] = p.value, p.stderr
+                    row[f"{q}_crlb"] = (r.crlb or {}).get(q)
+        rows.append(row)
+    return rows
+
+
+def write_table(rows: list[dict], path) -> None:
+    """``.csv`` or ``.parquet`` by the extension; the columns always TABLE_COLUMNS, in that order."""
+    from pathlib import Path
+
+    import pandas as pd
+
+    from .errors import ParameterError
+    path = Path(path)
+    ext = path.suffix.lower()
+    if ext not in (".csv", ".parquet"):
+        raise ParameterError(f"table: {path} must end in .csv or .parquet")
+    frame = pd.DataFrame(rows, columns=list(TABLE_COLUMNS))
+    for c in TABLE_COLUMNS:
+        if c not in ("input", "signal", "error"):
+            frame[c] = pd.to_numeric(frame[c], errors="coerce").astype("float64")
+    frame["n_warnings"] = frame["n_warnings"].astype("Int64")
+    for c in ("input", "signal", "error"):
+        frame[c] = frame[c].astype("string")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.part")
+    if ext == ".csv":
+        frame.to_csv(tmp, index=False, float_format="%.10g")
+    else:
+        frame.to_parquet(tmp, index=False)
+    tmp.replace(path)
+
+
+# -- groups: by a run.json field or a pattern in the file name ---------------------------------------
+
+def group_key(run_input: str, key: str):
+    """The group of one record: a regular expression with a group, searched in the file's name
+    (``load(\\d+)kg``), or a run.json field, dotted (``experiment.load_kg``) or bare (searched in
+    ``experiment`` then at the top). A number when it reads as one."""
+    import re
+    from pathlib import Path
+    if "(" in key:
+        m = re.search(key, Path(run_input).name)
+        value = None if m is None else (m.group(1) if m.groups() else m.group(0))
+    else:
+        from .recording import read_run_json
+        p = Path(run_input)
+        folder = p if p.is_dir() else None
+        if folder is None:
+            return None
+        doc = read_run_json(folder)
+        if "." in key:
+            value = doc
+            for part in key.split("."):
+                value = value.get(part) if isinstance(value, dict) else None
+        else:
+            value = (doc.get("experiment") or {}).get(key, doc.get(key))
+    if value is None or isinstance(value, (dict, list)):
+        return None
+    try:
+        return float(value)
+    except (TypeError, ValueError):
+        return str(value)
+
+
+def groups(fs, key: str) -> dict:
+    """Per group: the runs' mean, sd and 95 % interval (as for all runs); for a numeric key also the
+    trend of k and ζ (and ωn) against it: a straight line through every run, slope ± standard error."""
+    import re
+
+    import numpy as np
+
+    from .errors import ParameterError
+    from .identify import aggregate
+    if not isinstance(key, str) or not key.strip():
+        raise ParameterError("group_by must be a run.json field or a file-name pattern")
+    if "(" in key:
+        try:
+            re.compile(key)
+        except re.error as exc:
+            raise ParameterError(f"group_by: {key!r} is not a regular expression ({exc})") from None
+    by: dict = {}
+    ungrouped = []
+    for r in fs.runs:
+        v = group_key(r.input, key) if r.input else None
+        if v is None:
+            ungrouped.append(r.input)
+        else:
+            by.setdefault(v, []).append(r)
+    numeric = bool(by) and all(isinstance(v, float) for v in by)
+    keys = sorted(by) if numeric or all(isinstance(v, str) for v in by) else list(by)
+    out = {"key": key, "numeric": numeric, "ungrouped": ungrouped, "groups": []}
+    for v in keys:
+        runs = by[v]
+        masses = {r.mass_kg for r in runs}
+        mass = masses.pop() if len(masses) == 1 else None
+        agg = aggregate(runs, mass, fs.mass_sd_kg) if len(runs) > 1 else {
+            q: {"value": runs[0].params[q].value, "stderr": runs[0].params[q].stderr, "sd": None,
+                "ci95": [runs[0].params[q].value - 1.96 * runs[0].params[q].stderr,
+                         runs[0].params[q].value + 1.96 * runs[0].params[q].stderr], "n": 1,
+                "unit": runs[0].params[q].unit}
+            for q in QUANTITIES if q in runs[0].params and runs[0].params[q].stderr is not None}
+        out["groups"].append({"value": v, "n_runs": len(runs), "inputs": [r.input for r in runs], "params": agg})
+    if numeric and len(keys) >= 2:
+        out["trend"] = {}
+        for q in ("k", "zeta", "omega_n"):
+            pts = [(g["value"], r.params[q].value) for g in out["groups"] for r in by[g["value"]] if q in r.params
+                   and r.params[q].value is not None]
+            if len({x for x, _ in pts}) < 2 or len(pts) < 3:
+                continue
+            x, y = np.array(pts).T
+            sxx = float(np.sum((x - x.mean()) ** 2))
+            slope = float(np.sum((x - x.mean()) * (y - y.mean())) / sxx)
+            intercept = float(y.mean() - slope * x.mean())
+            s2 = float(np.sum((y - intercept - slope * x) ** 2)) / (len(x) - 2)   # least squares, n − 2 dof
+            out["trend"][q] = {"slope": slope, "slope_stderr": float(np.sqrt(s2 / sxx)),
+                               "intercept": intercept, "unit": fs.runs[0].params[q].unit,
+                               "per": "unit of the key"}
+    return out
+
+
+def format_groups(doc: dict) -> str:
+    """The per-group table olident fit --group-by prints."""
+    lines = [f"groups by {doc['key']} (mean [95 % interval]):",
+             f"  {'group':<16}{'runs':>5}{'ωn rad/s':>26}{'ζ':>28}{'k N/m':>26}"]
+    for g in doc["groups"]:
+        p = g["params"]
+
+        def cell(q, width):
+            a = p.get(q)
+            if not a or a.get("value") is None:
+                return f"{'—':>{width}}"
+            lo, hi = a["ci95"]
+            return f"{a['value']:.5g} [{lo:.4g}, {hi:.4g}]".rjust(width)
+        name = f"{g['value']:g}" if isinstance(g["value"], float) else str(g["value"])
+        lines.append(f"  {name:<16}{g['n_runs']:>5}{cell('omega_n', 26)}{cell('zeta', 28)}{cell('k', 26)}")
+    for q, t in (doc.get("trend") or {}).items():
+        lines.append(f"  trend of {q}: {t['slope']:.4g} ± {t['slope_stderr']:.2g} {t['unit']} per unit of "
+                     f"{doc['key']} (straight line through every run)")
+    if doc["ungrouped"]:
+        lines.append(f"  not grouped (no {doc['key']}): {', '.join(map(str, doc['ungrouped']))}")
+    return "\n".join(lines)
+
+
+def groups_figure(doc: dict):
+    """k and ζ of each group (mean, 95 % interval) against a numeric key, with the trend lines."""
+    import numpy as np
+
+    from .plots import new_figure
+    fig = new_figure((7, 6))
+    axes = fig.subplots(2, 1, sharex=True)
+    xs = np.array([g["value"] for g in doc["groups"]], float)
+    for ax, q, label in ((axes[0], "k", "k [N/m]"), (axes[1], "zeta", "ζ [1]")):
+        pts = [(x, g["params"].get(q)) for x, g in zip(xs, doc["groups"])]
+        pts = [(x, a) for x, a in pts if a and a.get("value") is not None]
+        if pts:
+            x = np.array([p[0] for p in pts])
+            v = np.array([p[1]["value"] for p in pts])
+            lo = v - np.array([p[1]["ci95"][0] for p in pts])
+            hi = np.array([p[1]["ci95"][1] for p in pts]) - v
+            ax.errorbar(x, v, [lo, hi], fmt="o", capsize=3, label="group mean, 95 % interval")
+        t = (doc.get("trend") or {}).get(q)
+        if t:
+            grid = np.linspace(xs.min(), xs.max(), 50)
+            ax.plot(grid, t["intercept"] + t["slope"] * grid, "k--", lw=1, label="trend (every run)")
+        ax.set_ylabel(label)
+        ax.legend(fontsize=7)
+    axes[-1].set_xlabel(doc["key"])
+    return fig
