@@ -33,6 +33,20 @@ def rows_of(pdf, page_no: int) -> list[list[str]]:
     return [[w["text"] for w in sorted(ws, key=lambda w: w["x0"])] for _, ws in sorted(lines.items())]
 
 
+def as_printed(cell: str, value: float) -> bool:
+    """The cell shows ``value`` rounded to the decimals the cell has."""
+    d = len(cell.split(".")[1]) if "." in cell else 0
+    return abs(float(cell) - value) <= 0.5 * 10.0 ** -d * (1 + 1e-9)
+
+
+def summary_rows(pdf) -> dict:
+    rows = {}
+    for r in rows_of(pdf, 1):   # the summary's table is the first on the page with these rows
+        if r and r[0] in ("ωn", "fn", "ζ", "k", "c"):
+            rows.setdefault(r[0], r)
+    return rows
+
+
 @pytest.fixture(scope="module")
 def bundled(tmp_path_factory):
     out = tmp_path_factory.mktemp("report") / "bundled.pdf"
@@ -99,14 +113,16 @@ def test_every_font_is_embedded(bundled):
 def test_the_identified_line_matches_fit_json_to_the_printed_precision(bundled, run_cli):
     code, out, _ = run_cli("fit", *SAMPLES, "--mass", 6.6, "--json")
     agg = json.loads(out)[-1]["params"]
-    rows = {}
-    for r in rows_of(bundled.path, 1):   # the summary's table is the first on the page with these rows
-        if r and r[0] in ("ωn", "ζ", "k", "c"):
-            rows.setdefault(r[0], r)
-    for sym, key, dec in (("ωn", "omega_n", 3), ("ζ", "zeta", 5), ("k", "k", 1), ("c", "c", 3)):
+    rows = summary_rows(bundled.path)
+    for sym, key in (("ωn", "omega_n"), ("ζ", "zeta"), ("k", "k"), ("c", "c")):
         a = agg[key]
-        want = [f"{a['value']:.{dec}f}", f"{a['ci95'][0]:.{dec}f}", f"{a['ci95'][1]:.{dec}f}"]
-        assert rows[sym][-4:-1] == want, (sym, rows[sym])
+        value, low, high = rows[sym][2:5]
+        assert as_printed(value, a["value"]) and as_printed(low, a["ci95"][0]) and as_printed(high, a["ci95"][1]), \
+            (sym, rows[sym], a)
+        # printed to two significant digits of the interval's half-width: the precision is the data's
+        half = (a["ci95"][1] - a["ci95"][0]) / 2
+        d = len(value.split(".")[1]) if "." in value else 0
+        assert 10.0 ** -d <= half < 10.0 ** (2 - d), (sym, value, half)
 
 
 def test_every_cell_of_the_strategy_table_matches_analyze_json(bundled, run_cli, tmp_path):
@@ -144,7 +160,8 @@ def test_a_non_paper_mass_and_sag_show_and_give_their_k_and_c(tmp_path):
     fits = [olident.fit(s, mass_kg=12.0) for s in SAMPLES[:2]]
     k = sum(f.params["k"].value for f in fits) / 2
     c = sum(f.params["c"].value for f in fits) / 2
-    assert f"{k:.1f}" in text and f"{c:.3f}" in text
+    rows = summary_rows(rep.path)
+    assert as_printed(rows["k"][2], k) and as_printed(rows["c"][2], c)
     assert f"{12.0 * G / 0.04:.0f}" in text          # the static m·g/sag of these numbers, not the paper's 719
     prov = {q["name"]: q for q in rep.provenance}
     assert prov["test mass m"]["value"] == 12.0 and prov["test mass m"]["source"] == "option --mass"

@@ -72,6 +72,7 @@ class Analysis:
         axes = [ax] if ax is not None else fig.subplots(2, 1, sharex=True)
         for i, r in enumerate(self.trials):
             name = Path(r["recording"]).name
+            name = name if len(name) <= 40 else name[:19] + "…" + name[-19:]   # a legend cannot wrap
             s = r["series"]
             axes[0].plot(s["tau_s"], s["y_measured_mm"], color=f"C{i}", lw=1, label=f"{name} measured")
             axes[0].plot(s["tau_s"], s["y_model_mm"], color=f"C{i}", lw=1, ls="--")

@@ -18,7 +18,7 @@ import numpy as np
 
 from .. import __version__
 from ..errors import ParameterError, ReportError
-from .document import PAPERS, Writer, kind_of_warning, number, source_date
+from .document import PAPERS, Writer, decimals_for, kind_of_warning, number, source_date
 from .inputs import Gathered, gather
 
 METRIC_COLUMNS = (("max_mm", "max |e|"), ("mean_mm", "mean |e|"), ("rmse_mm", "RMSE"))
@@ -26,8 +26,16 @@ PARAMS = (("omega_n", "ωn", "rad/s", 3), ("f_n", "fn", "Hz", 4), ("zeta", "ζ",
           ("c", "c", "N·s/m", 3))
 
 
+LEGEND_MAX = 10   # more runs than this: coloured by order, no legend
+
+
 def _name(path) -> str:
     return Path(str(path)).name
+
+
+def short(name: str, most: int = 40) -> str:
+    """A name for a figure's title or legend, where text cannot wrap: long ones lose their middle."""
+    return name if len(name) <= most else name[: most // 2 - 1] + "…" + name[-(most // 2 - 1):]
 
 
 # -- 1 summary -------------------------------------------------------------------------------------
@@ -41,6 +49,7 @@ def _line_rows(g: Gathered) -> tuple[list, str]:
         for key, sym, unit, dec in PARAMS:
             a = agg.get(key)
             if a and a.get("value") is not None:
+                dec = decimals_for((a["ci95"][1] - a["ci95"][0]) / 2, dec)
                 rows.append([sym, unit, number(a["value"], dec), number(a["ci95"][0], dec), number(a["ci95"][1], dec),
                              str(a.get("n", len(g.fits)))])
             elif key in ("k", "c"):
@@ -51,6 +60,7 @@ def _line_rows(g: Gathered) -> tuple[list, str]:
         for key, sym, unit, dec in PARAMS:
             p = d["params"].get(key)
             if p and p.get("value") is not None and p.get("stderr") is not None:
+                dec = decimals_for(1.96 * p["stderr"], dec)
                 rows.append([sym, unit, number(p["value"], dec), number(p["value"] - 1.96 * p["stderr"], dec),
                              number(p["value"] + 1.96 * p["stderr"], dec), "1"])
             elif key in ("k", "c"):
@@ -88,17 +98,28 @@ def verdicts(an: dict) -> dict:
     The model moves the joints exactly as planned and keeps the arm level; the measured end error
     also holds the joints' tracking error and the pitch β1. So the measured mean |e| may differ
     from the model's by their mean |part| (``model_omits_mm``), plus the trials' own scatter (2
-    standard errors of the mean when repeated). Agreement: |experiment − model| of the mean |e|
-    within that allowance; the rest must be the line's, and the model explains it.
+    the 95 % half-width of the mean when repeated, Student t). Agreement: |experiment − model| of
+    the mean |e| within that allowance; the rest must be the line's, and the model explains it.
+    It is a necessary condition, not a sufficient one: two paths can differ in shape and still
+    agree in their mean |e| (the figure shows the shapes), and k's and c's own uncertainty is not
+    propagated into the model.
     """
+    from scipy.special import stdtrit
     out = {}
     for s, v in an["strategies"].items():
         trials = [t for t in an["trials"] if t["strategy"] == s]
-        omitted = float(np.mean([sum(t["model_omits_mm"].values()) for t in trials])) \
-            if all("model_omits_mm" in t for t in trials) else 0.0
-        sd, n = v["error"]["mean_mm"]["sd"], v["error"]["mean_mm"]["n"]
-        scatter = 2 * sd / np.sqrt(n) if n > 1 and sd == sd else None   # one trial: no scatter to measure
+        omits = [t.get("model_omits_mm") for t in trials]
         exp, mod = v["error"]["mean_mm"]["mean"], v["model_error"]["mean_mm"]["mean"]
+        if not all(isinstance(o, dict) for o in omits) or not (np.isfinite(exp) and np.isfinite(mod)):
+            out[s] = {"experiment_mm": exp, "model_mm": mod, "difference_mm": abs(exp - mod), "allowance_mm": None,
+                      "omitted_mm": None, "scatter_mm": None, "agree": None,
+                      "why": "undetermined: the analysis does not say what the model omits (an older analyze "
+                             "document?), or an error is not a number"}
+            continue
+        omitted = float(np.mean([sum(o.values()) for o in omits]))
+        sd, n = v["error"]["mean_mm"]["sd"], v["error"]["mean_mm"]["n"]
+        # the trials' scatter: the 95 % half-width of their mean (Student t, n − 1 degrees of freedom)
+        scatter = float(stdtrit(n - 1, 0.975) * sd / np.sqrt(n)) if n > 1 and np.isfinite(sd) else None
         allowance = omitted + (scatter or 0.0)
         out[s] = {"experiment_mm": exp, "model_mm": mod, "difference_mm": abs(exp - mod), "allowance_mm": allowance,
                   "omitted_mm": omitted, "scatter_mm": scatter, "agree": bool(abs(exp - mod) <= allowance)}
@@ -106,7 +127,7 @@ def verdicts(an: dict) -> dict:
 
 
 def _reading_warnings(g: Gathered) -> list[str]:
-    items = [f"Left out — {what}: {why}." for what, why in g.absent.items()]
+    items = [f"Left out — {what}: {why}." for what, why in g.absent.items()] + list(g.notes)
     for i in g.inputs:
         if i.get("status") and i["status"] != "complete":
             items.append(f"{_name(i['input'])}: run.json says the recording is '{i['status']}'.")
@@ -115,13 +136,22 @@ def _reading_warnings(g: Gathered) -> list[str]:
     return items
 
 
+def _without_input(text: str, run_input: str) -> str:
+    """A warning without the record's own path or name in it (the runs column says which)."""
+    for who in (run_input, _name(run_input)):
+        if who:
+            text = text.replace(f"{who}: ", "").replace(who, "the record")
+    return text
+
+
 def _warning_groups(g: Gathered) -> dict:
+    """Warnings of one kind (the same text but for numbers and the record's name) → (text, runs)."""
     groups: dict = {}
     for d in g.fits:
         for w in d.get("warnings", []):
-            kind = kind_of_warning(w)
-            text, runs = groups.setdefault(kind, (w, []))
-            runs.append(d["input"])
+            text = _without_input(w, d["input"])
+            kind = kind_of_warning(text)
+            groups.setdefault(kind, (text, []))[1].append(d["input"])
     return groups
 
 
@@ -147,13 +177,16 @@ def _summary(w: Writer, g: Gathered, figs: dict) -> None:
         w.para("Verdicts (experiment against model, mean |e|):")
         fig_ref = f" (Figure {figs['experiment']})" if figs.get("experiment") else ""
         for s, v in verdicts(an).items():
-            word = "agree" if v["agree"] else "disagree"
-            w.bullets([f"{s}: experiment and model {word} within the error budget — |{v['experiment_mm']:.2f} − "
-                       f"{v['model_mm']:.2f}| = {v['difference_mm']:.2f} mm {'≤' if v['agree'] else '>'} "
-                       f"{v['allowance_mm']:.2f} mm (the joints' tracking error and the pitch, which the model "
-                       f"leaves out, {v['omitted_mm']:.2f} mm"
-                       + (f", plus the trials' scatter, {v['scatter_mm']:.2f} mm)" if v["scatter_mm"] is not None
-                          else "; one trial, so no scatter allowed for)") + f"{fig_ref}."])
+            if v["agree"] is None:
+                w.bullets([f"{s}: {v['why']}."])
+                continue
+            scatter = (f", plus the trials' scatter, {v['scatter_mm']:.2f} mm (95 % half-width of their mean)"
+                       if v["scatter_mm"] is not None else "; one trial, so no scatter allowed for")
+            head = (f"{s}: experiment and model agree within the error budget" if v["agree"] else
+                    f"{s}: experiment and model disagree, beyond the error budget")
+            w.bullets([f"{head} — |{v['experiment_mm']:.2f} − {v['model_mm']:.2f}| = {v['difference_mm']:.2f} mm "
+                       f"{'≤' if v['agree'] else '>'} {v['allowance_mm']:.2f} mm (the joints' tracking error and the "
+                       f"pitch, which the model leaves out, {v['omitted_mm']:.2f} mm{scatter}){fig_ref}."])
     elif "the experiment section" in g.absent:
         w.para(f"Strategies: not compared — {g.absent['the experiment section']}.")
     else:
@@ -172,15 +205,20 @@ def _identification(w: Writer, g: Gathered) -> None:
         w.para("No free-vibration record or fit document among the inputs.")
         return
     rows = []
+    decs = {}
+    for key, dec in (("omega_n", 3), ("zeta", 5), ("k", 1), ("c", 3)):   # one per column: the points line up
+        errs = [(d["params"].get(key) or {}).get("stderr") for d in g.fits]
+        errs = [e for e in errs if isinstance(e, (int, float)) and e > 0]
+        decs[key] = decimals_for(min(errs), dec) if errs else dec
     for d in g.fits:
         p = d["params"]
 
-        def cell(key, dec):
+        def cell(key):
             q = p.get(key) or {}
-            return number(q.get("value"), dec), number(q.get("stderr"), dec)
+            return number(q.get("value"), decs[key]), number(q.get("stderr"), decs[key])
         row = [_name(d["input"]), f"{d['window']['start_s']:.2f}–{d['window']['end_s']:.2f}", number(d.get("snr_db"), 1)]
-        for key, dec in (("omega_n", 3), ("zeta", 5), ("k", 1), ("c", 3)):
-            row += list(cell(key, dec))
+        for key in ("omega_n", "zeta", "k", "c"):
+            row += list(cell(key))
         rows.append(row)
     w.table(["run", "window [s]", "SNR [dB]", "ωn [rad/s]", "σ ωn", "ζ", "σ ζ", "k [N/m]", "σ k", "c [N·s/m]", "σ c"],
             rows, "Each run's fit: value and standard error (σ, at the Cramér–Rao bound for the model fitted; "
@@ -188,9 +226,14 @@ def _identification(w: Writer, g: Gathered) -> None:
             numeric=[False, False] + [True] * 9)
     agg = g.aggregate
     if agg:
-        arows = [[sym, unit, number(agg[k]["value"], dec), number(agg[k]["sd"], dec), number(agg[k]["ci95"][0], dec),
-                  number(agg[k]["ci95"][1], dec), str(agg[k]["n"])]
-                 for k, sym, unit, dec in PARAMS if k in agg and agg[k].get("value") is not None]
+        arows = []
+        for k, sym, unit, dec in PARAMS:
+            a = agg.get(k)
+            if not a or a.get("value") is None:
+                continue
+            dec = decimals_for((a["ci95"][1] - a["ci95"][0]) / 2, dec)
+            arows.append([sym, unit, number(a["value"], dec), number(a.get("sd"), dec), number(a["ci95"][0], dec),
+                          number(a["ci95"][1], dec), str(a["n"])])
         w.table(["quantity", "unit", "mean", "sd", "95 % low", "95 % high", "n"], arows,
                 "Across the runs: mean, standard deviation, and the 95 % interval of the mean (Student t; the "
                 "mass's uncertainty, shared by every run, added to k and c in quadrature).",
@@ -212,29 +255,35 @@ def _identification(w: Writer, g: Gathered) -> None:
                 widths=[4, 1.6])
     from ..plots import fit_figure
     for res in g.fit_results[:2]:
-        fig = fit_figure(res, _name(res.input))
+        fig = fit_figure(res, short(_name(res.input)))
         fig.set_size_inches(8.27, 9)
         w.figure(fig, f"The decay of {_name(res.input)}, its fit over the window, the residuals and the envelope "
                  "on a log scale.", 0.62)
     amp = [(_name(d["input"]), d.get("amplitude_dependence") or {}) for d in g.fits]
     amp = [(n, a) for n, a in amp if len(a.get("windows", [])) >= 2]
     if amp:
+        from matplotlib import colormaps
         from matplotlib.figure import Figure
         fig = Figure(figsize=(8.27, 6.5), layout="constrained")
         ax = fig.subplots(2, 1)
+        many = len(amp) > LEGEND_MAX
+        colour = (lambda i: colormaps["viridis"](i / max(len(amp) - 1, 1))) if many else (lambda i: f"C{i}")
         for i, (name, a) in enumerate(amp):
             ws = a["windows"]
             A = [x["amplitude"] for x in ws]
-            ax[0].errorbar(A, [x["zeta"] for x in ws], [x["zeta_stderr"] for x in ws], fmt="o-", ms=3, color=f"C{i}",
-                           label=name)
+            ax[0].errorbar(A, [x["zeta"] for x in ws], [x["zeta_stderr"] for x in ws], fmt="o-", ms=3, color=colour(i),
+                           label=short(name))
             ax[1].errorbar(A, [x["omega_n"] for x in ws], [x["omega_n_stderr"] for x in ws], fmt="o-", ms=3,
-                           color=f"C{i}")
+                           color=colour(i))
         ax[0].set_ylabel("ζ [1]")
         ax[1].set_ylabel("ωn [rad/s]")
         ax[1].set_xlabel(f"envelope amplitude [{amp[0][1].get('unit', '')}]")
-        ax[0].legend(fontsize=7)
+        if not many:
+            ax[0].legend(fontsize=7)
         w.figure(fig, "ζ and ωn against the envelope amplitude (sliding windows of four cycles, ± 1 standard "
-                 "error): a linear line gives flat curves.", 0.5)
+                 "error): a linear line gives flat curves."
+                 + (f" {len(amp)} runs, coloured from the first input (dark) to the last (yellow)." if many else ""),
+                 0.5)
 
 
 # -- 3 model ---------------------------------------------------------------------------------------
@@ -245,17 +294,19 @@ def _model(w: Writer, g: Gathered) -> None:
         why = g.absent.get("the model and the experiment's model side") or g.absent.get("the model section")
         w.para(f"Not computed — {why}.")
         return
-    if g.line is not None:
-        w.para(f"The line: k = {g.line.k:.1f} N/m, c = {g.line.c:.3f} N·s/m, mass {g.line.mass:g} kg "
-               f"(ωn = {g.line.omega_n:.3f} rad/s, ζ = {g.line.zeta:.4f}); the arm as appendix A lists it. "
+    if g.simulation_runs and g.line is not None:
+        w.para(f"Computed here with the line k = {g.line.k:.6g} N/m, c = {g.line.c:.6g} N·s/m, mass {g.line.mass:g} kg "
+               f"(ωn = {g.line.omega_n:.4g} rad/s, ζ = {g.line.zeta:.4g}) and the arm appendix A lists. "
                "The motion is olident simulate's plan (the paper's Table 2).")
     for model, doc in g.simulations.items():
         rows = [[name, number(m["f0_peak_N"], 2), number(m["y0_min_mm"], 3), number(m["y0_p2p_mm"], 3),
                  number(m["residual_mm"], 3), number(m["end_error"]["mean_mm"], 3), number(m["end_error"]["rmse_mm"], 3)]
                 for name, m in doc["strategies"].items()]
         w.table(["strategy", "peak f0 [N]", "min y0 [mm]", "p2p y0 [mm]", "residual [mm]", "mean |e| [mm]", "RMSE [mm]"],
-                rows, f"The model with {model} forcing: peak force on the line, base displacement y0 (minimum, "
-                "peak to peak, residual vibration after the motion) and the end error against the rigid path.",
+                rows, f"The model with {model} forcing (line k = {doc['line'].get('k', float('nan')):.6g} N/m, "
+                f"c = {doc['line'].get('c', float('nan')):.6g} N·s/m{'' if model in g.simulation_runs else ', from the simulate document'}): "
+                "peak force on the line, base displacement y0 (minimum, peak to peak, residual vibration after the "
+                "motion) and the end error against the rigid path.",
                 widths=[1.3, 1, 1, 1, 1, 1, 1], numeric=[False] + [True] * 6)
     if g.simulation_runs:
         from matplotlib.figure import Figure
@@ -265,10 +316,11 @@ def _model(w: Writer, g: Gathered) -> None:
         ax = fig.subplots(len(models), 1, squeeze=False)
         for row, model in enumerate(models):
             runs = g.simulation_runs[model]
-            for i, name in enumerate(n for n in ("original", "adjust1", "adjust2", "zv") if n in coupled.STRATEGIES):
+            shown = [n for n in ("original", "adjust1", "adjust2", "zv") if n in coupled.STRATEGIES and n in runs]
+            for i, name in enumerate(shown):   # a strategy out of the arm's reach is not there
                 r = runs[name]
                 if i == 0:
-                    ax[row, 0].plot(r.t, 1e3 * r.y_rigid, "k:", lw=1.2, label="original, rigid line (desired)")
+                    ax[row, 0].plot(r.t, 1e3 * r.y_rigid, "k:", lw=1.2, label=f"{name}, rigid line")
                 ax[row, 0].plot(r.t, 1e3 * r.y_flex, color=f"C{i}", lw=1, label=f"{name}, flexible line")
             ax[row, 0].set_title(f"{model} forcing", fontsize=9)
             ax[row, 0].set_ylabel("end Y [mm]")
@@ -459,7 +511,7 @@ class Report:
             raise ReportError("the report has no model section (its line or arm was absent: see the provenance table)")
         from ..model import coupled
         setup = coupled.Setup(arm=self.data.arm, line=self.data.line, forcing="newton")
-        keep = {n: runs[n] for n in ("original", "adjust1", "adjust2")}
+        keep = {n: runs[n] for n in ("original", "adjust1", "adjust2") if n in runs}
         return Simulation(setup, keep, {"source": "report"}).plot(ax)
 
     def _repr_html_(self) -> str:
@@ -509,6 +561,12 @@ def report(inputs, out: str | Path = "report.pdf", *, mass_kg: float | None = No
         raise ParameterError(f"paper must be one of {', '.join(PAPERS)}, not {paper!r}")
     if not isinstance(title, str) or not title.strip() or len(title) > 120 or not title.isprintable():
         raise ParameterError("title must be one line of printable text, at most 120 characters")
+    from .document import drawable
+    bad = drawable(title)
+    if bad is not None:
+        raise ParameterError(f"title: the report's font (DejaVu Sans) has no glyph for {bad!r} (U+{ord(bad):04X}); "
+                             "use Latin, Greek or Cyrillic letters")
+    source_date()   # a malformed SOURCE_DATE_EPOCH is refused before any work
     out = Path(out)
     if out.is_dir():
         raise ReportError(f"{out} is a folder; give the PDF's file name (e.g. {out / 'report.pdf'})")

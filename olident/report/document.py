@@ -56,11 +56,25 @@ def styles() -> dict:
         "title": ParagraphStyle("title", parent=base, fontName=FONT + "-Bold", fontSize=20, leading=25, spaceAfter=8),
         "subtitle": ParagraphStyle("subtitle", parent=base, fontSize=12, leading=16, spaceAfter=18),
         "h1": ParagraphStyle("h1", parent=base, fontName=FONT + "-Bold", fontSize=14, leading=18, spaceBefore=4,
-                             spaceAfter=8),
+                             spaceAfter=8, keepWithNext=1),   # never alone at the foot of a page
         "h2": ParagraphStyle("h2", parent=base, fontName=FONT + "-Bold", fontSize=11, leading=14, spaceBefore=8,
-                             spaceAfter=5),
+                             spaceAfter=5, keepWithNext=1),
         "verdict": ParagraphStyle("verdict", parent=base, leftIndent=10, bulletIndent=0, spaceAfter=4),
     }
+
+
+def drawable(text: str) -> str | None:
+    """The first character of ``text`` the report's font has no glyph for, or None."""
+    _fonts()
+    face = pdmetrics_face()
+    for ch in text:
+        if ord(ch) >= 32 and ord(ch) not in face.charToGlyph:
+            return ch
+    return None
+
+
+def pdmetrics_face():
+    return pdfmetrics.getFont(FONT).face
 
 
 def esc(text) -> str:
@@ -97,7 +111,11 @@ class _NumberedCanvas(rl_canvas.Canvas):
         page = self._pageNumber
         self.drawRightString(w - FRAME["right"], MARGIN + 2.5 * mm, f"page {page} of {total}")
         if page > 1:
-            self.drawString(FRAME["left"], MARGIN + 2.5 * mm, self.header)
+            room = w - FRAME["left"] - FRAME["right"] - pdfmetrics.stringWidth("page 0000 of 0000", FONT, 7.5) - 6 * mm
+            text = self.header
+            while text and pdfmetrics.stringWidth(text, FONT, 7.5) > room:
+                text = text[:-2] + "…" if not text.endswith("…") else text[:-2] + "…"
+            self.drawString(FRAME["left"], MARGIN + 2.5 * mm, text)
             self.setStrokeColor(colors.HexColor("#999999"))
             self.setLineWidth(0.4)
             self.line(FRAME["left"], MARGIN + 6 * mm, w - FRAME["right"], MARGIN + 6 * mm)
@@ -108,7 +126,8 @@ class _Doc(BaseDocTemplate):
     def __init__(self, out, pagesize, title):
         super().__init__(str(out), pagesize=pagesize, title=title, author="olident", creator="olident",
                          subject="overhead-line robot: line identification, coupled model, experiment",
-                         invariant=1, initialFontName=FONT,   # else every page names Helvetica, unembedded
+                         invariant=int(source_date() is not None),   # fixed dates and IDs: reproducible bytes
+                         initialFontName=FONT,   # else every page names Helvetica, unembedded
                          leftMargin=FRAME["left"], rightMargin=FRAME["right"],
                          topMargin=FRAME["top"], bottomMargin=FRAME["bottom"])
         frame = Frame(self.leftMargin, self.bottomMargin, self.width, self.height, id="body",
@@ -305,16 +324,40 @@ class Writer:
             self.placements.clear()
             passes.append(1)
         doc.beforeDocument = lambda: (setattr(doc, "_keys", 0), new_pass())
-        doc.multiBuild(self.story, canvasmaker=Counting)
-        place_figures(Path(out), self.placements)
+        out = Path(out)
+        part = out.with_name(f".{out.name}.part")   # an earlier report stays whole until this one is
+        doc.filename = str(part)
+        try:
+            doc.multiBuild(self.story, canvasmaker=Counting)
+            place_figures(part, self.placements)
+            os.chmod(part, 0o644)
+            os.replace(part, out)
+        finally:
+            if part.exists():
+                part.unlink()
         return pages[-1]
 
 
 def number(v, decimals: int) -> str:
-    """A number to fixed decimals (the table's column alignment relies on it); "—" for none."""
+    """A number to fixed decimals (the table's column alignment relies on it); "—" for none. Beyond
+    what fixed decimals can show (≥ 10⁷, or non-zero but below the last decimal) in e-notation."""
     if v is None or (isinstance(v, float) and v != v):
         return "—"
-    return f"{v:,.{decimals}f}".replace(",", " ") if abs(v) >= 1e4 else f"{v:.{decimals}f}"
+    if abs(v) >= 1e7 or (v != 0 and abs(v) < 0.5 * 10.0 ** -decimals):
+        return f"{v:.3e}"
+    return f"{v:.{decimals}f}"
+
+
+def decimals_for(uncertainty, default: int) -> int:
+    """Decimals that show an uncertainty to two significant digits (and the value to match)."""
+    import math
+    try:
+        u = float(uncertainty)
+    except (TypeError, ValueError):
+        return default
+    if not math.isfinite(u) or u <= 0:
+        return default
+    return int(min(10, max(0, 1 - math.floor(math.log10(u)))))
 
 
 def kind_of_warning(text: str) -> str:
@@ -323,8 +366,12 @@ def kind_of_warning(text: str) -> str:
 
 
 def source_date() -> str | None:
+    """SOURCE_DATE_EPOCH as a date, when set (reproducible builds); None when not set."""
     epoch = os.environ.get("SOURCE_DATE_EPOCH", "").strip()
-    if not epoch.isdigit():
+    if not epoch:
         return None
+    if not epoch.isdigit():
+        from ..errors import ParameterError
+        raise ParameterError(f"SOURCE_DATE_EPOCH must be whole seconds since 1970-01-01 UTC, not {epoch!r}")
     from datetime import datetime, timezone
     return datetime.fromtimestamp(int(epoch), tz=timezone.utc).strftime("%Y-%m-%d %H:%M UTC")

@@ -52,6 +52,7 @@ class Gathered:
     analysis_result: object = None                     # the Analysis (series for the figures)
     quantities: list = field(default_factory=list)     # [Quantity]
     absent: dict = field(default_factory=dict)         # what was left out → why
+    notes: list = field(default_factory=list)          # what the reader must know (conflicts, skipped parts)
 
     def quantity(self, name: str) -> Quantity | None:
         return next((q for q in self.quantities if q.name == name), None)
@@ -91,16 +92,26 @@ def gather(inputs: list[Path], *, mass_kg: float | None = None, mass_sd_kg: floa
     """Classify the inputs, compute the missing stages, and say where each input number came from."""
     from ..fitting import fit
     from ..identify import aggregate
-    from ..recording import InputError, read_run_json
+    from ..recording import InputError, read_run_json, regular_file
 
     _check_options(mass_kg, mass_sd_kg, sag_m)
     g = Gathered()
     trials, sim_docs, analysis_doc = [], {}, None
     masses_seen = []   # (mass, source) per fitted record
     fit_aggregates = []   # (first run's index, runs, params) of each fit document's own aggregate
+    seen = {}
     for p in inputs:
         if not p.exists():
             raise ReportError(f"{p}: no such file or folder")
+        if not p.is_dir():
+            try:
+                regular_file(p, "input")   # a FIFO or a device would hang or never end
+            except InputError as exc:
+                raise ReportError(str(exc)) from None
+        key = p.resolve()
+        if key in seen:
+            raise ReportError(f"{p}: given twice (also as {seen[key]}); one record counts once")
+        seen[key] = p
         entry = {"input": str(p), "sha256_16": sha16(p), "kind": None}
         g.inputs.append(entry)
         if p.is_dir() or p.suffix.lower() in RECORD_SUFFIXES:
@@ -136,6 +147,7 @@ def gather(inputs: list[Path], *, mass_kg: float | None = None, mass_sd_kg: floa
             docs = doc if isinstance(doc, list) else [doc]
             schema = docs[0].get("schema") if docs and isinstance(docs[0], dict) else None
             entry["kind"] = schema
+            _check_stage(p, schema, doc, docs)
             if schema == "olident.fit/1":
                 runs = [d for d in docs if isinstance(d, dict) and d.get("kind") == "run"]
                 aggs = [d for d in docs if isinstance(d, dict) and d.get("kind") == "aggregate" and d.get("params")]
@@ -157,6 +169,26 @@ def gather(inputs: list[Path], *, mass_kg: float | None = None, mass_sd_kg: floa
     _model(g, sim_docs)
     _experiment(g, trials, analysis_doc)
     return g
+
+
+def _check_stage(p, schema, doc, docs) -> None:
+    """A stage document whole enough to report, or a ReportError saying what it lacks."""
+    def need(d, keys, what):
+        missing = [k for k in keys if not isinstance(d, dict) or k not in d]
+        if missing:
+            raise ReportError(f"{p}: not a complete {what} document (no {', '.join(missing)})")
+    if schema == "olident.fit/1":
+        runs = [d for d in docs if isinstance(d, dict) and d.get("kind") == "run"]
+        if not runs:
+            raise ReportError(f"{p}: an olident fit document with no run in it")
+        for d in runs:
+            need(d, ("input", "params", "window", "warnings"), "olident fit")
+    elif schema == "olident.simulate/1":
+        need(doc, ("forcing", "line", "strategies"), "olident simulate")
+    elif schema == "olident.analyze/1":
+        need(doc, ("forcing", "line", "trials", "strategies", "improvement"), "olident analyze")
+        if not doc["strategies"]:
+            raise ReportError(f"{p}: an olident analyze document with no strategy in it")
 
 
 def _identification(g, masses_seen, mass_kg, mass_sd_kg, sag_m, aggregate):
@@ -186,7 +218,7 @@ def _identification(g, masses_seen, mass_kg, mass_sd_kg, sag_m, aggregate):
         else:
             g.quantities.append(Quantity("static sag of the test mass", None, "m", "absent: no run.json sag, no --sag"))
             g.absent["static stiffness check"] = "no static sag (run.json has none and --sag was not given)"
-    if g.fit_results and len(g.fit_results) > 1:
+    if len(g.fit_results) > 1 and len(g.fit_results) == len(g.fits):
         common = g.fit_results[0].mass_kg if len(distinct) == 1 and not missing else None
         g.aggregate = aggregate(g.fit_results, common, mass_sd_kg or 0.0)
         if common is None:   # k and c of runs at different masses are not one line's: not averaged
@@ -222,8 +254,11 @@ def _line(g, line):
         pick = agg if agg.get("k", {}).get("value") is not None else one
         mass = next((d.get("mass_kg") for d in g.fits if d.get("mass_kg")), None)
         if pick.get("k", {}).get("value") is None or pick.get("c", {}).get("value") is None or mass is None:
-            g.absent["the model and the experiment's model side"] = (
-                "no line: no free-vibration fit with a mass among the inputs, and no --line fit.json")
+            masses = sorted({d["mass_kg"] for d in g.fits if d.get("mass_kg")})
+            why = (f"no single line: the runs were fitted at different masses ({', '.join(f'{m:g}' for m in masses)} "
+                   "kg); report each mass on its own, or give --line fit.json") if len(masses) > 1 else \
+                "no line: no free-vibration fit with a mass among the inputs, and no --line fit.json"
+            g.absent["the model and the experiment's model side"] = why
             g.quantities.append(Quantity("line k, c, mass", None, "", "absent: no fit with a mass, no --line"))
             return
         g.line = Line(pick["k"]["value"], pick["c"]["value"], mass)
@@ -246,11 +281,21 @@ def _arm(g, rig):
         r = cfg.get("rig") or {}
         geo, masses, src = r.get("geometry") or {}, r.get("masses") or {}, f"option --rig {rig}"
     else:
-        for name, run in g.recordings.items():
+        # the trials' arm first (the model section predicts what they did), then the others'
+        found = []
+        for name, run in sorted(g.recordings.items(), key=lambda kv: (kv[1].get("experiment") or {}).get("kind")
+                                != "trajectory"):
             r = run.get("rig") or {}
             if r.get("geometry") and r.get("masses"):
-                geo, masses, src = r["geometry"], r["masses"], f"run.json of {Path(name).name}"
-                break
+                found.append((Path(name).name, r["geometry"], r["masses"]))
+        if found:
+            first, geo, masses = found[0]
+            src = f"run.json of {first}"
+            differ = [n for n, gg, mm in found[1:] if gg != geo or mm != masses]
+            if differ:
+                g.notes.append(f"The Recordings do not share one arm: {', '.join(differ)} give other geometry or "
+                               f"masses than {first}; the model section uses {first}'s, and each trial is analysed "
+                               "with its own.")
     need = ("l2_m", "l3_m")
     if not geo or not masses or any(k not in geo for k in need) or any(k not in masses for k in ("m0_kg", "m2_kg", "m3_kg")):
         g.absent["the model section"] = ("no arm geometry and masses: no Recording's run.json gives them and "
@@ -267,27 +312,63 @@ def _arm(g, rig):
 
 
 def _model(g, sim_docs):
-    from ..model import coupled
-    g.simulations.update({k: v for k, v in sim_docs.items() if k in FORCING_MODELS})
+    from ..model import coupled, kinematics
+    for forcing, doc in sim_docs.items():
+        if forcing not in FORCING_MODELS:
+            continue
+        g.simulations[forcing] = doc
+        _stage_line(g, f"the simulate document ({forcing} forcing)", doc.get("line") or {}, doc.get("info", {}))
+        g.notes.append(f"The {forcing}-forcing model table comes from a simulate document: its arm and motion are "
+                       "those it was run with, which it does not record.")
     if g.line is None or g.arm is None:
         return
+    if abs(g.arm.m0 - g.line.mass) > 1e-9 * max(g.arm.m0, g.line.mass):
+        g.notes.append(f"The line's mass ({g.line.mass:g} kg, the test weight) and the robot's m0 "
+                       f"({g.arm.m0:g} kg, the arm's weight on the line) differ; the model uses each where it belongs.")
     g.quantities.append(Quantity("model motion", "θ2 0→18°, θ3 90→30° in 5 s", "",
                                  "olident simulate's plan (the paper's Table 2 motion)"))
     for model in FORCING_MODELS:
         if model in g.simulations:
             continue
         setup = coupled.Setup(arm=g.arm, line=g.line, forcing=model)
-        g.simulation_runs[model] = {n: coupled.run_strategy(setup, n) for n in coupled.STRATEGIES}
+        runs = {}
+        for n in coupled.STRATEGIES:
+            try:
+                runs[n] = coupled.run_strategy(setup, n)
+            except (kinematics.Unreachable, ValueError) as exc:
+                g.notes.append(f"Model, {model} forcing: strategy {n} left out — {exc}.")
+        if not runs:
+            continue
+        g.simulation_runs[model] = runs
         g.simulations[model] = {"schema": "olident.simulate/1", "forcing": model,
                                 "line": {"k": g.line.k, "c": g.line.c, "mass": g.line.mass,
                                          "omega_n": g.line.omega_n, "zeta": g.line.zeta},
-                                "strategies": {n: r.metrics for n, r in g.simulation_runs[model].items()}}
+                                "strategies": {n: r.metrics for n, r in runs.items()}}
+
+
+def _stage_line(g, what: str, ln: dict, info: dict) -> None:
+    """Say which line a stage document was computed with, and whether it is the report's."""
+    try:
+        k, c, m = float(ln["k"]), float(ln["c"]), float(ln["mass"])
+    except (KeyError, TypeError, ValueError):
+        g.notes.append(f"{what[0].upper() + what[1:]} does not say which line it used.")
+        return
+    src = ln.get("source") or info.get("source") or "not recorded"
+    g.quantities.append(Quantity(f"line of {what}", f"k {k:.6g}, c {c:.6g}, m {m:.6g}", "N/m, N·s/m, kg",
+                                 f"that document (its source: {src})"))
+    if src == "paper":
+        g.notes.append(f"{what[0].upper() + what[1:]} was computed with the paper's line (k = {k:g} N/m), not one "
+                       "identified from your records.")
+    if g.line is not None and (abs(k - g.line.k) > 1e-6 * g.line.k or abs(c - g.line.c) > 1e-6 * g.line.c):
+        g.notes.append(f"{what[0].upper() + what[1:]} used k = {k:.6g} N/m, c = {c:.6g} N·s/m, not the report's "
+                       f"line (k = {g.line.k:.6g} N/m, c = {g.line.c:.6g} N·s/m): its numbers are for that line.")
 
 
 def _experiment(g, trials, analysis_doc):
     from ..analysis.result import analyze
     if analysis_doc is not None:
         g.analysis = analysis_doc
+        _stage_line(g, "the analyze document", analysis_doc.get("line") or {}, {})
         return
     if not trials:
         return
