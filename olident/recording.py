@@ -327,8 +327,19 @@ def _read_recording(folder: Path, label: str, time, signal, time_unit=None) -> S
                 tables[s] = open_table(inside(folder, s), 0)   # the header only: streams are read when chosen
             table = tables[s]
             if want in table.columns:
-                return _signal(table, f"{label}/{s}", time, want, warnings + list(table.warnings), meta,
-                               time_unit)
+                try:
+                    return _signal(table, f"{label}/{s}", time, want, warnings + list(table.warnings), meta,
+                                   time_unit)
+                except InputError as exc:
+                    # frames that came in one TCP or serial read share a host time; the sensor's own
+                    # clock still tells them apart
+                    if time is not None or "must increase strictly" not in str(exc) or \
+                            "device_time_s" not in table.columns:
+                        raise
+                    note = (f"{label}/{s}: host times t_s repeat (frames that arrived in one read); the "
+                            "sensor's clock device_time_s is used instead (seconds since its midnight)")
+                    return _signal(table, f"{label}/{s}", "device_time_s", want,
+                                   warnings + list(table.warnings) + [note], meta, "s")
     raise InputError(f"{label}: no column {' or '.join(wanted)} in {', '.join(candidates)}; "
                      f"name one with signal=STREAM:COLUMN")
 

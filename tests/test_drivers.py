@@ -135,7 +135,7 @@ def test_tcp_listener_receives_the_stream():
     parser = witmotion.Wt901WifiParser()
     got = []
     deadline = time.monotonic() + 2.0
-    while time.monotonic() < deadline and len(got) < 3:
+    while time.monotonic() < deadline and len(got) < 2:   # the third waits for the stream's end
         r = listener.recv()
         if r:
             got += parser.feed(r[1])
@@ -207,3 +207,36 @@ def test_canopen_tpdo_positions_through_the_recorder_device(tmp_path):
     dev.close()
     assert rows and all(r[1:] == (90.0, -45.0) for r in rows)
     assert (tmp_path / "can.csv").read_text().count("\n") > 30  # raw frames logged beside
+
+
+def test_a_tcp_frame_is_stamped_when_its_own_bytes_came_not_when_the_next_did():
+    # over TCP a WT901WIFI frame is accepted once the next header follows it; its host time must
+    # still be the arrival of its own bytes (it used to get the next frame's, one period late, and
+    # the last frame repeated the time before it, which made olident fit refuse the recording)
+    import socket
+
+    from olident.acquisition.recorder import ImuStream
+    frames = [witmotion.encode_wifi_frame("WT5500000003", (26, 1, 1, 0, 0, i, 5), (0, 0, 1), (0, 0, 0), (0, 0, 0))
+              for i in range(5)]
+    dev = ImuStream("imu", "tcp", bind="127.0.0.1", port=0, sensor="127.0.0.1")
+    rows, stop = [], threading.Event()
+    t0 = time.monotonic()
+    th = threading.Thread(target=dev.loop, args=(stop, lambda t: t - t0, rows.append), daemon=True)
+    th.start()
+    c = socket.create_connection(("127.0.0.1", dev.source.port))
+    sent = []
+    for f in frames:
+        sent.append(time.monotonic() - t0)
+        c.sendall(f)
+        time.sleep(0.15)
+    c.close()            # the stream ends: the last frame counts
+    deadline = time.monotonic() + 2
+    while len(rows) < 5 and time.monotonic() < deadline:
+        time.sleep(0.02)
+    stop.set()
+    th.join(2)
+    dev.close()
+    stamps = [r[0] for r in rows]
+    assert len(stamps) == 5 and all(b > a for a, b in zip(stamps, stamps[1:]))
+    for s, t in zip(stamps, sent):   # within 100 ms of sending (the period is 150 ms): its own read
+        assert 0 <= s - t < 0.1, (stamps, sent)

@@ -128,7 +128,7 @@ def test_notebook_is_stored_without_outputs():
 
 
 # a kernel start, the fits, the analysis and four figures: 6–10 s on an idle two-core machine, up to
-# 17 s on a busy one, so it is marked slow (deselect with -m 'not slow')
+# 17 s on a busy one, so it is marked slow (left out by default; -m slow runs it)
 @pytest.mark.slow
 def test_notebook_runs_and_finds_the_identified_line():
     nb = nbformat.read(NOTEBOOK, as_version=4)

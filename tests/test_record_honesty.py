@@ -146,3 +146,28 @@ def test_when_not_even_run_json_can_be_written_the_error_says_so(tmp_path):
     finally:
         sim.stop()
     assert not (out / "run.json").exists()
+
+
+def test_host_times_that_repeat_fall_back_to_the_sensors_clock(tmp_path):
+    # frames bunched into one TCP read share a host time; the fit uses the device clock then, and says so
+    import numpy as np
+
+    import olident
+    from olident.recording import IMU_COLUMNS, write_csv
+
+    from .conftest import ROOT, SAMPLES
+    src = olident.read(str(SAMPLES[0]))
+    t_host = np.round(src.t / 0.02) * 0.02          # host stamps in 20 ms steps: frames share them
+    cols = {c: np.zeros(src.t.size) for c in IMU_COLUMNS}
+    cols.update({"t_s": t_host, "device_time_s": 36000.0 + src.t, "acc_z_g": src.y})
+    folder = tmp_path / "rec"
+    folder.mkdir()
+    write_csv(folder / "imu.csv", cols, float_format="%.9f")
+    run = json.loads((ROOT / "data" / "trajectory" / "original-1" / "run.json").read_text())
+    run["experiment"] = {"kind": "free-vibration", "load_kg": 6.6}
+    run["streams"] = {"imu.csv": {"rows": int(src.t.size)}}
+    (folder / "run.json").write_text(json.dumps(run))
+    r = olident.fit(str(folder))
+    ref = olident.fit(str(SAMPLES[0]), mass_kg=6.6)
+    assert r.params["omega_n"].value == pytest.approx(ref.params["omega_n"].value, rel=1e-6)
+    assert any("device_time_s is used instead" in w for w in r.warnings)

@@ -72,6 +72,7 @@ def test_the_document_has_its_sections_in_contents_and_outline_and_page_n_of_n(b
     assert reader.pages[1].extract_text().lstrip().startswith("1 Summary") or "1 Summary" in reader.pages[1].extract_text()[:40]
 
 
+@pytest.mark.slow   # pdfplumber reads every glyph of two reports: 7 s
 def test_no_glyph_lies_outside_the_margins(bundled, tmp_path):
     letter = olident.report([SAMPLES[0], TRIALS[0]], tmp_path / "letter.pdf", mass_kg=6.6, paper="letter")
     for pdf, size in ((bundled.path, (595.3, 841.9)), (letter.path, (612, 792))):

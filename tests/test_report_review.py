@@ -70,6 +70,7 @@ def test_incomplete_stage_documents_are_named(tmp_path, doc, words):
         olident.report([p], tmp_path / "x.pdf")
 
 
+@pytest.mark.slow   # every glyph read back: 5 s
 def test_long_names_and_a_long_title_stay_inside_the_margins(tmp_path):
     long = tmp_path / ("a-very-long-record-name-from-a-lab-notebook-" * 5 + "run1.csv")
     shutil.copy(SAMPLES[0], long)

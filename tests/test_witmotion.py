@@ -392,3 +392,19 @@ def test_the_vectorised_wired_decode_makes_exactly_the_parsers_samples(data):
     assert len(got) == len(want)
     if want:
         np.testing.assert_allclose(np.array(got, float), np.array(want, float), atol=1e-9)
+
+
+def test_decode_keeps_the_capture_bounds_the_rate_and_says_why_the_clock_fails(run_cli, tmp_path):
+    frames = [hand_wifi_frame(clock=(23, 7, 28, 12, 0, 0, 5 * i)) for i in range(60)]
+    frames[30], frames[31] = frames[31], frames[30]           # one reordered datagram
+    raw = tmp_path / "cap.bin"
+    raw.write_bytes(b"".join(frames))
+    code, _, err = run_cli("decode", "--format", "wt901wifi", raw, "--out", raw)
+    assert code == 1 and "is the capture itself" in err and raw.stat().st_size == 60 * 54
+    code, _, err = run_cli("decode", "--format", "wt901wifi", raw, "--out", tmp_path / "o.csv")
+    assert code == 1 and "1 step(s) back or repeated, the first at sample 31" in err
+    for rate in ("1e-13", "1e7"):   # times beyond what imu.csv holds, or all 0.000000
+        code, _, err = run_cli("decode", "--format", "wt901wifi", raw, "--out", tmp_path / "o.csv", "--rate", rate)
+        assert code == 2 and "--rate must be a sample rate from 0.01 to 10000 Hz" in err
+    code, _, err = run_cli("decode", "--format", "wt901wifi", raw, "--out", tmp_path / "o.csv", "--rate", 200)
+    assert code == 0 and (tmp_path / "o.csv").stat().st_mode & 0o044   # readable by the lab, not 0600

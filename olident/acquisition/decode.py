@@ -15,13 +15,16 @@ from . import witmotion
 
 CHUNK = 1 << 20   # bytes read at a time: memory stays flat whatever the capture's size
 HALF_DAY = 43200.0
+MIN_RATE_HZ, MAX_RATE_HZ = 0.01, 10_000.0   # beyond, a typo: the times would be nonsense
 
 
 def _check(raw, fmt, rate_hz) -> Path:
     if fmt not in witmotion.PARSERS:
         raise ParameterError(f"fmt must be one of {', '.join(sorted(witmotion.PARSERS))}, not {fmt!r}")
-    if rate_hz is not None and not (isinstance(rate_hz, (int, float)) and math.isfinite(rate_hz) and rate_hz > 0):
-        raise ParameterError(f"rate_hz must be a positive number of samples per second, not {rate_hz!r}")
+    if rate_hz is not None and not (isinstance(rate_hz, (int, float)) and math.isfinite(rate_hz)
+                                    and MIN_RATE_HZ <= rate_hz <= MAX_RATE_HZ):
+        raise ParameterError(f"rate_hz must be a sample rate from {MIN_RATE_HZ:g} to {MAX_RATE_HZ:g} Hz (WitMotion "
+                             f"sensors stream at most 1000 Hz), not {rate_hz!r}")
     raw = Path(raw)
     if not raw.exists():
         raise DecodeError(f"{raw}: no such file")
@@ -281,6 +284,28 @@ def decode_capture(raw: str | Path, fmt: str, rate_hz: float | None = None) -> t
     return {k: np.concatenate([c[k] for c in parts]) for k in IMU_COLUMNS}, counts
 
 
+def _clock_trouble(raw: Path, fmt: str) -> str:
+    """Why the device clock cannot time the samples, in a few words with the first sample at fault."""
+    n, first_bad, nan, back, prev = 0, None, 0, 0, None
+    for _, dev, _ in _blocks(raw, fmt):
+        for i, d in enumerate(dev, n):
+            if not math.isfinite(d):
+                nan += 1
+                first_bad = i if first_bad is None else first_bad
+            elif prev is not None and d <= prev and prev - d < HALF_DAY:
+                back += 1
+                first_bad = i if first_bad is None else first_bad
+            if math.isfinite(d):
+                prev = d
+        n += len(dev)
+    if nan == n:
+        return "no time packets" if fmt == "wt901" else "the frames carry none"
+    if back == 0 and nan == 0:
+        return "it never advances: not set on the sensor"
+    return (f"{nan} sample(s) without a time and {back} step(s) back or repeated, the first at sample {first_bad}; "
+            "a reordered or repeated frame")
+
+
 def _decode(raw, fmt, rate_hz):
     """(columns, counts) per chunk, times from the device clock (unwrapped) or from ``rate_hz``."""
     raw = _check(raw, fmt, rate_hz)
@@ -289,7 +314,7 @@ def _decode(raw, fmt, rate_hz):
     if n == 0:
         raise DecodeError(f"{raw}: no {fmt} frame in {size} bytes ({rejected} rejected); is fmt right?")
     if not clock_ok and not rate_hz:
-        raise DecodeError("the capture has no usable device clock (not set, or not streamed): "
+        raise DecodeError(f"the capture has no usable device clock ({_clock_trouble(raw, fmt)}): "
                           "give the sample rate as rate_hz")
     clock, k = _Clock(), 0
     for vals, dev, _ in _blocks(raw, fmt):
@@ -313,6 +338,8 @@ def decode_to_csv(raw: str | Path, fmt: str, out: str | Path, rate_hz: float | N
     out = Path(out)
     if out.is_dir():
         raise DecodeError(f"{out} is a folder; give the imu.csv file to write")
+    if out.exists() and Path(raw).exists() and os.path.samefile(out, raw):
+        raise DecodeError(f"{out} is the capture itself; give another file to write (the raw bytes are kept)")
     if out.exists() and not stat.S_ISREG(out.stat().st_mode):
         raise DecodeError(f"{out} is not a regular file (a device or a FIFO); give the imu.csv file to write")
     counts = None
@@ -321,6 +348,9 @@ def decode_to_csv(raw: str | Path, fmt: str, out: str | Path, rate_hz: float | N
     except OSError as exc:
         raise DecodeError(f"{out}: cannot write there ({exc.strerror or exc})") from None
     tmp = Path(name)
+    umask = os.umask(0)
+    os.umask(umask)
+    os.fchmod(fd, 0o666 & ~umask)   # mkstemp's 0600 would hide the file from the rest of the lab
     try:
         with os.fdopen(fd, "wb") as fh, ThreadPoolExecutor(1) as pool:
             # Arrow formats and writes one chunk (releasing the GIL) while the next is decoded
@@ -361,6 +391,9 @@ def _fixed_point_table(cols: dict):
     for name in IMU_COLUMNS:
         v = np.asarray(cols[name], np.float64)
         missing = ~np.isfinite(v)
+        if np.any(np.abs(v[~missing]) >= 1e12):   # beyond decimal128(18, 6): never wrap silently
+            raise DecodeError(f"{name}: a value of {v[~missing][np.argmax(np.abs(v[~missing]))]:.4g} is beyond what "
+                              "imu.csv holds (|x| < 10¹²); is the sample rate right?")
         q = np.round(np.where(missing, 0.0, v) * 10 ** DECIMALS).astype(np.int64)
         words = np.empty((v.size, 2), np.int64)
         words[:, 0], words[:, 1] = q, q >> 63    # low word, sign extension

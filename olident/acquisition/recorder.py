@@ -15,6 +15,7 @@ run.json's final status says what happened and nothing more:
 """
 from __future__ import annotations
 
+import collections
 import errno
 import json
 import logging
@@ -223,7 +224,8 @@ class ImuStream(Device):
         self._queued, self._qlock = 0, threading.Lock()
         rx = threading.Thread(target=self._receive, args=(stop, q), name=f"{self.state.name}-rx", daemon=True)
         rx.start()
-        last = None
+        arrivals: collections.deque = collections.deque()   # (stream position after a read, its time)
+        received = 0
         try:
             while not (stop.is_set() and q.empty()):
                 try:
@@ -234,18 +236,36 @@ class ImuStream(Device):
                     continue
                 with self._qlock:
                     self._queued -= len(data)
-                last = t
-                self._emit(self.parser.feed(data, boundary=self._datagrams), clock(t), emit)
+                received += len(data)
+                arrivals.append((received, t))
+                samples = self.parser.feed(data, boundary=self._datagrams)
+                self._emit(samples, self._stamps(samples, arrivals, t, clock), emit)
                 self._count()
-            if last is not None and hasattr(self.parser, "flush"):
-                # the stream has ended: a whole frame left at its very end counts, received at `last`
-                self._emit(self.parser.flush(), clock(last), emit)
+            if arrivals and hasattr(self.parser, "flush"):
+                # the stream has ended: a whole frame left at its very end counts, when its bytes came
+                samples = self.parser.flush()
+                self._emit(samples, self._stamps(samples, arrivals, arrivals[-1][1], clock), emit)
         finally:
             rx.join(1.0)
             self._count()
 
-    def _emit(self, samples, t_s: float, emit) -> None:
-        for s in samples:
+    def _stamps(self, samples, arrivals, t_now: float, clock) -> list[float]:
+        """Each sample's host time: when the read that completed its bytes arrived. A frame that
+        waited for the next header is stamped with its own read's time, not the one that followed."""
+        ends = getattr(self.parser, "ends", None)
+        if not samples:
+            return []
+        if ends is None or len(ends) != len(samples):   # parsers that emit as soon as a frame is whole
+            return [clock(t_now)] * len(samples)
+        out = []
+        for e in ends:
+            while len(arrivals) > 1 and arrivals[0][0] < e:
+                arrivals.popleft()
+            out.append(clock(arrivals[0][1]))
+        return out
+
+    def _emit(self, samples, stamps: list[float], emit) -> None:
+        for s, t_s in zip(samples, stamps):
             row = (t_s, s.device_time_s, *s.acc_g, *s.gyro_dps, *s.angle_deg, s.temp_c)
             if self.route:
                 stream = self.route.get((s.extra or {}).get("device_id"))

@@ -66,6 +66,8 @@ class _FixedFrameParser:
         self.buf = bytearray()
         self.frames = 0
         self.rejected_bytes = 0
+        self.offset = 0     # the stream position of buf[0]
+        self.ends: list[int] = []   # the stream position just after each sample last returned
         self._header = re.compile(b"|".join(re.escape(h) for h in self.headers))
         self._hlen = max(len(h) for h in self.headers)
 
@@ -87,6 +89,7 @@ class _FixedFrameParser:
         buf = self.buf
         buf += data
         out, pos, L = [], 0, self.frame_len
+        self.ends = []
         while True:
             m = self._header.search(buf, pos)
             if m is None:   # keep a tail that could still begin a header
@@ -109,12 +112,15 @@ class _FixedFrameParser:
             pos += L
             self.frames += 1
             out.append(sample)
+            self.ends.append(self.offset + pos)
         del buf[:pos]
+        self.offset += pos
         return out
 
     def flush(self) -> list[ImuSample]:
         """The end of the stream: a whole frame left at the very end counts (nothing follows it)."""
         out = []
+        self.ends = []
         m = self._header.search(self.buf)
         if m is not None and len(self.buf) - m.start() == self.frame_len:
             sample = self.decode(bytes(self.buf[m.start():]))
@@ -122,6 +128,8 @@ class _FixedFrameParser:
                 self.frames += 1
                 out.append(sample)
                 self.rejected_bytes += m.start()
+                self.offset += len(self.buf)
+                self.ends.append(self.offset)
                 self.buf.clear()
         return out
 
