@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 
 from ..identify.methods import METHODS
+from ..errors import OlidentError
 from ..readers import FORMATS
 from ..schemas import FIT as FIT_SCHEMA
 from .common import describe, flagify
@@ -76,6 +77,9 @@ def add_parser(sub) -> None:
     g.add_argument("--group-by", metavar="KEY",
                    help="aggregate per group: a run.json field (experiment.load_kg) or a file-name pattern "
                         "with a group ('load(\\d+)kg'); a numeric key also gets the trend of k and ζ")
+    g.add_argument("--events", action="store_true",
+                   help="INPUT is a long log: find every free decay in it (read a chunk at a time), fit each, "
+                        "and give the event table and ζ, ωn against amplitude")
     g = fit.add_argument_group("batch")
     g.add_argument("--jobs", type=int, metavar="N", help="worker processes (default: this machine's cores)")
     g.add_argument("--scheduler", metavar="ADDRESS",
@@ -97,6 +101,8 @@ def cmd_fit(args) -> int:
     scheduler = args.scheduler or os.environ.get("DASK_SCHEDULER_ADDRESS") or None
     if args.table is not None and args.table.suffix.lower() not in (".csv", ".parquet"):
         raise ParameterError(f"--table {args.table}: give a file ending in .csv or .parquet")
+    if args.events:
+        return _events(args, inputs, jobs)
     with _progress(len(inputs)) as progress:
         fs = fit_many(inputs, progress=progress, jobs=jobs, scheduler=scheduler, time=args.time,
                       signal=args.signal, skip_rows=args.skip_rows, time_unit=args.time_unit, method=args.method,
@@ -139,6 +145,40 @@ def cmd_fit(args) -> int:
         print(f"olident fit: {len(fs.errors)} of {len(inputs)} input(s) could not be fitted", file=sys.stderr)
         return 1
     return 0
+
+
+def _events(args, inputs, jobs) -> int:
+    from .. import events
+    from ..errors import ParameterError
+    from ..plots import save
+    if args.group_by:
+        raise ParameterError("--group-by groups records; with --events each log's events are one table")
+    docs, failed = [], 0
+    for path in inputs:
+        try:
+            docs.append(events.fit_events(path, time=args.time, signal=args.signal, time_unit=args.time_unit,
+                                          fmt=args.fmt, jobs=jobs, method=args.method, mass_kg=args.mass,
+                                          mass_sd_kg=args.mass_sd, diagnostics=not args.no_diagnostics,
+                                          hum=not args.no_hum, offset=args.offset))
+        except OlidentError as exc:
+            print(f"olident fit: error: {flagify(str(exc))}", file=sys.stderr)
+            failed += 1
+    rows = [r for d in docs for r in d["events"]]
+    if args.table is not None and docs:
+        events.write_events(rows, args.table)
+        print(f"olident fit: table of {len(rows)} event(s) written to {args.table}", file=sys.stderr)
+    if args.plot:
+        for i, d in enumerate(docs):
+            out = args.plot if len(docs) == 1 else args.plot.with_name(f"{args.plot.stem}-{i + 1}{args.plot.suffix}")
+            save(events.events_figure(d), out)
+            print(f"olident fit: plot written to {out}", file=sys.stderr)
+    if args.json:
+        from ..identify.result import plain
+        print(json.dumps([plain({"schema": FIT_SCHEMA, "kind": "events", **d}) for d in docs], indent=2,
+                         ensure_ascii=False))
+    else:
+        print("\n\n".join(events.format_events(d) for d in docs))
+    return 1 if failed else 0
 
 
 class _progress:
