@@ -1,7 +1,7 @@
 """`olident fit` in batch: 1,000 records of 2,000 samples with --jobs 1 and 2, all checks on.
 
-Run by hand (not by CI):  python benchmarks/fit_batch.py [--records 1000] [--samples 2000]
-(about a minute on 2 cores).
+Run by hand (not by CI):  python benchmarks/fit_batch.py [--records 1000] [--samples 2000] [--log-hours 24]
+(about two minutes on 2 cores).
 
 The records are CSVs of free decays from olident.synthetic.decay (200 Hz, 10 s, fn from 3 to 8 Hz,
 ζ from 0.005 to 0.05, 30 dB), written once to a temporary folder. Each run is the full command line
@@ -11,6 +11,11 @@ imports, reading, every check, the table. It prints the wall time and records pe
 timed in the same run, is one process fitting the records in a loop with BLAS left at its default
 thread count (what olident did before it asked for one BLAS thread per fit), on the first 100
 records.
+
+Then a monitoring log: --log-hours at 200 Hz (24 h: 17.3 M samples, a 2 Hz line, ζ = 0.01, one
+pluck every 10 minutes, every fifth one 10 s after the one before, and an hour's gap), written as a
+CSV and run through `olident fit LOG --events --mass 6.6 --jobs 2` in a fresh process: wall time,
+peak resident memory (target ≤ 500 MB), events found against events plucked.
 """
 from __future__ import annotations
 
@@ -47,6 +52,7 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--records", type=int, default=1000)
     ap.add_argument("--samples", type=int, default=2000)
+    ap.add_argument("--log-hours", type=float, default=24.0)
     a = ap.parse_args()
     rng = np.random.default_rng(7)
     with tempfile.TemporaryDirectory() as d:
@@ -77,6 +83,82 @@ def main() -> None:
         print(f"baseline (default BLAS threads, one process, 100 records): {base:.1f} records/s; "
               f"--jobs 1 runs at {one / base:.2f}× that, --jobs 2 at {a.records / walls[2] / base:.2f}×")
         os.sync()
+        if a.log_hours > 0:
+            events_log(d, a.log_hours)
+
+
+CHILD = r"""
+import json, sys, threading, time
+from pathlib import Path
+from olident.cli import main
+
+def hwm(pid="self"):   # VmHWM, not ru_maxrss: Linux keeps ru_maxrss across exec (the parent's peak)
+    for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+        if line.startswith("VmHWM:"):
+            return int(line.split()[1]) / 1024
+    return 0.0
+
+workers, done = {}, threading.Event()
+def watch():   # the workers' peak, read while they live
+    import os
+    me = os.getpid()
+    while not done.is_set():
+        for p in Path("/proc").iterdir():
+            if p.name.isdigit():
+                try:
+                    ppid = int((p / "stat").read_text().split(") ")[1].split()[1])
+                    if ppid == me:
+                        workers[p.name] = max(workers.get(p.name, 0.0), hwm(p.name))
+                except (OSError, ValueError, IndexError):
+                    pass
+        time.sleep(0.2)
+threading.Thread(target=watch, daemon=True).start()
+t = time.perf_counter()
+code = main(["fit", sys.argv[1], "--events", "--mass", "6.6", "--jobs", "2", "--table", sys.argv[2]])
+wall = time.perf_counter() - t
+done.set()
+print(json.dumps({"code": code, "s": wall, "peak_MB": hwm(), "workers_peak_MB": max(workers.values(), default=0.0),
+                  "workers": len(workers)}))
+"""
+
+
+def events_log(d: Path, hours: float) -> None:
+    import json
+
+    import pyarrow as pa
+    import pyarrow.csv as pc
+    fs, f, zeta = 200.0, 2.0, 0.01
+    wn = 2 * np.pi * f / np.sqrt(1 - zeta ** 2)
+    rng = np.random.default_rng(5)
+    t = np.arange(0, hours * 3600, 1 / fs)
+    y = 1.0 + 1e-7 * t + rng.normal(0, 0.002, t.size)
+    starts = list(np.arange(120.0, hours * 3600 - 300, 600.0))
+    starts = [s + (10.0 - 600.0) if i % 5 == 4 else s for i, s in enumerate(starts)]   # chained plucks
+    for s0 in starts:
+        i0 = int(s0 * fs)
+        n = int(120 * fs)
+        tau = t[i0:i0 + n] - s0
+        y[i0:i0 + n] += rng.uniform(0.1, 0.4) * np.exp(-zeta * wn * tau) * np.cos(2 * np.pi * f * tau)
+    gap = (t > hours * 1800) & (t < hours * 1800 + 3600)   # the sensor off for an hour mid-log
+    t, y = t[~gap], y[~gap]
+    kept = [s0 for s0 in starts if not (hours * 1800 - 120 < s0 < hours * 1800 + 3600)]
+    plucked = len(kept)
+    log = d / "log.csv"
+    pc.write_csv(pa.table({"t_s": t, "acc_z_g": y}), log)
+    mb = log.stat().st_size / 1e6
+    del t, y
+    res = json.loads(subprocess.run([sys.executable, "-c", CHILD, str(log), str(d / "events.csv")], capture_output=True,
+                                    text=True, cwd=HERE.parent, check=True).stdout.strip().splitlines()[-1])
+    import pandas as pd
+    found = pd.read_csv(d / "events.csv")
+    got = found["start_s"].to_numpy()
+    missed = [s0 for s0 in kept if not np.any((got >= s0) & (got <= s0 + 3.0))]
+    print("\n| log | samples | MB | events plucked | events found (truncated) | wall s | peak MB | each worker's peak MB |")
+    print("|---|---|---|---|---|---|---|---|")
+    print(f"| {hours:g} h at 200 Hz | {int(hours * 3600 * 200):,} | {mb:.0f} | {plucked} | {len(found)} "
+          f"({int((found['ended'] != 'noise').sum())}) | {res['s']:.1f} | {res['peak_MB']:.0f} | "
+          f"{res['workers_peak_MB']:.0f} |")
+    print(f"plucks without an event starting within 3 s after them: {[round(m, 1) for m in missed]}")
 
 
 if __name__ == "__main__":

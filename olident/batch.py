@@ -6,7 +6,6 @@ record's result does not depend on where it was fitted. Results are put back in 
 from __future__ import annotations
 
 import os
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 
 from .errors import ParameterError
 
@@ -20,30 +19,22 @@ def default_jobs() -> int:
 
 
 def in_processes(jobs: int, sources, labels, options, progress) -> list:
-    """Each record in one of ``jobs`` worker processes; at most 2 × jobs in flight (bounded memory)."""
-    import multiprocessing
+    """Each record in one of ``jobs`` worker processes (joblib's loky: workers that never re-run the
+    caller's script, unlike multiprocessing's spawn and forkserver); at most 2 × jobs records are
+    dispatched ahead, so memory stays bounded by the workers."""
+    from joblib import Parallel, delayed
 
     from .fitting import _fit_one
-    out: list = [None] * len(sources)
-    # forkserver: workers start from a clean process, never from a copy of a threaded parent
-    ctx = multiprocessing.get_context("forkserver")
-    ctx.set_forkserver_preload(["olident.fitting"])   # imported once in the server, not per worker
-    with ProcessPoolExecutor(max_workers=jobs, mp_context=ctx) as pool:
-        pending, nxt, done = {}, 0, 0
-        while nxt < len(sources) or pending:
-            while nxt < len(sources) and len(pending) < 2 * jobs:
-                pending[pool.submit(_fit_one, sources[nxt], labels[nxt], options)] = nxt
-                nxt += 1
-            finished, _ = wait(pending, return_when=FIRST_COMPLETED)
-            for fut in finished:
-                i = pending.pop(fut)
-                try:
-                    out[i] = fut.result()
-                except Exception as exc:  # noqa: BLE001 - a worker that died (killed, out of memory)
-                    out[i] = ("error", f"{labels[i]}: the worker fitting it failed ({type(exc).__name__}: {exc})")
-                done += 1
-                if progress is not None:
-                    progress(done, len(sources), sources[i])
+    out: list = []
+    run = Parallel(n_jobs=jobs, backend="loky", return_as="generator", pre_dispatch="2*n_jobs", batch_size=1)
+    try:
+        for i, result in enumerate(run(delayed(_fit_one)(s, lab, options) for s, lab in zip(sources, labels))):
+            out.append(result)
+            if progress is not None:
+                progress(i + 1, len(sources), sources[i])
+    except Exception as exc:  # noqa: BLE001 - a worker killed (out of memory, a signal): say so per record
+        out += [("error", f"{lab}: not fitted: a worker process failed ({type(exc).__name__}: {exc})")
+                for lab in labels[len(out):]]
     return out
 
 

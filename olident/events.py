@@ -68,7 +68,7 @@ def dominant_period(t: np.ndarray, y: np.ndarray) -> float:
 
 
 def find_events(t: np.ndarray, y: np.ndarray, *, period_s: float | None = None, on_ratio: float = 8.0,
-                off_ratio: float = 2.0, rise_ratio: float = 2.0, min_blocks: int = 3,
+                off_ratio: float = 2.0, rise_ratio: float = 1.5, min_blocks: int = 3,
                 floor: float | None = None) -> tuple[list[Event], float]:
     """The free decays in one stretch of samples (no gaps inside), and the noise floor used.
 
@@ -117,7 +117,10 @@ def find_events(t: np.ndarray, y: np.ndarray, *, period_s: float | None = None, 
     on, off = on_ratio * floor, off_ratio * floor
     events, j = [], 0
     while j < nb:
-        if rms[j] <= on:
+        # an excitation rises above "on", and by rise_ratio over the lowest of the blocks before it:
+        # the tail of a decay wandering about the threshold is not a new one
+        before = rms[max(0, j - 3):j].min() if j >= 1 else 0.0
+        if rms[j] <= on or (j >= 1 and (rms[j] <= rise_ratio * before or rms[j] - before <= 0.5 * on)):
             j += 1
             continue
         # already moving when the stretch begins: its excitation (and the band filter's start-up)
@@ -132,7 +135,7 @@ def find_events(t: np.ndarray, y: np.ndarray, *, period_s: float | None = None, 
             if rms[m] <= off:
                 end, ended = m, "noise"
                 break
-            if rms[m] > rise_ratio * low and rms[m] > on:
+            if rms[m] > rise_ratio * low and rms[m] - low > on:   # new energy, more than noise can add
                 end, ended = m - 1, "excitation"
                 break
             if (m - start) * b * dt > MAX_EVENT_S:
@@ -274,7 +277,7 @@ EVENT_COLUMNS = ("input", "event", "start_s", "end_s", "initial_amplitude", "end
 
 
 def fit_events(path, *, time=None, signal=None, time_unit=None, fmt=None, jobs: int = 1, progress=None,
-               on_ratio: float = 8.0, off_ratio: float = 2.0, rise_ratio: float = 2.0, **options) -> dict:
+               on_ratio: float = 8.0, off_ratio: float = 2.0, rise_ratio: float = 1.5, **options) -> dict:
     """Find every free decay in a long log and fit each: the event table and ζ, ωn against amplitude.
 
     ``options`` go to ``fitting.fit`` for every event (``mass_kg``, ``method`` …). Returns
