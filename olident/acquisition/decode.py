@@ -134,6 +134,19 @@ class _Ble:
 _FIXED = {"wt901wifi": _Wifi, "bwt901ble": _Ble}
 
 
+def _in_order(starts: np.ndarray, valid: np.ndarray, length: int) -> np.ndarray:
+    """The valid candidates a streaming parser takes: in order, each one whole, none overlapping
+    the one taken before it (a Python loop only when some overlap, which real streams rarely do)."""
+    if not np.any(np.diff(starts[valid]) < length):
+        return valid
+    picked, end = [], -1
+    for k in valid:
+        if starts[k] >= end:
+            picked.append(k)
+            end = starts[k] + length
+    return np.array(picked, np.int64)
+
+
 def _fixed_blocks(raw: Path, fmt: str):
     """(values, device_time_s, rejected_bytes) per CHUNK of a capture of fixed-length frames.
 
@@ -167,14 +180,7 @@ def _fixed_blocks(raw: Path, fmt: str):
                     g = a[after[whole, None] + np.arange(H)]
                     nxt[whole] = np.any([np.all(g == np.frombuffer(h, np.uint8), axis=1) for h in spec.prefixes], axis=0)
                 ok &= nxt | (after == len(buf))   # after == len only happens once the capture has ended
-                keep = np.flatnonzero(ok)
-                if np.any(np.diff(starts[keep]) < L):   # overlapping candidates: greedy, in order
-                    picked, end = [], -1
-                    for i in keep:
-                        if starts[i] >= end:
-                            picked.append(i)
-                            end = starts[i] + L
-                    keep = np.array(picked, np.int64)
+                keep = _in_order(starts, np.flatnonzero(ok), L)
             end = starts[keep[-1]] + L if keep.size else -1
             # bytes before `settled` are decided; the rest could still begin a frame the next read completes
             settled = max(end, len(buf) - (L + H - 1), 0) if data else len(buf)
@@ -215,14 +221,7 @@ def _wired_blocks(raw: Path):
             keep = np.zeros(0, np.int64)
             if i.size:
                 f = a[i[:, None] + np.arange(11)]
-                keep = np.flatnonzero((f[:, :10].sum(axis=1, dtype=np.int64) & 0xFF) == f[:, 10])
-                if np.any(np.diff(i[keep]) < 11):   # overlapping candidates: in order, as the parser takes them
-                    picked, end = [], -1
-                    for k in keep:
-                        if i[k] >= end:
-                            picked.append(k)
-                            end = i[k] + 11
-                    keep = np.array(picked, np.int64)
+                keep = _in_order(i, np.flatnonzero((f[:, :10].sum(axis=1, dtype=np.int64) & 0xFF) == f[:, 10]), 11)
             end = i[keep[-1]] + 11 if keep.size else -1
             settled = max(end, len(buf) - 10, 0) if data else len(buf)
             rejected += int(settled - 11 * keep.size)
