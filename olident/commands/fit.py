@@ -81,7 +81,8 @@ def add_parser(sub) -> None:
                    help="INPUT is a long log: find every free decay in it (read a chunk at a time), fit each, "
                         "and give the event table and ζ, ωn against amplitude")
     g = fit.add_argument_group("batch")
-    g.add_argument("--jobs", type=int, metavar="N", help="worker processes (default: this machine's cores)")
+    g.add_argument("--jobs", type=int, metavar="N",
+                   help="worker processes (default: this machine's cores from 16 records on, else 1)")
     g.add_argument("--scheduler", metavar="ADDRESS",
                    help="fit on a Dask cluster (tcp://host:8786; default $DASK_SCHEDULER_ADDRESS if set); "
                         "needs pip install 'olident[cluster]'")
@@ -97,7 +98,8 @@ def cmd_fit(args) -> int:
     from ..plots import save
 
     inputs = batch.expand_inputs(args.inputs)
-    jobs = batch.default_jobs() if args.jobs is None else args.jobs
+    # by default workers only pay off beyond a handful of records: starting them costs about a second
+    jobs = (batch.default_jobs() if len(inputs) >= 16 or args.events else 1) if args.jobs is None else args.jobs
     scheduler = args.scheduler or os.environ.get("DASK_SCHEDULER_ADDRESS") or None
     if args.table is not None and args.table.suffix.lower() not in (".csv", ".parquet"):
         raise ParameterError(f"--table {args.table}: give a file ending in .csv or .parquet")
