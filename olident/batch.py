@@ -7,6 +7,8 @@ from __future__ import annotations
 
 import os
 
+import re
+
 from .errors import ParameterError
 
 
@@ -166,7 +168,6 @@ def group_key(run_input: str, key: str):
     """The group of one record: a regular expression with a group, searched in the file's name
     (``load(\\d+)kg``), or a run.json field, dotted (``experiment.load_kg``) or bare (searched in
     ``experiment`` then at the top). A number when it reads as one."""
-    import re
     from pathlib import Path
     if "(" in key:
         m = re.search(key, Path(run_input).name)
@@ -192,22 +193,43 @@ def group_key(run_input: str, key: str):
         return str(value)
 
 
+def check_group_key(key) -> None:
+    """A group key is a run.json field name, or a regular expression with one group (…)."""
+    import re
+    if not isinstance(key, str) or not key.strip():
+        raise ParameterError("group_by must be a run.json field (experiment.load_kg) or a file-name pattern "
+                             "with a group ('load(\\d+)kg'), not empty")
+    if any(c in key for c in "\\[]*+?{}|^$") or "(" in key or ")" in key:
+        try:
+            rx = re.compile(key)
+        except re.error as exc:
+            raise ParameterError(f"group_by: {key!r} is not a regular expression ({exc})") from None
+        if rx.groups != 1:
+            raise ParameterError(f"group_by: the pattern {key!r} needs exactly one group in parentheses, the "
+                                 "part of the file name that names the group (span(\\d))")
+
+
+def writable_table(path) -> None:
+    """Refuse a table path that cannot be written before any record is fitted."""
+    import os
+    from pathlib import Path
+    path = Path(path)
+    if path.suffix.lower() not in (".csv", ".parquet"):
+        raise ParameterError(f"table: {path} must end in .csv or .parquet")
+    folder = path.parent if str(path.parent) else Path(".")
+    if path.is_dir() or (folder.exists() and not (folder.is_dir() and os.access(folder, os.W_OK))):
+        raise ParameterError(f"table: cannot write {path} (not a writable folder, or a folder itself)")
+    if not folder.exists() and not os.access(next((p for p in folder.parents if p.exists()), Path(".")), os.W_OK):
+        raise ParameterError(f"table: cannot create {folder}")
+
+
 def groups(fs, key: str) -> dict:
     """Per group: the runs' mean, sd and 95 % interval (as for all runs); for a numeric key also the
     trend of k and ζ (and ωn) against it: a straight line through every run, slope ± standard error."""
-    import re
-
     import numpy as np
 
-    from .errors import ParameterError
     from .identify import aggregate
-    if not isinstance(key, str) or not key.strip():
-        raise ParameterError("group_by must be a run.json field or a file-name pattern")
-    if "(" in key:
-        try:
-            re.compile(key)
-        except re.error as exc:
-            raise ParameterError(f"group_by: {key!r} is not a regular expression ({exc})") from None
+    check_group_key(key)
     by: dict = {}
     ungrouped = []
     for r in fs.runs:

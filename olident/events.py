@@ -51,25 +51,53 @@ def _check(period_s, on_ratio, off_ratio, rise_ratio, min_blocks):
         raise ParameterError(f"min_blocks must be a whole number of 3 or more, not {min_blocks!r}")
 
 
-def dominant_period(t: np.ndarray, y: np.ndarray) -> float:
-    """The log's dominant period [s]: the peak of its Welch periodogram (the line's mode dominates
-    a log of its decays), above 1/100 of the record's rate band."""
-    from scipy.signal import welch
+def line_period(t: np.ndarray, y: np.ndarray, on_ratio: float = 8.0) -> float | None:
+    """The line's period [s] from the strongest burst in these samples, or None when nothing rises
+    above the noise (or the burst holds no clear oscillation).
+
+    The burst is the largest half-second envelope block, if it is ``on_ratio`` × the envelope's 10 %
+    quantile; the period is the highest peak of the spectrum of the 30 s from it (Hann window,
+    drift removed, mains hum and its harmonics excluded), if it stands 30× above the spectrum's
+    median. Noise alone has no such burst, so a quiet log gives no period and no events.
+    """
+    from scipy.signal import detrend
+    t, y = np.asarray(t, float), np.asarray(y, float)
+    if t.size < 64:
+        return None
     dt = float(np.median(np.diff(t)))
-    n = min(t.size, 1 << 16)
-    seg = min(n, 1 << 14)
-    f, p = welch(y, fs=1.0 / dt, nperseg=seg, detrend="linear")   # drift out of each segment
-    ok = f > 3.0 / (seg * dt)   # nor what is left of it in the lowest bins
-    for mains in (50.0, 60.0):   # nor mains hum and its harmonics, which a log can hold all along
-        ok &= np.min(np.abs(f[:, None] - mains * np.arange(1, 41)[None, :]), axis=1) > 1.0
-    if not np.any(ok) or not np.any(p[ok] > 0):
-        raise InputError("the log has no oscillation to find decays of")
-    return float(1.0 / f[ok][np.argmax(p[ok])])
+    b = max(8, int(round(0.5 / dt)))
+    nb = t.size // b
+    if nb < 8:
+        return None
+    yb = detrend(y[: nb * b], type="linear").reshape(nb, b)
+    rms = np.sqrt(np.mean((yb - yb.mean(axis=1, keepdims=True)) ** 2, axis=1))
+    floor = float(np.quantile(rms, 0.10))
+    tried: list[int] = []
+    for peak in np.argsort(rms)[::-1]:   # the strongest bursts first: a noise burst may lead
+        if len(tried) == 8 or not rms[peak] > on_ratio * max(floor, 1e-300):
+            return None
+        if any(abs(int(peak) - p) < 60 for p in tried):   # the same burst again
+            continue
+        tried.append(int(peak))
+        seg = detrend(y[peak * b: peak * b + int(round(30.0 / dt))], type="linear")
+        if seg.size < 64:
+            continue
+        spec = np.abs(np.fft.rfft(seg * np.hanning(seg.size))) ** 2
+        f = np.fft.rfftfreq(seg.size, dt)
+        ok = f > 3.0 / (seg.size * dt)   # not the drift
+        for mains in (50.0, 60.0):       # nor mains hum and its harmonics, which a log can hold all along
+            ok &= np.min(np.abs(f[:, None] - mains * np.arange(1, 41)[None, :]), axis=1) > 1.0
+        if not np.any(ok):
+            continue
+        i = int(np.argmax(np.where(ok, spec, 0.0)))
+        if spec[i] > 30.0 * float(np.median(spec[ok])):   # a line, not the flat spectrum of noise
+            return float(1.0 / f[i])
+    return None
 
 
 def find_events(t: np.ndarray, y: np.ndarray, *, period_s: float | None = None, on_ratio: float = 8.0,
                 off_ratio: float = 2.0, rise_ratio: float = 1.5, min_blocks: int = 3,
-                floor: float | None = None) -> tuple[list[Event], float]:
+                floor: float | None = None, open_end: bool = False) -> tuple[list[Event], float]:
     """The free decays in one stretch of samples (no gaps inside), and the noise floor used.
 
     Parameters
@@ -87,10 +115,15 @@ def find_events(t: np.ndarray, y: np.ndarray, *, period_s: float | None = None, 
         Shorter decays (in periods) are not events.
     floor : float, optional
         The noise floor's RMS, when known (``scan`` carries it from chunk to chunk).
+    open_end : bool
+        More samples follow (the next chunk): a decay still running at the end is reported
+        however short, so that the caller carries it over.
     """
     t, y = np.asarray(t, float), np.asarray(y, float)
     if period_s is None:
-        period_s = dominant_period(t, y) if t.size > 16 else 1.0
+        period_s = line_period(t, y, on_ratio)
+        if period_s is None:   # nothing rises above the noise: no excitation, no decay
+            return [], float("nan") if floor is None else floor
     _check(period_s, on_ratio, off_ratio, rise_ratio, min_blocks)
     if t.size < 4:
         return [], float("nan") if floor is None else floor
@@ -148,7 +181,9 @@ def find_events(t: np.ndarray, y: np.ndarray, *, period_s: float | None = None, 
         # a decay cut by the stretch's end after a few periods is no decay to fit (nor is the band
         # filter's settling at that end)
         short = ended == "log end" and end - start + 1 < 2 * min_blocks
-        if end - start + 1 >= min_blocks and not unseen and not short:
+        if ended == "log end" and open_end and not unseen:
+            short = False   # still running into the next chunk: the caller carries it
+        if (end - start + 1 >= min_blocks or (open_end and ended == "log end")) and not unseen and not short:
             i0, i1 = start * b, min((end + 1) * b, t.size) - 1
             events.append(Event(float(t[i0]), float(t[i1]), float(np.sqrt(2) * rms[start]), ended))
         j = end + 1 if ended == "excitation" else max(end + 1, j + 1)
@@ -203,7 +238,7 @@ def _scan(chunks, label: str, gap_periods: float, **kw) -> dict:
         """Find events in a stretch; return the samples to carry (from the last open event's start).
         ``final``: nothing follows the stretch (``by`` says why: a gap, or the log's end)."""
         nonlocal floor
-        found, fl = find_events(t, y, floor=floor, period_s=period, **kw)
+        found, fl = find_events(t, y, floor=floor, period_s=period, open_end=not final, **kw)
         if floor is None and np.isfinite(fl):
             floor = fl
         found = [e for e in found if e.start_s > resume[0]]   # not again what an earlier stretch gave
@@ -232,7 +267,11 @@ def _scan(chunks, label: str, gap_periods: float, **kw) -> dict:
         samples += t.size
         last_t = float(t[-1])
         if period is None:
-            period = dominant_period(t, y)
+            period = line_period(t, y, kw.get("on_ratio", 8.0))
+            if period is None:   # nothing but noise so far: no event; the last 10 s go on with the next
+                keep = t >= t[-1] - 10.0
+                carry_t, carry_y = t[keep], y[keep]
+                continue
         t, y = np.concatenate([carry_t, t]), np.concatenate([carry_y, y])
         max_held = max(max_held, t.size)
         dt = np.diff(t)
@@ -308,6 +347,7 @@ def fit_events(path, *, time=None, signal=None, time_unit=None, fmt=None, jobs: 
                 row["snr_db"] = r.snr_db
             else:
                 row["error"] = next(errors)[1].replace(f"source {i + 1}: ", "")
+                row["ended"] = "not a decay"   # a burst the fit finds no damped oscillation in
             rows.append(row)
     return {"input": str(path), "events": rows, "scan": {k: v for k, v in found.items() if k != "events"},
             "trend": amplitude_trend(rows)}
@@ -359,7 +399,7 @@ def format_events(doc: dict) -> str:
              f"  {'#':>4}{'start s':>12}{'end s':>12}{'amplitude':>11}{'ωn rad/s':>11}{'ζ':>10}{'k N/m':>10}  ended"]
     for r in doc["events"]:
         def f(v, spec):
-            return format(v, spec) if isinstance(v, (int, float)) else "—"
+            return format(v, spec) if isinstance(v, (int, float)) else "—".rjust(int(spec[1:].split(".")[0]))
         lines.append(f"  {r['event']:>4}{r['start_s']:>12.2f}{r['end_s']:>12.2f}{f(r['initial_amplitude'], '>11.4g')}"
                      f"{f(r['omega_n'], '>11.4f')}{f(r['zeta'], '>10.5f')}{f(r['k'], '>10.1f')}  "
                      + (r["ended"] if r["ended"] == "noise" else f"{r['ended']} (truncated)")

@@ -67,8 +67,8 @@ class Channels:
             data = [n for n in self.names if not _TIME_NAMES.match(n.rsplit("/", 1)[-1])]
             if len(data) == 1:
                 return data[0]
-            raise InputError(f"{self.label}: {len(data)} channels and none chosen; choose one with {what}= "
-                             f"from {self.listing()}")
+            raise InputError(f"{self.label}: {len(self.names)} channels and none chosen; choose one with "
+                             f"{what}= from {self.listing()}")
         if name in self.names:
             return name
         if re.fullmatch(r"\d+", str(name)) and int(name) < len(self.names):
@@ -94,16 +94,17 @@ def read(path: Path, fmt: str, time: str | None, signal: str | None, time_unit: 
         tcol = ch.pick(time, "time")
         t = _as_float(ch.get(tcol), label, tcol)
     else:
-        tcol = next((n for n in (ch.siblings(ycol) if ch.siblings else []) if _TIME_NAMES.match(n.rsplit("/", 1)[-1])),
-                    None)
-        if tcol is not None:
-            t = _as_float(ch.get(tcol), label, tcol)
-        else:
-            t = ch.timebase(ycol, y.size) if ch.timebase else _regular(ch, ycol, y.size, label)
-            if t is None:
+        # the channel's own sampling first (wf_increment, a dt/fs attribute), then a time channel beside it
+        t = ch.timebase(ycol, y.size) if ch.timebase else _regular(ch, ycol, y.size, label)
+        tcol = "t_s"
+        if t is None:
+            tcol = next((n for n in (ch.siblings(ycol) if ch.siblings else [])
+                         if _TIME_NAMES.match(n.rsplit("/", 1)[-1])), None)
+            if tcol is None:
                 raise InputError(f"{label}: channel {ycol!r} carries no sampling interval and no time channel "
                                  f"lies beside it; give the time channel with time= (from {ch.listing()})")
-            tcol = "t_s"
+            t = _as_float(ch.get(tcol), label, tcol)
+        else:
             time_unit = time_unit or "s"
     if t.shape != y.shape:
         raise InputError(f"{label}: time {tcol!r} has {t.size} samples and {ycol!r} {y.size}: they must match")
@@ -127,6 +128,8 @@ def _as_float(a, label, name) -> np.ndarray:
         a = np.squeeze(a)
     if a.ndim != 1:
         raise InputError(f"{label}: {name!r} is not one channel (shape {np.shape(a)}); choose a 1-D one")
+    if a.dtype.kind == "M" and a.size:   # time stamps (NI's DateTime, pandas' timestamps): seconds from the first
+        return (a - a[0]) / np.timedelta64(1, "s")
     if a.dtype.kind not in "biuf":
         raise InputError(f"{label}: {name!r} holds {a.dtype} values, not numbers")
     return a.astype(np.float64, copy=False)
@@ -258,6 +261,11 @@ def _mat(path, label):
               and isinstance(v, (np.ndarray, np.generic, int, float))}
     names = [k for k, v in arrays.items() if v.size > 1 and v.dtype.kind in "biuf"]
     scalars = {k: float(v.reshape(-1)[0]) for k, v in arrays.items() if v.size == 1 and v.dtype.kind in "biuf"}
+    others = [k for k, v in data.items() if not k.startswith("__") and k not in arrays]
+    others += [k for k, v in arrays.items() if v.dtype.kind in "OV"]
+    if not names and others:
+        raise InputError(f"{label}: no numeric variable at the top level; {', '.join(map(repr, others))} "
+                         "is a struct or cell, which olident does not open: save its fields as variables")
     return Channels(label, names, lambda n: arrays[n], lambda n: _from_scalars(scalars), lambda n: names)
 
 

@@ -117,10 +117,15 @@ def test_inputs_expand_folders_and_patterns(tmp_path):
 
 
 def test_bad_batch_options(run_cli, tmp_path):
+    (tmp_path / "file").write_text("x")
     for args, words in ((["--jobs", "0"], "jobs must be a whole number"),
-                        (["--table", tmp_path / "t.xlsx"], "ending in .csv or .parquet")):
+                        (["--table", tmp_path / "t.xlsx"], "must end in .csv or .parquet"),
+                        (["--table", tmp_path / "file" / "t.csv"], "cannot write"),   # refused before fitting
+                        (["--group-by", ""], "not empty"),
+                        (["--group-by", r"span\d"], "needs exactly one group")):
         code, _, err = run_cli("fit", SAMPLES[0], *args)
         assert code == 2 and words in err, err
+        assert "fitting" not in err
 
 
 @pytest.mark.slow

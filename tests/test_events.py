@@ -100,3 +100,36 @@ def test_a_quiet_log_has_no_events(tmp_path, run_cli):
     y = 1 + 0.002 * rng.normal(size=t.size) + 0.01 * np.sin(2 * np.pi * F * t)   # a steady hum, no decay
     found, _ = ev.find_events(t, y, period_s=1 / F)
     assert found == []
+
+
+def test_noise_alone_gives_no_event_whatever_the_seed():
+    # a Welch peak of pure noise used to set a 10 ms "period" and turn noise into thousands of decays
+    for seed in range(6):
+        rng = np.random.default_rng(seed)
+        t = np.arange(120_000) / 200.0
+        got = ev.scan_arrays(t, 0.01 * rng.standard_normal(t.size))
+        assert got["events"] == [] and got["period_s"] is None
+
+
+def test_a_pluck_just_before_a_chunk_edge_and_a_quiet_first_chunk(tmp_path, monkeypatch):
+    monkeypatch.setattr(ev, "CHUNK_ROWS", 50_000)                 # 1000 s at 50 Hz a chunk
+    starts = [2500.0, 2998.6, 3600.0]                              # the second 1.4 s before row 150,000
+    t, y = make_log(starts, hours=1.25)
+    p = tmp_path / "log.csv"
+    write_csv(p, {"t_s": t, "acc_z_g": y}, float_format="%.7f")
+    got = ev.scan(p)
+    assert [round(e.start_s) for e in got["events"]] == [round(e.start_s) for e in ev.scan_arrays(t, y)["events"]]
+    check_found(got["events"], starts, cut=set())
+
+
+def test_a_noise_burst_is_not_reported_as_a_decay(tmp_path):
+    t, y = make_log([300.0, 900.0], hours=0.4)
+    rng = np.random.default_rng(9)
+    burst = (t > 600) & (t < 601)
+    y[burst] += rng.normal(0, 0.5, burst.sum())
+    p = tmp_path / "log.csv"
+    write_csv(p, {"t_s": t, "acc_z_g": y}, float_format="%.7f")
+    rows = ev.fit_events(p)["events"]
+    decays = [r for r in rows if r["ended"] != "not a decay"]
+    assert len(decays) == 2 and all(s0 <= r["start_s"] <= s0 + 5 / F for r, s0 in zip(decays, (300.0, 900.0)))
+    assert all(r["error"] for r in rows if r["ended"] == "not a decay")

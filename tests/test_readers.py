@@ -153,3 +153,16 @@ def test_the_report_takes_these_files_too(tmp_path):
     pq.write_table(pa.table({"t_s": T, "acc_z_g": Y}), p)
     rep = olident.report([p], tmp_path / "r.pdf", mass_kg=6.6)
     assert rep.inputs[0]["kind"] == "free-vibration record" and rep.pages >= 3
+
+
+def test_time_stamps_as_datetimes_and_structs_named(tmp_path, reference):
+    # NI's DateTime channels and pandas' timestamp columns are the usual time layouts
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+    from scipy.io import savemat
+    stamps = np.datetime64("2026-12-14T10:00:00", "us") + (T * 1e6).astype("timedelta64[us]")
+    pq.write_table(pa.table({"time": stamps, "acc_z_g": Y}), tmp_path / "ts.parquet")
+    same_fit(olident.fit(str(tmp_path / "ts.parquet"), time="time"), reference)
+    savemat(tmp_path / "s.mat", {"rec": {"acc": Y, "fs": 200.0}})
+    with pytest.raises(InputError, match="'rec' is a struct or cell"):
+        olident.fit(str(tmp_path / "s.mat"))

@@ -101,8 +101,10 @@ def cmd_fit(args) -> int:
     # by default workers only pay off beyond a handful of records: starting them costs about a second
     jobs = (batch.default_jobs() if len(inputs) >= 16 or args.events else 1) if args.jobs is None else args.jobs
     scheduler = args.scheduler or os.environ.get("DASK_SCHEDULER_ADDRESS") or None
-    if args.table is not None and args.table.suffix.lower() not in (".csv", ".parquet"):
-        raise ParameterError(f"--table {args.table}: give a file ending in .csv or .parquet")
+    if args.table is not None:   # checked before hours of fitting, not after
+        batch.writable_table(args.table)
+    if args.group_by is not None:
+        batch.check_group_key(args.group_by)
     if args.events:
         return _events(args, inputs, jobs)
     with _progress(len(inputs)) as progress:
