@@ -25,6 +25,8 @@ examples:
   olident fit drift.csv --offset constant --no-hum         # switch the drift and hum handling off
   olident fit test.tdms --signal Accel/Z --mass 12          # NI TDMS: GROUP/CHANNEL, time from wf_increment
   olident fit pluck.mat --signal acc --time t               # MATLAB v5 or v7.3; also .lvm .h5 .parquet .wav
+  olident fit campaign/ --mass 6.6 --table campaign.csv --group-by experiment.load_kg   # a folder, every core
+  olident fit monitor-24h.csv --events --mass 6.6 --table events.csv                    # decays in a long log
 """
 
 
