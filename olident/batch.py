@@ -245,12 +245,7 @@ def groups(fs, key: str) -> dict:
         runs = by[v]
         masses = {r.mass_kg for r in runs}
         mass = masses.pop() if len(masses) == 1 else None
-        agg = aggregate(runs, mass, fs.mass_sd_kg) if len(runs) > 1 else {
-            q: {"value": runs[0].params[q].value, "stderr": runs[0].params[q].stderr, "sd": None,
-                "ci95": [runs[0].params[q].value - 1.96 * runs[0].params[q].stderr,
-                         runs[0].params[q].value + 1.96 * runs[0].params[q].stderr], "n": 1,
-                "unit": runs[0].params[q].unit}
-            for q in QUANTITIES if q in runs[0].params and runs[0].params[q].stderr is not None}
+        agg = aggregate(runs, mass, fs.mass_sd_kg)   # one run: its own ±1.96 standard errors
         out["groups"].append({"value": v, "n_runs": len(runs), "inputs": [r.input for r in runs], "params": agg})
     if numeric and len(keys) >= 2:
         out["trend"] = {}

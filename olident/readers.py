@@ -16,6 +16,7 @@ A file with several channels lists them in the error when ``signal`` is missing 
 from __future__ import annotations
 
 import re
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
@@ -135,17 +136,15 @@ def _as_float(a, label, name) -> np.ndarray:
     return a.astype(np.float64, copy=False)
 
 
+@contextmanager
 def _guard(label, what):
     """Turn a library's failure on a bad file into an InputError naming the file."""
-    class _G:
-        def __enter__(self):
-            return self
-
-        def __exit__(self, et, ev, tb):
-            if ev is not None and not isinstance(ev, (InputError, KeyboardInterrupt, MemoryError)):
-                raise InputError(f"{label}: cannot read it as {what} ({type(ev).__name__}: {ev})") from None
-            return False
-    return _G()
+    try:
+        yield
+    except (InputError, KeyboardInterrupt, MemoryError):
+        raise
+    except Exception as exc:  # noqa: BLE001 - each library raises its own kinds on a bad file
+        raise InputError(f"{label}: cannot read it as {what} ({type(exc).__name__}: {exc})") from None
 
 
 # -- tables ----------------------------------------------------------------------------------------

@@ -290,13 +290,28 @@ def wm_errors():
     return errors
 
 
+def decode_in_chunks(stream: bytes, fmt: str, chunk: int) -> tuple[list, list, int]:
+    """What `olident decode` makes of ``stream`` read ``chunk`` bytes at a time (reads that cut
+    through frames): its value rows, device times and the rejected bytes counted at the end."""
+    import tempfile
+    from olident.acquisition import decode as dec
+    with tempfile.TemporaryDirectory() as d:
+        raw = Path(d) / "cap.bin"
+        raw.write_bytes(stream)
+        old = dec.CHUNK
+        dec.CHUNK = chunk
+        try:
+            blocks = list(dec._blocks(raw, fmt))
+        finally:
+            dec.CHUNK = old
+    return ([v for b in blocks for v in b[0]], [t for b in blocks for t in b[1]], blocks[-1][2] if blocks else 0)
+
+
 @settings(max_examples=60, deadline=None, derandomize=True)
 @given(data=st.data())
 def test_the_vectorised_wifi_decode_finds_exactly_the_parsers_frames(data):
     # the fast path of `olident decode` must agree frame for frame with the streaming parser the
     # recorder uses, on frames mixed with garbage, truncated frames and reads cut anywhere
-    import tempfile
-    from olident.acquisition import decode as dec
     n = data.draw(st.integers(1, 8))
     frames = [hand_wifi_frame(acc=tuple(data.draw(st.lists(words, min_size=3, max_size=3))),
                               clock=(23, 7, 28, 12, 0, i, 5)) for i in range(n)]
@@ -309,15 +324,8 @@ def test_the_vectorised_wifi_decode_finds_exactly_the_parsers_frames(data):
     stream = b"".join(pieces)
     parser = wm.Wt901WifiParser()
     want = [(s.device_time_s, s.acc_g) for s in parser.feed(stream) + parser.flush()]
-    with tempfile.TemporaryDirectory() as d:
-        raw = Path(d) / "cap.bin"
-        raw.write_bytes(stream)
-        old = dec.CHUNK
-        dec.CHUNK = data.draw(st.integers(60, 400))             # blocks cut through frames
-        try:
-            got = [(dv, tuple(v[:3])) for vals, dev, _ in dec._fixed_blocks(raw, "wt901wifi") for v, dv in zip(vals, dev)]
-        finally:
-            dec.CHUNK = old
+    vals, dev, _ = decode_in_chunks(stream, "wt901wifi", data.draw(st.integers(60, 400)))
+    got = [(dv, tuple(v[:3])) for v, dv in zip(vals, dev)]
     assert len(got) == len(want)
     for (dg, ag), (dw, aw) in zip(got, want):
         assert dg == pytest.approx(dw) and ag == pytest.approx(aw)
@@ -327,8 +335,6 @@ def test_the_vectorised_wifi_decode_finds_exactly_the_parsers_frames(data):
 @given(data=st.data())
 def test_the_vectorised_ble_decode_finds_exactly_the_parsers_frames(data):
     # the same agreement for the BWT901BLE's unchecked 55 61 frames, whose payload may hold 55 61
-    import tempfile
-    from olident.acquisition import decode as dec
     n = data.draw(st.integers(1, 8))
     frames = [b"\x55\x61" + struct.pack("<9h", *data.draw(st.lists(words, min_size=9, max_size=9))) for _ in range(n)]
     pieces = []
@@ -340,16 +346,8 @@ def test_the_vectorised_ble_decode_finds_exactly_the_parsers_frames(data):
     stream = b"".join(pieces)
     parser = wm.BleParser()
     want = [s.angle_deg + s.acc_g for s in parser.feed(stream) + parser.flush()]
-    with tempfile.TemporaryDirectory() as d:
-        raw = Path(d) / "cap.bin"
-        raw.write_bytes(stream)
-        old = dec.CHUNK
-        dec.CHUNK = data.draw(st.integers(24, 200))             # blocks cut through frames
-        try:
-            got = [tuple(v[6:9]) + tuple(v[:3]) for vals, _, _ in dec._fixed_blocks(raw, "bwt901ble") for v in vals]
-            rejected = [r for _, _, r in dec._fixed_blocks(raw, "bwt901ble")][-1]
-        finally:
-            dec.CHUNK = old
+    vals, _, rejected = decode_in_chunks(stream, "bwt901ble", data.draw(st.integers(24, 200)))
+    got = [tuple(v[6:9]) + tuple(v[:3]) for v in vals]
     assert len(got) == len(want)
     np.testing.assert_allclose(np.array(got).reshape(-1, 6), np.array(want).reshape(-1, 6), atol=1e-9)
     assert rejected == len(stream) - 20 * len(want)
@@ -361,8 +359,6 @@ def test_the_vectorised_wired_decode_makes_exactly_the_parsers_samples(data):
     # wired WT901 packets with checksums, in any order of kinds, with garbage and truncated packets
     # between them: the array decoder of `olident decode` must give the streaming parser's samples
     # (a sample per angle packet from the latest acc, gyro and time before it, across chunk cuts)
-    import tempfile
-    from olident.acquisition import decode as dec
     kinds = data.draw(st.lists(st.sampled_from(["acc", "gyro", "angle", "time", "mag"]), min_size=1, max_size=14))
     pieces = []
     for k in kinds:
@@ -380,15 +376,8 @@ def test_the_vectorised_wired_decode_makes_exactly_the_parsers_samples(data):
     parser = wm.Wt901Parser()
     want = [(np.nan if s.device_time_s is None else s.device_time_s, *s.acc_g, *s.gyro_dps, *s.angle_deg, s.temp_c)
             for s in parser.feed(stream)]
-    with tempfile.TemporaryDirectory() as d:
-        raw = Path(d) / "cap.bin"
-        raw.write_bytes(stream)
-        old = dec.CHUNK
-        dec.CHUNK = data.draw(st.integers(12, 120))
-        try:
-            got = [(dv, *v) for vals, dev, _ in dec._blocks(raw, "wt901") for v, dv in zip(vals, dev)]
-        finally:
-            dec.CHUNK = old
+    vals, dev, _ = decode_in_chunks(stream, "wt901", data.draw(st.integers(12, 120)))
+    got = [(dv, *v) for v, dv in zip(vals, dev)]
     assert len(got) == len(want)
     if want:
         np.testing.assert_allclose(np.array(got, float), np.array(want, float), atol=1e-9)

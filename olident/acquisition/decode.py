@@ -147,6 +147,35 @@ def _in_order(starts: np.ndarray, valid: np.ndarray, length: int) -> np.ndarray:
     return np.array(picked, np.int64)
 
 
+def _chunked(raw: Path, length: int, lookahead: int, find, decode):
+    """(values, device_time_s, rejected_bytes) per CHUNK, for any framing of ``length`` bytes.
+
+    ``find(a, at_end)`` gives the candidate starts in the bytes ``a``, the indices of those taken
+    and the frames as rows; ``decode(frames)`` their values and device times. Bytes that could still
+    begin a frame (with its ``lookahead`` bytes after it) the next read completes are carried over.
+    """
+    tail, rejected = b"", 0
+    with open(raw, "rb") as fh:
+        while True:
+            data = fh.read(CHUNK)
+            buf = tail + data
+            if not buf:
+                return
+            starts, keep, f = find(np.frombuffer(buf, np.uint8), not data)
+            end = starts[keep[-1]] + length if keep.size else -1
+            # bytes before `settled` are decided; the rest could still begin a frame the next read completes
+            settled = max(end, len(buf) - (length + lookahead - 1), 0) if data else len(buf)
+            rejected += int(settled - length * keep.size)
+            tail = buf[settled:]
+            if keep.size:
+                vals, dev = decode(f[keep])
+                yield vals, dev, rejected
+            elif not data:
+                yield np.zeros((0, 10)), np.zeros(0), rejected
+            if not data:
+                return
+
+
 def _fixed_blocks(raw: Path, fmt: str):
     """(values, device_time_s, rejected_bytes) per CHUNK of a capture of fixed-length frames.
 
@@ -158,41 +187,24 @@ def _fixed_blocks(raw: Path, fmt: str):
     """
     spec = _FIXED[fmt]
     L, H = spec.L, len(spec.prefixes[0])
-    tail, rejected = b"", 0
-    with open(raw, "rb") as fh:
-        while True:
-            data = fh.read(CHUNK)
-            buf = tail + data
-            if not buf:
-                return
-            a = np.frombuffer(buf, np.uint8)
-            # a candidate must be whole, and (until the capture ends) so must the header after it
-            limit = len(buf) - L - (H if data else 0)
-            starts = _heads(a, limit, spec.prefixes, spec.digits)
-            keep, f = np.zeros(0, np.int64), None
-            if starts.size:
-                f = a[starts[:, None] + np.arange(L)]
-                ok = spec.check(f)
-                after = starts + L
-                whole = np.flatnonzero(after + H <= len(buf))
-                nxt = np.zeros(starts.size, bool)
-                if whole.size:
-                    g = a[after[whole, None] + np.arange(H)]
-                    nxt[whole] = np.any([np.all(g == np.frombuffer(h, np.uint8), axis=1) for h in spec.prefixes], axis=0)
-                ok &= nxt | (after == len(buf))   # after == len only happens once the capture has ended
-                keep = _in_order(starts, np.flatnonzero(ok), L)
-            end = starts[keep[-1]] + L if keep.size else -1
-            # bytes before `settled` are decided; the rest could still begin a frame the next read completes
-            settled = max(end, len(buf) - (L + H - 1), 0) if data else len(buf)
-            rejected += int(settled - L * keep.size)
-            tail = buf[settled:]
-            if keep.size:
-                vals, dev = spec.values(f[keep])
-                yield vals, dev, rejected
-            elif not data:
-                yield np.zeros((0, 10)), np.zeros(0), rejected
-            if not data:
-                return
+
+    def find(a, at_end):
+        # a candidate must be whole, and (until the capture ends) so must the header after it
+        starts = _heads(a, a.size - L - (0 if at_end else H), spec.prefixes, spec.digits)
+        if not starts.size:
+            return starts, np.zeros(0, np.int64), None
+        f = a[starts[:, None] + np.arange(L)]
+        ok = spec.check(f)
+        after = starts + L
+        whole = np.flatnonzero(after + H <= a.size)
+        nxt = np.zeros(starts.size, bool)
+        if whole.size:
+            g = a[after[whole, None] + np.arange(H)]
+            nxt[whole] = np.any([np.all(g == np.frombuffer(h, np.uint8), axis=1) for h in spec.prefixes], axis=0)
+        ok &= nxt | (after == a.size)   # after == size only happens once the capture has ended
+        return starts, _in_order(starts, np.flatnonzero(ok), L), f
+
+    return _chunked(raw, L, H, find, spec.values)
 
 
 def _wired_blocks(raw: Path):
@@ -207,51 +219,37 @@ def _wired_blocks(raw: Path):
     kind_of = {v: k for k, v in witmotion.WIRED_TYPES.items()}
     T, A, G, ANG = (kind_of[k] for k in ("time", "acc", "gyro", "angle"))
     last = {"acc": np.full(4, np.nan), "gyro": np.full(3, np.nan), "time": np.nan}
-    tail, rejected = b"", 0
-    with open(raw, "rb") as fh:
-        while True:
-            data = fh.read(CHUNK)
-            buf = tail + data
-            if not buf:
-                return
-            a = np.frombuffer(buf, np.uint8)
-            limit = len(buf) - 11
-            i = np.flatnonzero(a[:max(limit + 1, 0)] == 0x55).astype(np.int64)
-            i = i[known[a[i + 1]]]
-            keep = np.zeros(0, np.int64)
-            if i.size:
-                f = a[i[:, None] + np.arange(11)]
-                keep = _in_order(i, np.flatnonzero((f[:, :10].sum(axis=1, dtype=np.int64) & 0xFF) == f[:, 10]), 11)
-            end = i[keep[-1]] + 11 if keep.size else -1
-            settled = max(end, len(buf) - 10, 0) if data else len(buf)
-            rejected += int(settled - 11 * keep.size)
-            tail = buf[settled:]
-            if keep.size:
-                pk = f[keep]
-                kind = pk[:, 1]
-                words = pk[:, 2:10].copy().view("<i2").astype(np.float64)
-                pos = np.arange(keep.size)
 
-                def latest(code, values, before):
-                    """Each packet's most recent ``code`` packet's values (at or before it), else ``before``."""
-                    j = np.maximum.accumulate(np.where(kind == code, pos, -1))
-                    out = np.where((j >= 0)[:, None], values[np.maximum(j, 0)], before)
-                    return out, (values[j[-1]] if j[-1] >= 0 else before)
+    def find(a, at_end):
+        i = np.flatnonzero(a[:max(a.size - 10, 0)] == 0x55).astype(np.int64)
+        i = i[known[a[i + 1]]]
+        if not i.size:
+            return i, np.zeros(0, np.int64), None
+        f = a[i[:, None] + np.arange(11)]
+        return i, _in_order(i, np.flatnonzero((f[:, :10].sum(axis=1, dtype=np.int64) & 0xFF) == f[:, 10]), 11), f
 
-                acc, last["acc"] = latest(A, np.column_stack([words[:, :3] * witmotion.ACC_G, words[:, 3] / 100.0]),
-                                          last["acc"])
-                gyro, last["gyro"] = latest(G, words[:, :3] * witmotion.GYRO_DPS, last["gyro"])
-                ms = pk[:, 8].astype(np.float64) + 256.0 * pk[:, 9]
-                clock = pk[:, 5] * 3600.0 + pk[:, 6] * 60.0 + pk[:, 7] + ms / 1000.0
-                tm, t_last = latest(T, clock[:, None], np.array([last["time"]]))
-                last["time"] = float(t_last[0])
-                at = kind == ANG
-                vals = np.column_stack([acc[at, :3], gyro[at], words[at, :3] * witmotion.ANGLE_DEG, acc[at, 3]])
-                yield vals, tm[at, 0], rejected
-            elif not data:
-                yield np.zeros((0, 10)), np.zeros(0), rejected
-            if not data:
-                return
+    def decode(pk):
+        kind = pk[:, 1]
+        words = pk[:, 2:10].copy().view("<i2").astype(np.float64)
+        pos = np.arange(len(pk))
+
+        def latest(code, values, before):
+            """Each packet's most recent ``code`` packet's values (at or before it), else ``before``."""
+            j = np.maximum.accumulate(np.where(kind == code, pos, -1))
+            out = np.where((j >= 0)[:, None], values[np.maximum(j, 0)], before)
+            return out, (values[j[-1]] if j[-1] >= 0 else before)
+
+        acc, last["acc"] = latest(A, np.column_stack([words[:, :3] * witmotion.ACC_G, words[:, 3] / 100.0]),
+                                  last["acc"])
+        gyro, last["gyro"] = latest(G, words[:, :3] * witmotion.GYRO_DPS, last["gyro"])
+        ms = pk[:, 8].astype(np.float64) + 256.0 * pk[:, 9]
+        clock = pk[:, 5] * 3600.0 + pk[:, 6] * 60.0 + pk[:, 7] + ms / 1000.0
+        tm, t_last = latest(T, clock[:, None], np.array([last["time"]]))
+        last["time"] = float(t_last[0])
+        at = kind == ANG
+        return np.column_stack([acc[at, :3], gyro[at], words[at, :3] * witmotion.ANGLE_DEG, acc[at, 3]]), tm[at, 0]
+
+    return _chunked(raw, 11, 0, find, decode)
 
 
 def _blocks(raw: Path, fmt: str):

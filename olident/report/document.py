@@ -66,15 +66,11 @@ def styles() -> dict:
 def drawable(text: str) -> str | None:
     """The first character of ``text`` the report's font has no glyph for, or None."""
     _fonts()
-    face = pdmetrics_face()
+    face = pdfmetrics.getFont(FONT).face
     for ch in text:
         if ord(ch) >= 32 and ord(ch) not in face.charToGlyph:
             return ch
     return None
-
-
-def pdmetrics_face():
-    return pdfmetrics.getFont(FONT).face
 
 
 def esc(text) -> str:
