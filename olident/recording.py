@@ -42,6 +42,8 @@ IMU_COLUMNS = ("t_s", "device_time_s", "acc_x_g", "acc_y_g", "acc_z_g", "gyro_x_
                "gyro_z_dps", "roll_deg", "pitch_deg", "yaw_deg", "temp_c")
 LASER_COLUMNS = ("t_s", "distance_mm")
 JOINT_COLUMNS = ("t_s", "theta2_deg", "theta3_deg")
+# when olident drives the joints: t_s is the instant each command went out, beside the measured angles
+JOINT_DRIVE_COLUMNS = ("t_s", "theta2_deg", "theta3_deg", "theta2_cmd_deg", "theta3_cmd_deg")
 PLAN_COLUMNS = ("t_s", "theta2_deg", "theta3_deg")
 DESIRED_COLUMNS = ("t_s", "x_mm", "y_mm")
 # Signals tried, in order, when none is named: the IMU's vertical axis, then the lasers.

@@ -95,6 +95,21 @@ def _table(props: dict, required: tuple = ()) -> dict:
 GEOMETRY = _table({**{k: _POS for k in ("l1_m", "l2_m", "l3_m", "l4_m", "L1_m", "L2_m")},
                    "theta4_deg": _NUM, "theta4p_deg": _NUM})
 MASSES = _table({k: _POS for k in ("m0_kg", "m2_kg", "m3_kg")})
+# driving the joints (olident/acquisition/drive.py): every bound is a physical sanity limit, the
+# profile's own values are the safety limits
+_DEG = {"type": "number", "minimum": -36000, "maximum": 36000}
+JOINT_LIMIT = _table({"min_deg": _DEG, "max_deg": _DEG,
+                      "max_speed_dps": {"type": "number", "exclusiveMinimum": 0, "maximum": 3600},
+                      "max_accel_dps2": {"type": "number", "exclusiveMinimum": 0, "maximum": 1e6}},
+                     ("min_deg", "max_deg", "max_speed_dps", "max_accel_dps2"))
+DRIVE = _table({"rate_hz": {"type": "number", "minimum": 100, "maximum": 500},
+                "ramp_speed_dps": {"type": "number", "exclusiveMinimum": 0, "maximum": 360},
+                "settle_s": {"type": "number", "minimum": 0, "maximum": 60},
+                "tracking_limit_deg": {"type": "number", "exclusiveMinimum": 0, "maximum": 90},
+                "comm_timeout_ms": {"type": "integer", "minimum": 0, "maximum": 60000},
+                "comm_timeout_after_ms": {"type": "integer", "minimum": 0, "maximum": 60000},
+                "lost_after_periods": {"type": "integer", "minimum": 1, "maximum": 100},
+                "end": {"enum": ["hold", "off"]}})
 
 RIG_PROFILE = {
     "$schema": "https://json-schema.org/draft/2020-12/schema",
@@ -125,12 +140,17 @@ RIG_PROFILE = {
                           "motors": _table({"theta2": _INT_POS, "theta3": _INT_POS}, ("theta2", "theta3")),
                           "rate_hz": _RATE, "protocol": {"enum": ["rmd", "canopen"]},
                           "protocol_version": {"enum": [2, 4]}, "counts_per_rev": _INT_POS,
-                          "bitrate": _INT_POS}, required=("channel", "motors")),
+                          "bitrate": _INT_POS, "feedback": {"enum": ["reply", "multiturn"]},
+                          "eds": {"type": "string", "minLength": 1},
+                          "drive": DRIVE, "limits": _table({j: JOINT_LIMIT for j in ("theta2", "theta3")},
+                                                           ("theta2", "theta3"))},
+                         required=("channel", "motors")),
         "line": _table({"k_N_m": _POS, "c_Ns_m": _NONNEG, "mass_kg": _POS}),
         "free_vibration": _table({"release_s": _NONNEG, "x0_m": _POS}),
         "noise": _table({"acc_g": _NONNEG, "laser_mm": _NONNEG, "udp_drop_every": {"type": "integer", "minimum": 0},
                          "seed": {"type": "integer", "minimum": 0}}),
-        "trajectory": _table({"pitch_rad_per_m": _NUM}),
+        "trajectory": _table({"pitch_rad_per_m": _NUM, "start_theta2_deg": _NUM, "start_theta3_deg": _NUM,
+                              "servo_bandwidth_hz": _POS, "motor_max_speed_dps": _POS}),
     },
 }
 

@@ -70,7 +70,7 @@ def test_rmd_vendor_examples_decode_to_documented_values():
 
 def test_rmd_motors_answer_on_the_virtual_bus():
     channel = f"olident-{uuid.uuid4().hex}"
-    motors = RmdMotors(channel, {1: lambda: 40.0, 2: lambda: -30.0})
+    motors = RmdMotors(channel, {1: 40.0, 2: -30.0})
     bus = can.Bus(interface="virtual", channel=channel)
     try:
         got = {}

@@ -125,15 +125,24 @@ def test_trajectory_trial_from_the_simulated_rig(run_cli, tmp_path):
     run = json.loads((out / "run.json").read_text())
     exp = run["experiment"]
     assert exp == {**exp, "kind": "trajectory", "strategy": "adjust2", "plan": "plan.csv", "desired": "desired.csv",
-                   "plan_start_s": 1.0}
+                   "driven": True}
     assert exp["desired_source"].endswith("original.csv")
+    # the simulated rig's motors are driven like a real bench's: a ramp from where they stand
+    # (sim.toml: θ2 0.5°), then the plan from plan_start_s (1 s asked; later only if the ramp needs it)
+    drive = run["drive"]
+    assert drive["state"] == "completed" and drive["start_pose_deg"]["theta2"] == pytest.approx(0.5, abs=0.011)
+    start = exp["plan_start_s"]
+    assert start == drive["plan_start_s"] and 1.0 <= start < 1.0 + 0.2
     plan = read_signal(out / "plan.csv", signal="theta2_deg")
     j2 = read_signal(out / "joints.csv", signal="theta2_deg")
-    # the motors follow the plan on the recording's clock (0.01° from 0x92; within one poll period)
-    late = j2.t > 1.0 + plan.t[-1] + 0.1
+    # the motors follow the plan on the recording's clock (0.01° from 0x92), the fake's servo lag aside
+    late = j2.t > start + plan.t[-1] + 0.3
     assert np.allclose(j2.y[late], plan.y[-1], atol=0.011)
+    before = j2.t < drive["ramp_start_s"]
+    assert before.sum() > 3 and np.allclose(j2.y[before], 0.5, atol=0.011)
+    settled = (j2.t > drive["ramp_start_s"] + drive["ramp_s"] + 0.2) & (j2.t < start - 0.01)
+    assert settled.sum() > 3 and np.allclose(j2.y[settled], plan.y[0], atol=0.011)
     early = j2.t < 0.9
-    assert np.allclose(j2.y[early], plan.y[0], atol=0.011)
     # desired.csv is the rigid path of the original plan (docs/model.md §9) with l1 = 0.1 m from the profile
     des = read_signal(out / "desired.csv", signal="y_mm")
     assert des.y[0] == pytest.approx(200.0, abs=1e-6)  # l2·sin 0 + l3·sin 90°

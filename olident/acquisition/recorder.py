@@ -10,6 +10,9 @@ run.json's final status says what happened and nothing more:
 - ``degraded``: the run went to its end, but a device was lost or delivered too few rows (each
   stream's ``expected_rows`` and ``rows`` say which);
 - ``interrupted``: Ctrl-C, SIGTERM or SIGHUP;
+- ``aborted``: olident was driving the joints and the motion was cut short (Ctrl-C, SIGTERM, a motor
+  silent or off its command, another device lost, the recording failing); run.json's ``drive`` says
+  when the stop went out;
 - ``failed``: the recording itself broke (a full disk, an unwritable folder), with the reason;
   every row written before it is whole (a partial last row is cut off).
 """
@@ -349,8 +352,15 @@ class JointsCan(Device):
         self.version = version
         self.latest: dict[int, float] = {}
         self._lock = threading.Lock()
-        self.logger = can.Logger(str(folder / CAN_CSV))
-        self.notifier = can.Notifier(self.bus, [self.logger, self._on_frame])
+        try:
+            self.logger = can.Logger(str(folder / CAN_CSV))
+            self.notifier = can.Notifier(self.bus, [self.logger, *self._listeners()])
+        except Exception:
+            self.bus.shutdown()
+            raise
+
+    def _listeners(self) -> list:
+        return [self._on_frame]
 
     def _on_frame(self, msg):
         if self.protocol == "canopen":  # TPDO1 of node n: COB-ID 0x180 + n, 0x6064 at offset 0
@@ -479,7 +489,9 @@ class Recorder:
         clock = lambda t: t - t0  # noqa: E731 - one clock and one t0 for all streams
         stop = threading.Event()
         storage = []            # the first storage failure, from any thread: it ends the run
+        lost = []               # a device lost while the drive moved the joints: it ends the run too
         threads = []
+        drive = next((d for d in self.devices if getattr(d, "drives", False)), None)
         self._write_run("recording")
 
         def runner(dev: Device):
@@ -490,10 +502,15 @@ class Recorder:
             except StorageError as exc:
                 dev.state.status = "stopped"
                 storage.append(str(exc))
-                stop.set()
+                stop.set()      # the drive wakes on this and stops the motors at once
             except Exception as exc:  # noqa: BLE001 - a device failing must not stop the others
                 dev.state.status = "lost"
                 dev.state.reason = f"{type(exc).__name__}: {exc}"
+                if drive is not None and dev is not drive and drive.moving:
+                    # a motion whose measurement is lost is stopped: it could not be analysed anyway
+                    lost.append(f"{dev.state.name} lost while the joints moved ({dev.state.reason})")
+                    stop.set()
+                    return
                 print(f"\nolident record: {dev.state.name} lost at {clock(time.monotonic()):.1f} s: {exc}; "
                       "the other devices keep recording", file=sys.stderr)
 
@@ -514,7 +531,7 @@ class Recorder:
         status, reason = None, None
         try:
             last_beat = 0.0
-            while not storage:
+            while not storage and not stop.is_set():
                 el = time.monotonic() - t0
                 if duration_s is not None and el >= duration_s:
                     break
@@ -549,14 +566,20 @@ class Recorder:
                     pass
             for w in self.writers.values():
                 w.close()
-            if storage:
+            if drive is not None and (drive.abort_reason or drive.interrupted):
+                # the motion was cut short: say by what, the drive's own finding first
+                why = drive.abort_reason or (lost[0] if lost else None) or (
+                    f"the recording failed: {storage[0]}" if storage else None) or reason or "the recording ended"
+                status, reason = "aborted", why
+            elif storage:
                 status, reason = "failed", storage[0]
             elif status is None:
                 why = self._shortfalls(elapsed)
                 status, reason = ("degraded", "; ".join(why)) if why else ("complete", None)
+            extra = {"drive": drive.outcome} if drive is not None else {}
             try:
                 self._write_run(status, elapsed, end_utc=utc_now(), reason=reason,
-                                duration_s=round(time.monotonic() - t0, 3), rate_tolerance=RATE_TOLERANCE)
+                                duration_s=round(time.monotonic() - t0, 3), rate_tolerance=RATE_TOLERANCE, **extra)
             except OSError as exc:
                 print(f"\nolident record: cannot write {RUN_JSON} ({exc.strerror or exc}); the streams are "
                       "closed with every whole row", file=sys.stderr)

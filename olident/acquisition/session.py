@@ -13,6 +13,8 @@ import os
 from dataclasses import dataclass
 from pathlib import Path
 
+import can
+
 from .. import constants as C
 from ..checks import positive
 from ..errors import InputError, ParameterError, RecordError
@@ -30,20 +32,41 @@ def read_plan(path: Path):
     return a.t, a.y, b.y
 
 
-def trajectory_files(out: Path, cfg: dict, plan, desired_from, strategy, plan_start_s) -> tuple[dict, tuple]:
-    """plan.csv and desired.csv into the Recording (docs/formats.md), and the plan itself."""
+@dataclass(frozen=True)
+class TrajectoryInput:
+    """A trajectory trial's plan and the original plan its desired path comes from (read, not yet written)."""
+    plan_path: Path
+    desired_path: Path
+    plan: tuple          # (t_s, θ2°, θ3°)
+    desired: tuple       # (t_s, θ2°, θ3°) of the original plan
+
+    @property
+    def motion_s(self) -> float:
+        """Where the plan stops changing (plans from `simulate --out` hold the end pose after it)."""
+        import numpy as np
+        pt, p2, p3 = self.plan
+        moving = np.flatnonzero((np.abs(np.diff(p2)) > 1e-9) | (np.abs(np.diff(p3)) > 1e-9))
+        return float(pt[moving[-1] + 1] - pt[0]) if moving.size else float(pt[-1] - pt[0])
+
+
+def read_trajectory(plan, desired_from) -> TrajectoryInput:
+    if plan is None:
+        raise RecordError("a trajectory experiment needs a plan (plan=PLAN.csv, e.g. from `olident simulate --out`)")
+    plan = Path(plan)
+    src = Path(desired_from) if desired_from else (plan.parent / "original.csv")
+    if not src.exists():
+        src = plan
+    return TrajectoryInput(plan, src, read_plan(plan), read_plan(src))
+
+
+def trajectory_files(out: Path, cfg: dict, traj: TrajectoryInput, strategy, plan_start_s) -> dict:
+    """plan.csv and desired.csv into the Recording (docs/formats.md); returns run.json's experiment."""
     import numpy as np
 
     from ..recording import DESIRED_COLUMNS, DESIRED_CSV, PLAN_COLUMNS, PLAN_CSV, write_csv
 
-    if plan is None:
-        raise RecordError("a trajectory experiment needs a plan (plan=PLAN.csv, e.g. from `olident simulate --out`)")
-    plan = Path(plan)
-    t, th2, th3 = read_plan(plan)
-    src = Path(desired_from) if desired_from else (plan.parent / "original.csv")
-    if not src.exists():
-        src = plan
-    dt_, d2, d3 = read_plan(src)
+    t, th2, th3 = traj.plan
+    dt_, d2, d3 = traj.desired
     geo = cfg.get("rig", {}).get("geometry", {})
     l1, l2, l3 = geo.get("l1_m", C.PAPER_L1_M), geo.get("l2_m", C.PAPER_L2_M), geo.get("l3_m", C.PAPER_L3_M)
     r2, r3 = np.radians(d2), np.radians(d3)
@@ -52,16 +75,28 @@ def trajectory_files(out: Path, cfg: dict, plan, desired_from, strategy, plan_st
     y = l2 * np.sin(r2) + l3 * np.sin(r2 + r3)
     write_csv(out / PLAN_CSV, dict(zip(PLAN_COLUMNS, (t, th2, th3))))
     write_csv(out / DESIRED_CSV, dict(zip(DESIRED_COLUMNS, (dt_, 1e3 * x, 1e3 * y))))
-    exp = {"kind": "trajectory", "strategy": strategy or plan.stem, "plan": PLAN_CSV,
-           "desired": DESIRED_CSV, "plan_start_s": plan_start_s, "plan_source": str(plan),
-           "desired_source": str(src)}
-    return exp, (t, th2, th3)
+    return {"kind": "trajectory", "strategy": strategy or traj.plan_path.stem, "plan": PLAN_CSV,
+            "desired": DESIRED_CSV, "plan_start_s": plan_start_s, "plan_source": str(traj.plan_path),
+            "desired_source": str(traj.desired_path)}
 
 
-def build_devices(cfg: dict, folder: Path, trajectory=None):
+def dry_run_profile(cfg: dict) -> dict:
+    """The simulated rig with this profile's joints limits, drive settings, motor IDs, geometry and
+    masses: what ``--dry-run`` plays the plan on."""
+    from .. import rigs
+    sim = rigs.load("sim")
+    jc = cfg.get("joints") or {}
+    joints = {**sim["joints"], **{k: jc[k] for k in ("drive", "limits", "motors") if k in jc}}
+    rig = {**sim["rig"], **{k: cfg["rig"][k] for k in ("geometry", "masses") if k in cfg.get("rig", {})},
+           "name": f"{cfg.get('rig', {}).get('name', cfg['_source'])}: dry run on the simulated rig"}
+    return {**sim, "rig": rig, "joints": joints, "_source": f"{cfg['_source']} (dry run on the simulated rig)"}
+
+
+def build_devices(cfg: dict, folder: Path, drive=None, trajectory: bool = False, start_deg=None):
     """Devices of the profile, with the simulated rig started when the profile says so.
 
-    ``trajectory``: (plan_t, θ2°, θ3°, start_s) for a simulated trajectory trial.
+    ``drive``: DriveSettings when olident drives the joints (the joints device is then a JointsDrive).
+    ``trajectory``: the simulated rig's arm and line follow its fake motors; ``start_deg`` is their pose.
     """
     from .laser import LaserProfile
     from .recorder import ImuStream, JointsCan, LaserPoll
@@ -102,9 +137,8 @@ def build_devices(cfg: dict, folder: Path, trajectory=None):
         if transport != "udp" and cfg.get("rig", {}).get("simulated"):
             raise RecordError("the simulated WT901WIFI sends UDP: set [imu] transport = \"udp\"")
     if cfg.get("rig", {}).get("simulated"):
-        from .sim.rig import SimRig, TrajectoryMotion
-        motion = TrajectoryMotion(cfg, *trajectory) if trajectory is not None else None
-        sim = SimRig(cfg, imu_port=devices[0].source.port if imu else 9, trajectory=motion)
+        from .sim.rig import SimRig
+        sim = SimRig(cfg, imu_port=devices[0].source.port if imu else 9, trajectory=trajectory, start_deg=start_deg)
     for axis in ("laser_x", "laser_y"):
         lc = cfg.get(axis)
         if not lc:
@@ -118,15 +152,33 @@ def build_devices(cfg: dict, folder: Path, trajectory=None):
     jc = cfg.get("joints")
     if jc:
         channel = sim.can_channel if sim and jc.get("channel") == "sim" else jc["channel"]
-        devices.append(JointsCan("joints", jc.get("interface", "socketcan"), channel, dict(jc["motors"]),
-                                 float(jc.get("rate_hz", 100)), folder, int(jc.get("protocol_version", 4)),
-                                 protocol=jc.get("protocol", "rmd"), counts_per_rev=int(jc.get("counts_per_rev", 4096))))
+        try:
+            if drive is not None:
+                from .drive import JointsDrive
+                devices.append(JointsDrive("joints", jc.get("interface", "socketcan"), channel, jc, drive, folder))
+            else:
+                devices.append(JointsCan("joints", jc.get("interface", "socketcan"), channel, dict(jc["motors"]),
+                                         float(jc.get("rate_hz", 100)), folder, int(jc.get("protocol_version", 4)),
+                                         protocol=jc.get("protocol", "rmd"),
+                                         counts_per_rev=int(jc.get("counts_per_rev", 4096))))
+        except (OSError, can.CanError, ValueError) as exc:
+            _close(devices, sim)
+            raise RecordError(f"joints: cannot open the CAN bus {jc.get('interface', 'socketcan')}:{channel} ({exc})") from None
     if not devices:
-        if sim:
-            sim.stop()
+        _close(devices, sim)
         raise RecordError(f"{cfg.get('_source', 'the rig profile')}: names no device ([imu], [laser_x], [laser_y] "
                           "or [joints]): nothing to record")
     return devices, sim
+
+
+def _close(devices, sim) -> None:
+    for d in devices:
+        try:
+            d.close()
+        except Exception:  # noqa: BLE001 - closing after a refusal; nothing was recorded
+            pass
+    if sim:
+        sim.stop()
 
 
 @dataclass(frozen=True)
@@ -181,7 +233,7 @@ def record(out: str | Path, *, rig: str | Path = "sim", experiment: str = "free-
            duration_s: float | None = None, plan: str | Path | None = None, desired_from: str | Path | None = None,
            strategy: str | None = None, plan_start_s: float = 1.0, load_kg: float | None = None,
            sag_m: float | None = None, operator: str | None = None, notes: str | None = None,
-           force: bool = False) -> RecordedRun:
+           force: bool = False, drive: bool = False, confirm=None, dry_run: bool = False) -> RecordedRun:
     """Record every device of a rig profile into one Recording folder.
 
     Parameters
@@ -208,6 +260,15 @@ def record(out: str | Path, *, rig: str | Path = "sim", experiment: str = "free-
         Who ran the test and what to remember about it; kept in run.json and shown by the report.
     force : bool
         Write into a folder that is not empty.
+    drive : bool
+        Trajectory on a real rig: olident drives the joints along the plan (docs/driving.md). The
+        plan is checked against ``[joints.limits]`` before anything opens, the start pose the motors
+        report before anything moves. A simulated rig always drives its (fake) motors this way.
+    confirm : True or callable, optional
+        Driving a real rig needs it: ``True`` (the CLI's ``--yes``) or ``confirm(summary) -> bool``,
+        asked after every check passed and before the first command.
+    dry_run : bool
+        Check everything against this profile, then play the plan on the simulated rig instead.
 
     Returns
     -------
@@ -228,6 +289,8 @@ def record(out: str | Path, *, rig: str | Path = "sim", experiment: str = "free-
                              "leave it out to record until Ctrl-C")
     if not (isinstance(plan_start_s, (int, float)) and math.isfinite(plan_start_s) and plan_start_s >= 0):
         raise ParameterError(f"plan_start_s must be a finite time of 0 s or more, not {plan_start_s!r}")
+    if (drive or dry_run) and experiment != "trajectory":
+        raise ParameterError("drive and dry_run move the joints along a plan: they need experiment='trajectory'")
     cfg = rigs.load(rig)
     out = Path(out)
     if out.exists() and not out.is_dir():
@@ -244,7 +307,8 @@ def record(out: str | Path, *, rig: str | Path = "sim", experiment: str = "free-
                 f.unlink()
     try:
         return _record(out, cfg, experiment, duration_s, plan, desired_from, strategy, plan_start_s, load_kg, sag_m,
-                       {k: v for k, v in (("operator", operator), ("notes", notes)) if v is not None})
+                       {k: v for k, v in (("operator", operator), ("notes", notes)) if v is not None},
+                       drive, confirm, dry_run)
     finally:
         os.close(lock)
 
@@ -265,31 +329,51 @@ def _lock(out: Path) -> int:
     return fd
 
 
-def _record(out, cfg, experiment, duration_s, plan, desired_from, strategy, plan_start_s, load_kg, sag_m, about):
+def _record(out, cfg, experiment, duration_s, plan, desired_from, strategy, plan_start_s, load_kg, sag_m, about,
+            drive=False, confirm=None, dry_run=False):
     from .recorder import Recorder, StorageError
 
-    rig_cfg = cfg.get("rig", {})
-    masses = rig_cfg.get("masses", {})
-    motion = None
+    masses = cfg.get("rig", {}).get("masses", {})
+    traj = settings = start_deg = None
     if experiment == "trajectory":
-        exp, plan_arrays = trajectory_files(out, cfg, plan, desired_from, strategy, plan_start_s)
-        import numpy as np
-        pt, p2, p3 = plan_arrays
-        # the motion ends where the plan stops changing (plans from `simulate --out` hold the end pose)
-        moving = np.flatnonzero((np.abs(np.diff(p2)) > 1e-9) | (np.abs(np.diff(p3)) > 1e-9))
-        motion_s = float(pt[moving[-1] + 1]) if moving.size else float(pt[-1])
-        if duration_s is not None and duration_s < plan_start_s + motion_s:
+        traj = read_trajectory(plan, desired_from)
+        if duration_s is not None and duration_s < plan_start_s + traj.motion_s:
             raise RecordError(f"duration_s {duration_s:g} s ends before the planned motion does ({plan_start_s:g} s "
-                              f"+ {motion_s:g} s): record at least {plan_start_s + motion_s:g} s")
-        motion = (*plan_arrays, plan_start_s)
-    else:
-        exp = {"kind": "free-vibration", "load_kg": load_kg or masses.get("m0_kg"), "sag_m": sag_m}
-    devices, sim = build_devices(cfg, out, motion)
+                              f"+ {traj.motion_s:g} s): record at least {plan_start_s + traj.motion_s:g} s")
+        if drive or dry_run or cfg.get("rig", {}).get("simulated"):
+            from .drive import DriveSettings, check_plan
+            settings = DriveSettings.from_profile(cfg.get("joints"), cfg["_source"])
+            pt, p2, p3 = traj.plan
+            check_plan(pt, {"theta2": p2, "theta3": p3}, settings, f"{traj.plan_path.name}")   # nothing is open yet
+        if dry_run:
+            cfg = dry_run_profile(cfg)
+            start_deg = (float(traj.plan[1][0]), float(traj.plan[2][0]))
+    simulated = bool(cfg.get("rig", {}).get("simulated"))
+    rig_cfg = cfg.get("rig", {})
+    devices, sim = build_devices(cfg, out, settings, trajectory=traj is not None, start_deg=start_deg)
+    try:
+        if settings is not None:
+            schedule = _schedule(devices, traj, settings, plan_start_s, duration_s)
+            if not simulated:
+                _confirmed(confirm, schedule, cfg)
+        if traj is not None:
+            exp = trajectory_files(out, cfg, traj, strategy, plan_start_s)
+            if settings is not None:
+                exp.update({"driven": True, "plan_start_s": round(schedule.plan_start_s, 6)})
+                if dry_run:
+                    exp["dry_run"] = True
+        else:
+            exp = {"kind": "free-vibration", "load_kg": load_kg or masses.get("m0_kg"), "sag_m": sag_m}
+    except BaseException:
+        _close(devices, sim)
+        raise
     info = {"rig": {"profile": cfg["_source"], **rig_cfg,
                     "devices": {k: cfg[k] for k in ("imu", "laser_x", "laser_y", "joints") if k in cfg}},
             "experiment": exp, **about}
+    if settings is not None:
+        info["drive_settings"] = settings.summary()
     if sim:
-        info["simulation"] = {k: cfg.get(k) for k in ("line", "free_vibration", "noise")}
+        info["simulation"] = {k: cfg.get(k) for k in ("line", "free_vibration", "noise", "trajectory")}
     try:
         status = Recorder(out, devices, info).run(duration_s, t0=sim.t0 if sim else None)
     except StorageError as exc:
@@ -300,10 +384,47 @@ def _record(out, cfg, experiment, duration_s, plan, desired_from, strategy, plan
     from ..recording import RUN_JSON
     run_json = out / RUN_JSON
     doc = json.loads(run_json.read_text())
+    changed = False
+    drive_doc = doc.get("drive") or {}
+    if settings is not None and isinstance(drive_doc.get("plan_start_s"), (int, float)):
+        # the plan's time origin as it was driven (the ramp may have pushed it later)
+        doc["experiment"]["plan_start_s"] = drive_doc["plan_start_s"]
+        changed = True
     if sim:  # what the fakes delivered, so a reader can check that nothing delivered was lost
         doc["simulated_devices"] = {"imu_frames_sent": sim.imu.sent, "imu_frames_dropped": sim.imu.dropped,
                                     "motor_replies": sim.motors.answered, "noise_seed": sim.seed}
+        changed = True
+    if changed:
         tmp = out / (RUN_JSON + ".tmp")
         tmp.write_text(json.dumps(doc, indent=2, ensure_ascii=False))
         os.replace(tmp, run_json)
     return RecordedRun(out, status, doc)
+
+
+def _schedule(devices, traj, settings, plan_start_s, duration_s):
+    """Read the start pose (read requests only) and plan the ramp; refuse what does not fit."""
+    from .drive import Schedule
+    jd = next(d for d in devices if getattr(d, "drives", False))
+    pose = jd.read_pose()
+    pt, p2, p3 = traj.plan
+    schedule = Schedule(pt, {"theta2": p2, "theta3": p3}, pose, settings, plan_start_s)
+    end = schedule.plan_start_s + traj.motion_s
+    if duration_s is not None and duration_s < end:
+        raise RecordError(f"duration_s {duration_s:g} s ends before the driven motion does: the ramp from the start "
+                          f"pose takes {schedule.ramp_s:.2f} s, so the plan starts at {schedule.plan_start_s:.2f} s and "
+                          f"moves until {end:.2f} s; record at least {math.ceil(end * 10) / 10:g} s")
+    jd.schedule = schedule
+    return schedule
+
+
+def _confirmed(confirm, schedule, cfg) -> None:
+    text = (f"olident is about to move the joints of {cfg.get('rig', {}).get('name', cfg['_source'])}:\n"
+            + schedule.describe())
+    if confirm is True:
+        return
+    if callable(confirm):
+        if not confirm(text):
+            raise RecordError("not confirmed: nothing was moved")
+        return
+    raise RecordError("driving the motors of a real rig needs a confirmation: confirm=True (the CLI's --yes) or a "
+                      "function asked with the plan's summary; nothing was moved")

@@ -64,6 +64,7 @@ def analyze_trial(trial: Trial, line: Line, forcing: str = "newton") -> dict:
     return {
         "recording": trial.recording, "strategy": trial.strategy,
         "error": error_metrics(trial.t, e),
+        "tracking": tracking(trial),
         "model_error": {**error_metrics(trial.t, e_model), "forcing": forcing},
         "base_motion": {"measured_mean_mm": 1e3 * float(yb.mean()), "measured_p2p_mm": 1e3 * float(np.ptp(yb)),
                         "model_mean_mm": 1e3 * float(model["y0"].mean()), "model_p2p_mm": 1e3 * float(np.ptp(model["y0"])),
@@ -75,6 +76,27 @@ def analyze_trial(trial: Trial, line: Line, forcing: str = "newton") -> dict:
                    "y_model_mm": 1e3 * model["y_end"], "base_measured_mm": 1e3 * yb, "base_model_mm": 1e3 * model["y0"],
                    "beta1_deg": np.degrees(b1), "theta2_deg": np.degrees(t2), "theta3_deg": np.degrees(t3)},
     }
+
+
+def tracking(trial: Trial) -> dict | None:
+    """Servo error per joint (measured − the command in force, °) and what it moves the end by (mm),
+    beside the end error: the part of the error budget that is the motors', not the line's. None
+    when olident did not drive the joints (joints.csv has no commanded angles)."""
+    c = trial.commanded
+    if c is None:
+        return None
+    out = {}
+    for j, m, cmd in (("theta2", c["th2"], c["cmd2"]), ("theta3", c["th3"], c["cmd3"])):
+        err = m - cmd
+        out[j] = {"max_abs_deg": float(np.max(np.abs(err))), "rms_deg": float(np.sqrt(np.mean(err ** 2))),
+                  "mean_deg": float(np.mean(err))}
+    geo = trial.geometry
+    _, y_meas = gm.forearm_end(geo, 0.0, np.radians(c["th2"]), np.radians(c["th3"]))
+    _, y_cmd = gm.forearm_end(geo, 0.0, np.radians(c["cmd2"]), np.radians(c["cmd3"]))
+    d = 1e3 * (y_meas - y_cmd)
+    out["end_mm"] = {"mean_abs": float(np.mean(np.abs(d))), "max_abs": float(np.max(np.abs(d)))}
+    out["samples"] = int(c["t"].size)
+    return out
 
 
 def summarize(results: list[dict]) -> tuple[dict, dict]:

@@ -172,6 +172,17 @@ def format_tables(doc) -> str:
     lines += ["", f"{'strategy (mean ± sd)':<38}" + "".join(f"{h:>14}" for _, h in METRICS)]
     for s, v in doc["strategies"].items():
         lines.append(f"{s + ' (' + str(v['trials']) + ')':<38}" + "".join(f"{_pm(v['error'][k]):>14}" for k, _ in METRICS))
+    driven = [t for t in doc["trials"] if t.get("tracking")]
+    if driven:
+        lines += ["", "Joint tracking (measured − commanded, over the planned motion) beside the end error", "",
+                  f"{'trial':<28}{'end mean |e| mm':>16}{'θ2 max °':>10}{'θ2 rms °':>10}{'θ3 max °':>10}"
+                  f"{'θ3 rms °':>10}{'servo at end mm':>17}"]
+        for t in driven:
+            tr = t["tracking"]
+            lines.append(f"{Path(t['recording']).name:<28}{t['error']['mean_mm']:>16.2f}"
+                         f"{tr['theta2']['max_abs_deg']:>10.3f}{tr['theta2']['rms_deg']:>10.3f}"
+                         f"{tr['theta3']['max_abs_deg']:>10.3f}{tr['theta3']['rms_deg']:>10.3f}"
+                         f"{tr['end_mm']['mean_abs']:>17.2f}")
     lines += ["", f"Table 4 — model ({doc['forcing']} forcing, k = {doc['line']['k']:.0f} N/m) vs experiment, mean |e| "
               "and RMSE in mm", "", f"{'strategy':<12}{'model mean':>12}{'exp. mean':>12}{'model RMSE':>12}{'exp. RMSE':>12}"]
     for s, v in doc["strategies"].items():

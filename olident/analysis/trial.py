@@ -41,6 +41,8 @@ class Trial:
     x2: np.ndarray              # m
     y2: np.ndarray
     alignment: dict = field(default_factory=dict)
+    # when olident drove the joints: joints.csv's rows, measured and commanded (°), on their own times
+    commanded: dict | None = None
 
     @property
     def tau(self) -> np.ndarray:
@@ -130,4 +132,27 @@ def load_trial(folder: str | Path, pitch_column: str = "pitch_deg") -> Trial:
     return Trial(label, exp.get("strategy", "?"), geo, (run.get("rig") or {}).get("masses", {}), start,
                  plan2.t, np.radians(plan2.y), np.radians(plan3.y), desired.t, desired.y / 1e3,
                  t, np.radians(np.interp(t, imu.t, imu.y)), np.radians(np.interp(t, j2.t, j2.y)),
-                 np.radians(np.interp(t, j3.t, j3.y)), np.interp(t, lx.t, lx.y) / 1e3, ly_in / 1e3, report)
+                 np.radians(np.interp(t, j3.t, j3.y)), np.interp(t, lx.t, lx.y) / 1e3, ly_in / 1e3, report,
+                 _commanded(folder, label, j2, j3, start, end))
+
+
+def _commanded(folder: Path, label: str, j2, j3, start: float, end: float) -> dict | None:
+    """joints.csv's commanded angles beside the measured ones, over the planned motion (None when
+    the file has no commanded columns: olident did not drive the joints)."""
+    import pandas as pd
+    head = (folder / rec.JOINTS_CSV).open(encoding="utf-8", errors="replace").readline().strip().split(",")
+    if "theta2_cmd_deg" not in head or "theta3_cmd_deg" not in head:
+        return None
+    c2 = _stream(folder, rec.JOINTS_CSV, "theta2_cmd_deg", label)
+    c3 = _stream(folder, rec.JOINTS_CSV, "theta3_cmd_deg", label)
+    if c2.t.size < 2 or not np.array_equal(c2.t, c3.t):
+        return None
+    # the command in force when an angle was measured is the one sent before it (each reply answers the
+    # command just sent, measured as it arrived)
+    meas = pd.DataFrame({"t": j2.t, "th2": j2.y}).merge(pd.DataFrame({"t": j3.t, "th3": j3.y}), on="t")
+    k = np.searchsorted(c2.t, meas["t"].to_numpy(), side="left") - 1
+    ok = (k >= 0) & (meas["t"].to_numpy() >= start) & (meas["t"].to_numpy() <= end)
+    if ok.sum() < 2:
+        return None
+    return {"t": meas["t"].to_numpy()[ok], "th2": meas["th2"].to_numpy()[ok], "th3": meas["th3"].to_numpy()[ok],
+            "cmd2": c2.y[k[ok]], "cmd3": c3.y[k[ok]]}

@@ -16,6 +16,9 @@ examples:
   olident record --rig my-rig.toml --duration 60 --load-kg 6.6 --sag-m 0.09 --out runs/fv1
   olident rigs --copy bench-2m my-rig.toml   # a lab's own profile, to edit first
   olident fit data/run1                # then identify the line from it
+  olident record --rig my-rig.toml --experiment trajectory --plan adjust2.csv --dry-run --out runs/dry1
+  olident record --rig my-rig.toml --experiment trajectory --plan adjust2.csv --drive --out runs/t1
+                                       # checks the plan, reads the start pose, asks, then moves the arm
 """
 DEFAULT_RIG = rigs.DEFAULT
 FLAG_NAMES = {"sag_m": "--sag-m"}   # this command's spelling of the library's parameters
@@ -44,15 +47,54 @@ def add_parser(sub) -> None:
     p.add_argument("--sag-m", type=float, help="static mid-span sag of the test weight")
     p.add_argument("--operator", metavar="NAME", help="who runs the test (kept in run.json, shown in the report)")
     p.add_argument("--notes", metavar="TEXT", help="what to remember about this run (kept in run.json)")
+    p.add_argument("--drive", action="store_true",
+                   help="trajectory on a real rig: olident drives the joints along the plan over CAN (checked against "
+                        "[joints.limits] first; see docs/driving.md). A simulated rig always drives its fake motors")
+    p.add_argument("--yes", action="store_true",
+                   help="with --drive: do not ask before moving (for scripts; the summary is still printed)")
+    p.add_argument("--dry-run", action="store_true",
+                   help="with a plan: check everything against this rig's limits, then play the plan on the "
+                        "simulated rig instead of the real one")
     p.add_argument("--force", action="store_true", help="write into a non-empty folder")
     p.set_defaults(func=cmd_record)
 
 
+def _ask(summary: str) -> bool:
+    print(summary, file=sys.stderr)
+    print("Is the robot lifted (or the line clear), the stop button in reach, and nobody near the arm?",
+          file=sys.stderr)
+    try:
+        return input("Type yes to move the motors: ").strip().lower() == "yes"
+    except EOFError:
+        return False
+
+
+def _told(summary: str) -> bool:
+    print(summary, file=sys.stderr)
+    print("--yes given: moving without asking", file=sys.stderr)
+    return True
+
+
 def cmd_record(args) -> int:
     from ..acquisition.session import record
+    from ..errors import ParameterError
 
+    if (args.drive or args.dry_run) and args.experiment != "trajectory":
+        raise ParameterError("--drive and --dry-run move the joints along a plan: add --experiment trajectory --plan PLAN.csv")
+    if args.yes and not args.drive:
+        raise ParameterError("--yes only confirms --drive")
+    confirm = None
+    if args.drive and not args.dry_run:
+        if args.yes:
+            confirm = _told
+        elif sys.stdin.isatty():
+            confirm = _ask
+        else:
+            raise ParameterError("--drive moves the motors and asks first; with no terminal to ask at, confirm with --yes")
     run = record(args.out, rig=args.rig, experiment=args.experiment, duration_s=args.duration, plan=args.plan,
                  desired_from=args.desired_from, strategy=args.strategy, plan_start_s=args.plan_start,
-                 load_kg=args.load_kg, sag_m=args.sag_m, operator=args.operator, notes=args.notes, force=args.force)
-    print(f"olident record: {run.status}; recording in {run.folder}", file=sys.stderr)
-    return {"complete": 0, "interrupted": 130}.get(run.status, 1)
+                 load_kg=args.load_kg, sag_m=args.sag_m, operator=args.operator, notes=args.notes, force=args.force,
+                 drive=args.drive, confirm=confirm, dry_run=args.dry_run)
+    why = f" ({run.run.get('reason')})" if run.status not in ("complete",) and run.run.get("reason") else ""
+    print(f"olident record: {run.status}{why}; recording in {run.folder}", file=sys.stderr)
+    return {"complete": 0, "interrupted": 130}.get(run.status, 130 if why.startswith(" (Ctrl-C") else 1)

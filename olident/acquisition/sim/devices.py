@@ -1,12 +1,14 @@
-"""Fake devices: a Modbus RTU laser on a pseudo-terminal, RMD motors on a CAN bus, a WT901WIFI
-sending UDP. Each runs in a daemon thread and stops with ``stop()``; none binds beyond 127.0.0.1."""
+"""Fake devices: a Modbus RTU laser on a pseudo-terminal, RMD motors on a CAN bus that move at a
+limited speed, a WT901WIFI sending UDP. Each runs in a daemon thread and stops with ``stop()``; none binds beyond 127.0.0.1."""
 from __future__ import annotations
 
 import asyncio
+import math
 import os
 import pty
 import select
 import socket
+import struct
 import threading
 import time
 import tty
@@ -122,16 +124,106 @@ class ModbusLaser:
         self.link.stop()
 
 
-class RmdMotors:
-    """RMD V4 motors answering 0x9C and 0x92 requests on a python-can bus."""
+class Servo:
+    """One fake joint: it moves towards its target at most ``max_speed_dps`` (and the speed the last
+    command allowed), as a first-order position loop of ``bandwidth_hz``, stepped at 1 kHz by its
+    owner. ``mode``: ``idle`` (never commanded), ``position``, ``stopped`` (0x81 / quick stop: holds),
+    ``off`` (0x80, or its communication-loss protection tripped: output cut, it stays where it is)."""
 
-    def __init__(self, channel: str, angles_deg: dict[int, Callable[[], float]], interface: str = "virtual"):
-        self.bus = can.Bus(interface=interface, channel=channel, receive_own_messages=False)
-        self.angles = angles_deg
+    def __init__(self, angle_deg: float, max_speed_dps: float = 120.0, bandwidth_hz: float = 20.0,
+                 on_timeout: str = "off"):
+        self.angle = float(angle_deg)
+        self.target = float(angle_deg)
+        self.speed = 0.0
+        self.max_speed = float(max_speed_dps)
+        self.limit = float(max_speed_dps)
+        self.gain = 2 * math.pi * bandwidth_hz
+        self.mode = "idle"
+        self.jammed = False          # a fault the tests inject: the shaft no longer moves
+        self.timeout_s = 0.0         # 0xB3 / RPDO deadline: 0 = off
+        self.on_timeout = on_timeout   # RMD: output cut ("off"); CiA-402 with 0x6007 = 3: quick stop ("stopped")
+        self.last_rx = time.monotonic()
+        self.protection_trips = 0
+
+    def step(self, dt: float, now: float) -> None:
+        if self.timeout_s and self.mode == "position" and now - self.last_rx > self.timeout_s:
+            self.mode = self.on_timeout
+            self.target = self.angle
+            self.protection_trips += 1
+        if self.mode != "position" or self.jammed:
+            self.speed = 0.0
+            return
+        v = max(-self.limit, min(self.limit, self.gain * (self.target - self.angle)))
+        self.angle += v * dt
+        self.speed = v
+
+
+class ServoBank:
+    """The fake joints of one bus, stepped in one thread at 1 kHz, with a hook the simulated rig's
+    physics uses to follow them (``on_step(t, angles)``)."""
+
+    STEP_S = 1e-3
+
+    def __init__(self, servos: dict, on_step: Callable | None = None):
+        self.servos = servos
+        self.lock = threading.Lock()
+        self.on_step = on_step
         self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        t = time.monotonic()
+        while not self._stop.is_set():
+            time.sleep(self.STEP_S)
+            now = time.monotonic()
+            while t + self.STEP_S <= now:   # fixed steps: the physics must not depend on the sleep's jitter
+                t += self.STEP_S
+                with self.lock:
+                    for sv in self.servos.values():
+                        sv.step(self.STEP_S, now)
+                    angles = {k: sv.angle for k, sv in self.servos.items()}
+                if self.on_step is not None:
+                    self.on_step(t, angles)
+
+    def angle(self, key) -> float:
+        with self.lock:
+            return self.servos[key].angle
+
+    def stop(self) -> None:
+        self._stop.set()
+        self._thread.join(1.0)
+
+
+class RmdMotors:
+    """RMD V4 motors on a python-can bus, answering as V4.2 says: 0x9C and 0x92 reads, 0xA4 position
+    commands (reply: the status-2 fields, angle in whole degrees), 0x81 stop, 0x80 off, 0x88 running
+    and 0xB3 communication-loss time (echoed). ``silence(id)`` makes one stop answering, ``jam(id)``
+    stops its shaft; ``log`` keeps (monotonic time, id, command byte) of every frame they got."""
+
+    def __init__(self, channel: str, start_deg: dict[int, float], interface: str = "virtual",
+                 max_speed_dps: float = 120.0, bandwidth_hz: float = 20.0, on_step: Callable | None = None):
+        self.bus = can.Bus(interface=interface, channel=channel, receive_own_messages=False)
+        self.bank = ServoBank({mid: Servo(a, max_speed_dps, bandwidth_hz) for mid, a in start_deg.items()}, on_step)
+        self._stop = threading.Event()
+        self._silent: set = set()
         self.answered = 0
+        self.log: list = []
         self._thread = threading.Thread(target=self._serve, daemon=True)
         self._thread.start()
+
+    def silence(self, mid: int) -> None:
+        self._silent.add(mid)
+
+    def jam(self, mid: int) -> None:
+        with self.bank.lock:
+            self.bank.servos[mid].jammed = True
+
+    def angle(self, mid: int) -> float:
+        return self.bank.angle(mid)
+
+    def servo(self, mid: int) -> Servo:
+        return self.bank.servos[mid]
 
     def _serve(self) -> None:
         while not self._stop.is_set():
@@ -139,21 +231,42 @@ class RmdMotors:
             if msg is None:
                 continue
             mid = msg.arbitration_id - can_joints.REQUEST_BASE
-            if mid not in self.angles or not msg.data:
+            if mid not in self.bank.servos or len(msg.data) != 8 or mid in self._silent:
                 continue
-            angle = self.angles[mid]()
-            if msg.data[0] == can_joints.CMD_STATUS2:
-                arb, data = can_joints.encode_status_reply(mid, 35, 0.5, 0.0, angle)
-            elif msg.data[0] == can_joints.CMD_MULTITURN:
-                arb, data = can_joints.encode_multiturn_reply(mid, angle)
+            data = bytes(msg.data)
+            cmd = data[0]
+            self.log.append((time.monotonic(), mid, cmd))
+            with self.bank.lock:
+                sv = self.bank.servos[mid]
+                sv.last_rx = time.monotonic()
+                angle, speed = sv.angle, sv.speed
+                if cmd == can_joints.CMD_POSITION:
+                    limit, target = struct.unpack_from("<Hi", data, 2)
+                    # 0 would be "no speed limit": the motor's own maximum then
+                    sv.limit = min(sv.max_speed, limit) if limit else sv.max_speed
+                    sv.target = target * 0.01
+                    sv.mode = "position"
+                elif cmd == can_joints.CMD_STOP:
+                    sv.mode, sv.target = "stopped", sv.angle
+                elif cmd == can_joints.CMD_OFF:
+                    sv.mode = "off"
+                elif cmd == can_joints.CMD_COMM_TIMEOUT:
+                    sv.timeout_s = struct.unpack_from("<I", data, 4)[0] / 1e3
+            if cmd in (can_joints.CMD_STATUS2, can_joints.CMD_POSITION):
+                arb, out = can_joints.encode_status_reply(mid, 35, 0.5, speed, angle, cmd)
+            elif cmd == can_joints.CMD_MULTITURN:
+                arb, out = can_joints.encode_multiturn_reply(mid, angle)
+            elif cmd in can_joints.ECHO_REPLIES:
+                arb, out = can_joints.REPLY_BASE + mid, data
             else:
                 continue
-            self.bus.send(can.Message(arbitration_id=arb, data=data, is_extended_id=False))
+            self.bus.send(can.Message(arbitration_id=arb, data=out, is_extended_id=False))
             self.answered += 1
 
     def stop(self) -> None:
         self._stop.set()
         self._thread.join(1.0)
+        self.bank.stop()
         self.bus.shutdown()
 
 

@@ -5,6 +5,7 @@ axis, and RMD motors on a python-can virtual bus. Noise, int16 quantisation (in 
 encoding) and lost datagrams as on the real devices."""
 from __future__ import annotations
 
+import math
 import threading
 import time
 import uuid
@@ -17,56 +18,70 @@ from ..laser import LaserProfile
 from .devices import ModbusLaser, RmdMotors, Wt901WifiSender
 
 
-class TrajectoryMotion:
-    """The bench during a trajectory trial: joints follow the plan from ``start_s`` on, the base
-    sags and rings as the line answers the arm (newton forcing, docs/model.md §4), and pitches by
+class ArmOnLine:
+    """The bench during a trajectory trial, following the fake motors' shafts (not the plan: the plan
+    reaches the motors only over CAN, through the same driver as on a real bench). Each 1 ms step
+    the arm's joint masses push on the line (newton forcing, docs/model.md §4), the line (the
+    identified SDOF, integrated exactly over the step) sags and rings, and the base pitches by
     ``pitch_rad_per_m`` per metre of the arm's centre-of-mass shift (a stand-in compliance)."""
 
-    def __init__(self, cfg: dict, plan_t, plan_th2_deg, plan_th3_deg, start_s: float):
-        from ...model import line as line_mod
-        from ...model.params import Line
+    def __init__(self, cfg: dict, start_deg: tuple[float, float], dt: float = 1e-3):
+        from scipy.linalg import expm
 
         geo = cfg.get("rig", {}).get("geometry", {})
         masses = cfg.get("rig", {}).get("masses", {})
         ln = cfg.get("line", {})
-        self.g = {k: geo.get(k, d) for k, d in (("l1_m", C.PAPER_L1_M), ("l2_m", C.PAPER_L2_M), ("l3_m", C.PAPER_L3_M), ("l4_m", 0.05),
-                                                 ("L1_m", 0.6), ("L2_m", 0.45), ("theta4_deg", 0.0),
+        self.g = {k: geo.get(k, d) for k, d in (("l1_m", C.PAPER_L1_M), ("l2_m", C.PAPER_L2_M), ("l3_m", C.PAPER_L3_M),
+                                                 ("l4_m", 0.05), ("L1_m", 0.6), ("L2_m", 0.45), ("theta4_deg", 0.0),
                                                  ("theta4p_deg", -90.0))}
         self.m2, self.m3 = masses.get("m2_kg", C.PAPER_M2_KG), masses.get("m3_kg", C.PAPER_M3_KG)
-        self.start = start_s
         self.pitch_gain = cfg.get("trajectory", {}).get("pitch_rad_per_m", 0.05)
-        self.pt = np.asarray(plan_t, float)
-        self.p2 = np.radians(plan_th2_deg)
-        self.p3 = np.radians(plan_th3_deg)
-        line = Line(ln.get("k_N_m", C.PAPER_K_N_M), ln.get("c_Ns_m", C.PAPER_C_NS_M), ln.get("mass_kg", C.PAPER_MASS_KG))
-        # the line's answer to the arm, on a 1 kHz grid over the whole trial (the plan's own samples,
-        # linearly interpolated, differentiated twice: a simulation input, not a measurement)
-        self.grid = np.arange(0.0, self.pt[-1] + 5.0, 1e-3)
-        th2, th3 = self.joint_angles_rad(self.grid + self.start)
-        l2, l3 = self.g["l2_m"], self.g["l3_m"]
-        y2 = l2 * np.sin(th2)
-        y3 = y2 + l3 * np.sin(th2 + th3)
-        acc = lambda y: np.gradient(np.gradient(y, 1e-3), 1e-3)  # noqa: E731
-        f = -(self.m2 * acc(y2) + self.m3 * acc(y3))
+        k, c, m = ln.get("k_N_m", C.PAPER_K_N_M), ln.get("c_Ns_m", C.PAPER_C_NS_M), ln.get("mass_kg", C.PAPER_MASS_KG)
+        # x'' = (f − c x' − k x)/m with f held over each step: the exact (zero-order-hold) step
+        A = np.array([[0.0, 1.0, 0.0], [-k / m, -c / m, 1.0 / m], [0.0, 0.0, 0.0]])
+        E = expm(A * dt)
+        self.phi, self.gam = E[:2, :2], E[:2, 2]
+        self.dt = dt
         # relative to the ground-fixed frame of the lasers, whose desired path assumes an unloaded,
         # rigid line: the robot sits at the static sag −m0·g/k and moves about it
-        sag = masses.get("m0_kg", C.PAPER_MASS_KG) * C.G / line.k
-        self.base = -sag + line_mod.response(self.grid, f, line)
-        x_com = self.m2 * l2 * np.cos(th2) + self.m3 * (l2 * np.cos(th2) + l3 * np.cos(th2 + th3))
-        self.beta = self.pitch_gain * (x_com - x_com[0])
+        self.sag = masses.get("m0_kg", C.PAPER_MASS_KG) * C.G / k
+        self.x = np.zeros(2)
+        self._lock = threading.Lock()
+        th2, th3 = np.radians(start_deg)
+        self._heights = [self._y(th2, th3)] * 2
+        self._xcom0 = self._xcom(th2, th3)
+        self.state = (th2, th3, -self.sag, 0.0)
 
-    def joint_angles_rad(self, t):
-        tau = np.asarray(t, float) - self.start
-        return np.interp(tau, self.pt, self.p2), np.interp(tau, self.pt, self.p3)
+    def _y(self, th2, th3):
+        y2 = self.g["l2_m"] * math.sin(th2)
+        return y2, y2 + self.g["l3_m"] * math.sin(th2 + th3)
 
-    def base_and_pitch(self, t):
-        tau = np.asarray(t, float) - self.start
-        return np.interp(tau, self.grid, self.base), np.interp(tau, self.grid, self.beta)
+    def _xcom(self, th2, th3):
+        l2, l3 = self.g["l2_m"], self.g["l3_m"]
+        return self.m2 * l2 * math.cos(th2) + self.m3 * (l2 * math.cos(th2) + l3 * math.cos(th2 + th3))
 
-    def lasers_mm(self, t):
+    def step(self, _t: float, angles: dict) -> None:
+        th2, th3 = math.radians(angles[1]), math.radians(angles[2])
+        (y2a, y3a), (y2b, y3b) = self._heights
+        y2, y3 = self._y(th2, th3)
+        a2 = (y2 - 2 * y2b + y2a) / self.dt ** 2
+        a3 = (y3 - 2 * y3b + y3a) / self.dt ** 2
+        self._heights = [(y2b, y3b), (y2, y3)]
+        f = -(self.m2 * a2 + self.m3 * a3)
+        x = self.phi @ self.x + self.gam * f
+        beta = self.pitch_gain * (self._xcom(th2, th3) - self._xcom0)
+        with self._lock:
+            self.x = x
+            self.state = (th2, th3, -self.sag + float(x[0]), beta)
+
+    def now(self):
+        """(θ2, θ3 [rad], base height [m], pitch β1 [rad]) at the last step."""
+        with self._lock:
+            return self.state
+
+    def lasers_mm(self):
         """X2 and Y2 (mm) from docs/model.md §9 with the pivot moved by the base motion."""
-        th2, th3 = self.joint_angles_rad(t)
-        yb, b1 = self.base_and_pitch(t)
+        th2, th3, yb, b1 = self.now()
         g = self.g
         u = lambda a: np.array([np.cos(a), np.sin(a)])  # noqa: E731
         E = g["l1_m"] * u(b1) + g["l2_m"] * u(b1 + th2) + g["l3_m"] * u(b1 + th2 + th3) + np.array([0.0, yb])
@@ -77,8 +92,8 @@ class TrajectoryMotion:
 
 
 class SimRig:
-    def __init__(self, cfg: dict, imu_port: int, seed: int | None = None, trajectory: TrajectoryMotion | None = None):
-        self.trajectory = trajectory
+    def __init__(self, cfg: dict, imu_port: int, seed: int | None = None, trajectory: bool = False,
+                 start_deg: tuple[float, float] | None = None):
         # a fresh noise realisation per run unless the profile pins one ([noise] seed): repeated
         # runs must be independent repeats
         if seed is None:
@@ -89,28 +104,34 @@ class SimRig:
         self.seed = int(seed)
         line = cfg.get("line", {})
         test = cfg.get("free_vibration", {})
+        tr = cfg.get("trajectory", {})
         self.truth = Truth(line.get("mass_kg", C.PAPER_MASS_KG), line.get("k_N_m", C.PAPER_K_N_M), line.get("c_Ns_m", C.PAPER_C_NS_M))
         self.release_s = test.get("release_s", 1.0)
         self.x0 = test.get("x0_m", 0.003)
-        self.t0 = time.monotonic()
         self._rngs = {k: np.random.default_rng([self.seed, i]) for i, k in enumerate(("imu", "lx", "ly"))}
         self._lock = threading.Lock()
         noise = cfg.get("noise", {})
         self.acc_sd = noise.get("acc_g", 0.008)
         self.laser_sd = noise.get("laser_mm", 0.02)
+        # the joints: fake RMD V4 motors that move at a limited speed when (and only when) commanded
+        start = start_deg or ((tr.get("start_theta2_deg", 0.5), tr.get("start_theta3_deg", 89.0)) if trajectory
+                              else (40.0, -50.0))   # free vibration: the arm parked, never commanded
+        self.trajectory = ArmOnLine(cfg, start) if trajectory else None
+        self.can_channel = f"olident-sim-{uuid.uuid4().hex[:8]}"
+        motors = cfg.get("joints", {}).get("motors", {"theta2": 1, "theta3": 2})
+        ids = (int(motors.get("theta2", 1)), int(motors.get("theta3", 2)))
+        self.motors = RmdMotors(self.can_channel, {ids[0]: float(start[0]), ids[1]: float(start[1])},
+                                max_speed_dps=tr.get("motor_max_speed_dps", 120.0),
+                                bandwidth_hz=tr.get("servo_bandwidth_hz", 20.0),
+                                on_step=(lambda t, a: self.trajectory.step(t, {1: a[ids[0]], 2: a[ids[1]]}))
+                                if self.trajectory is not None else None)
+        self.t0 = time.monotonic()
         self.imu = Wt901WifiSender(imu_port, self._imu_sample, rate_hz=cfg.get("imu", {}).get("rate_hz", 200.0),
                                    drop_every=noise.get("udp_drop_every", 0))
         self.lasers = {}
         for axis, base in (("laser_x", 100.0), ("laser_y", 104.0)):
             p = LaserProfile(port="", baudrate=cfg.get(axis, {}).get("baudrate", 115200))
             self.lasers[axis] = ModbusLaser(p, (lambda b=base, a=axis: self._laser_mm(a, b)))
-        self.can_channel = f"olident-sim-{uuid.uuid4().hex[:8]}"
-        if self.trajectory is not None:
-            angle = lambda j: (lambda: float(np.degrees(  # noqa: E731
-                self.trajectory.joint_angles_rad(time.monotonic() - self.t0)[j])))
-            self.motors = RmdMotors(self.can_channel, {1: angle(0), 2: angle(1)})
-        else:
-            self.motors = RmdMotors(self.can_channel, {1: lambda: 40.0, 2: lambda: -50.0})
 
     def displacement(self, t: float) -> float:
         """Line position (m, up positive) about its unloaded equilibrium: held −x0, then the decay."""
@@ -122,7 +143,7 @@ class SimRig:
 
     def _imu_sample(self, t: float):
         if self.trajectory is not None:  # on the forearm: gravity seen through the pitch β1
-            _, b1 = self.trajectory.base_and_pitch(t)
+            b1 = self.trajectory.now()[3]
             with self._lock:
                 n = self._rngs["imu"].normal(0, self.acc_sd, 3)
             return ((-np.sin(b1) + n[0], n[1], np.cos(b1) + n[2]), (0.0, 0.0, 0.0),
@@ -141,7 +162,7 @@ class SimRig:
         with self._lock:
             n = self._rngs["lx" if axis == "laser_x" else "ly"].normal(0, self.laser_sd)
         if self.trajectory is not None:
-            x2, y2 = self.trajectory.lasers_mm(t)
+            x2, y2 = self.trajectory.lasers_mm()
             return round(float(x2 if axis == "laser_x" else y2) + n, 2)
         move = 1e3 * self.displacement(t) if axis == "laser_y" else 0.0
         return round(base - move + n, 2)  # the laser looks down at the line: up is closer

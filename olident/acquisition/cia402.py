@@ -1,0 +1,228 @@
+"""CiA-402 drives in cyclic synchronous position (CSP) mode, through the ``canopen`` package.
+
+olident configures each drive over SDO and then talks to it only with PDOs and SYNC:
+
+- NMT pre-operational; SDO: modes of operation 0x6060 = 8 (CSP), interpolation time period
+  0x60C2 = the command period, quick-stop option 0x605A = 6 (stop on the quick-stop ramp and stay
+  in *quick stop active*, so the drive holds) and abort-connection option 0x6007 = 3 (quick stop)
+  where the drive has them;
+- RPDO1 = controlword 0x6040 + target position 0x607A, synchronous (applied at the next SYNC), its
+  event timer (0x1400:05) set to ``comm_timeout_ms``: CiA 301's deadline monitoring, the drive's own
+  stop when the host goes quiet; TPDO1 = statusword 0x6041 + position actual value 0x6064, sent on
+  every SYNC;
+- NMT operational; target := actual position, then shutdown → switch on → enable operation (0x06,
+  0x07, 0x0F) so that enabling never jumps;
+- each period: RPDO1 (0x0F, target) then SYNC; the TPDO that answers the SYNC is the feedback;
+- stop: RPDO1 with controlword 0x0002 (quick stop) and SYNC, to every drive back to back.
+
+``object_dictionary()`` is the generic CiA-402 subset olident uses; a profile's ``eds`` names the
+drive's own EDS file instead. The fake drive for tests and the dry run is ``sim.cia402.FakeDrive``.
+"""
+from __future__ import annotations
+
+import threading
+import time
+
+import canopen
+from canopen import objectdictionary as od
+
+from .drive import JOINTS, DriveSettings, MotorsLost
+
+CSP = 8
+CW_SHUTDOWN, CW_SWITCH_ON, CW_ENABLE, CW_QUICK_STOP = 0x06, 0x07, 0x0F, 0x02
+SW_FAULT = 0x0008
+
+
+def _var(name, index, sub=0, dtype=od.UNSIGNED32, access="rw", default=0):
+    v = od.ODVariable(name, index, sub)
+    v.data_type, v.access_type, v.default = dtype, access, default
+    return v
+
+
+def _record(name, index, members):
+    r = od.ODRecord(name, index)
+    for m in members:
+        r.add_member(m)
+    return r
+
+
+def object_dictionary() -> od.ObjectDictionary:
+    """The CiA 301/402 objects olident reads and writes, with their standard indices and types."""
+    d = od.ObjectDictionary()
+    d.add_object(_var("Device type", 0x1000, dtype=od.UNSIGNED32, access="ro", default=0x00020192))
+    d.add_object(_var("Producer heartbeat time", 0x1017, dtype=od.UNSIGNED16, default=0))
+    for base, kind, cob in ((0x1400, "RPDO", 0x200), (0x1800, "TPDO", 0x180)):
+        d.add_object(_record(f"{kind} 1 communication parameter", base, [
+            _var("Highest sub-index supported", base, 0, od.UNSIGNED8, "ro", 6),
+            _var(f"COB-ID {kind}", base, 1, od.UNSIGNED32, "rw", cob | 0x80000000),
+            _var("Transmission type", base, 2, od.UNSIGNED8, "rw", 255),
+            _var("Inhibit time", base, 3, od.UNSIGNED16, "rw", 0),
+            _var("Event timer", base, 5, od.UNSIGNED16, "rw", 0),
+            _var("SYNC start value", base, 6, od.UNSIGNED8, "rw", 0)]))
+        m = base + 0x200
+        d.add_object(_record(f"{kind} 1 mapping parameter", m, [
+            _var("Number of mapped objects", m, 0, od.UNSIGNED8, "rw", 0),
+            *[_var(f"Mapped object {i}", m, i, od.UNSIGNED32, "rw", 0) for i in range(1, 5)]]))
+    d.add_object(_var("Abort connection option code", 0x6007, dtype=od.INTEGER16, default=1))
+    d.add_object(_var("Controlword", 0x6040, dtype=od.UNSIGNED16, default=0))
+    d.add_object(_var("Statusword", 0x6041, dtype=od.UNSIGNED16, access="ro", default=0))
+    d.add_object(_var("Quick stop option code", 0x605A, dtype=od.INTEGER16, default=2))
+    d.add_object(_var("Modes of operation", 0x6060, dtype=od.INTEGER8, default=0))
+    d.add_object(_var("Modes of operation display", 0x6061, dtype=od.INTEGER8, access="ro", default=0))
+    d.add_object(_var("Position actual value", 0x6064, dtype=od.INTEGER32, access="ro", default=0))
+    d.add_object(_var("Target position", 0x607A, dtype=od.INTEGER32, default=0))
+    d.add_object(_record("Interpolation time period", 0x60C2, [
+        _var("Highest sub-index supported", 0x60C2, 0, od.UNSIGNED8, "ro", 2),
+        _var("Interpolation time period value", 0x60C2, 1, od.UNSIGNED8, "rw", 1),
+        _var("Interpolation time index", 0x60C2, 2, od.INTEGER8, "rw", -3)]))
+    return d
+
+
+class Cia402Joints:
+    """The two joints as CiA-402 drives (node IDs from ``[joints] motors``), in CSP mode."""
+
+    def __init__(self, bus, motors: dict, settings: DriveSettings, counts_per_rev: int = 4096, eds: str | None = None):
+        self.s = settings
+        self.cpr = int(counts_per_rev)
+        self.net = canopen.Network(bus)
+        self.nodes = {j: self.net.add_node(int(motors[j]), eds if eds else object_dictionary()) for j in JOINTS}
+        self._lock = threading.Lock()
+        self.latest: dict = {}
+        self.faults: dict = {}
+        self.sent = 0
+        self.configured = False
+
+    def listeners(self) -> list:
+        return list(self.net.listeners)
+
+    def describe(self, joint: str) -> str:
+        return f"{joint} (CiA-402 node {self.nodes[joint].id})"
+
+    def deg(self, counts: int) -> float:
+        return 360.0 * counts / self.cpr
+
+    def counts(self, deg: float) -> int:
+        return int(round(deg * self.cpr / 360.0))
+
+    def read_pose(self) -> dict:
+        """Position actual value 0x6064 of each drive over SDO: nothing moves."""
+        out = {}
+        for j, node in self.nodes.items():
+            try:
+                out[j] = self.deg(int(node.sdo[0x6064].raw))
+            except (canopen.SdoCommunicationError, canopen.SdoAbortedError) as exc:
+                raise MotorsLost(f"{self.describe(j)} did not answer the SDO read of 0x6064 ({exc})") from None
+        return out
+
+    def _optional(self, node, index: int, value: int, done: dict, key: str) -> None:
+        try:
+            node.sdo[index].raw = value
+            done.setdefault(key, []).append(node.id)
+        except (canopen.SdoAbortedError, KeyError):
+            done.setdefault(f"{key}_not_offered", []).append(node.id)
+
+    def _on_tpdo(self, joint):
+        def cb(pdo_map):
+            sw = int(pdo_map[0x6041].raw)
+            pos = int(pdo_map[0x6064].raw)
+            with self._lock:
+                self.latest[joint] = (time.monotonic(), self.deg(pos), True)
+                if sw & SW_FAULT:
+                    self.faults[joint] = sw
+        return cb
+
+    def arm(self) -> dict:
+        done: dict = {}
+        period_ms = 1e3 * self.s.period_s
+        try:
+            for j, node in self.nodes.items():
+                node.nmt.state = "PRE-OPERATIONAL"
+                node.sdo[0x6060].raw = CSP
+                if float(period_ms).is_integer():
+                    node.sdo[0x60C2][1].raw = int(period_ms)
+                    node.sdo[0x60C2][2].raw = -3
+                else:   # e.g. 300 Hz: 3333 µs
+                    node.sdo[0x60C2][1].raw = int(round(period_ms * 10))
+                    node.sdo[0x60C2][2].raw = -4
+                self._optional(node, 0x605A, 6, done, "quick_stop_holds")
+                self._optional(node, 0x6007, 3, done, "abort_connection_quick_stop")
+                node.rpdo.read()
+                node.tpdo.read()
+                rp = node.rpdo[1]
+                rp.clear()
+                rp.add_variable(0x6040)
+                rp.add_variable(0x607A)
+                rp.cob_id = 0x200 + node.id
+                rp.trans_type = 1
+                rp.event_timer = self.s.comm_timeout_ms or None
+                rp.enabled = True
+                tp = node.tpdo[1]
+                tp.clear()
+                tp.add_variable(0x6041)
+                tp.add_variable(0x6064)
+                tp.cob_id = 0x180 + node.id
+                tp.trans_type = 1
+                tp.enabled = True
+                node.rpdo.save()
+                node.tpdo.save()
+                tp.add_callback(self._on_tpdo(j))
+        except (canopen.SdoCommunicationError, canopen.SdoAbortedError) as exc:
+            raise MotorsLost(f"a drive refused or did not answer its configuration over SDO ({exc}); nothing was "
+                             "moved") from None
+        self.configured = True
+        pose = self.read_pose()
+        for j, node in self.nodes.items():
+            node.nmt.state = "OPERATIONAL"
+            node.rpdo[1][0x607A].raw = self.counts(pose[j])
+        for cw in (CW_SHUTDOWN, CW_SWITCH_ON, CW_ENABLE):
+            self._pdo(cw)
+            time.sleep(0.01)
+        deadline = time.monotonic() + 0.5
+        while time.monotonic() < deadline:
+            sws = {j: node.sdo[0x6041].raw for j, node in self.nodes.items()}
+            if all(sw & 0x6F == 0x27 for sw in sws.values()):   # operation enabled
+                break
+            self._pdo(CW_ENABLE)
+            time.sleep(0.02)
+        else:
+            raise MotorsLost(f"the drives did not reach 'operation enabled' (statuswords "
+                             f"{', '.join(f'{j} 0x{sw:04X}' for j, sw in sws.items())}); nothing was moved")
+        out = {"comm_timeout_ms": self.s.comm_timeout_ms or None, "comm_timeout_by": "RPDO1 event timer 0x1400:05"}
+        out.update(done)
+        return out
+
+    def _pdo(self, controlword: int, targets: dict | None = None) -> None:
+        for j, node in self.nodes.items():
+            rp = node.rpdo[1]
+            rp[0x6040].raw = controlword
+            if targets is not None:
+                rp[0x607A].raw = self.counts(targets[j])
+            rp.transmit()
+            self.sent += 1
+        self.net.sync.transmit()
+        self.sent += 1
+
+    def command(self, targets: dict, speeds: dict) -> None:
+        # CSP has no per-command speed limit: the plan check and the drive's own limits bound it
+        self._pdo(CW_ENABLE, targets)
+
+    def take(self) -> dict:
+        with self._lock:
+            if self.faults:
+                j, sw = next(iter(self.faults.items()))
+                raise MotorsLost(f"{self.describe(j)} reports a fault (statusword 0x{sw:04X})")
+            out = dict(self.latest)
+            for j, (t, a, _) in list(self.latest.items()):
+                self.latest[j] = (t, a, False)
+        return out
+
+    def stop(self) -> None:
+        if self.configured:
+            self._pdo(CW_QUICK_STOP)
+
+    def finish(self) -> dict:
+        out = {"end": self.s.end}
+        if self.configured and self.s.end == "off":
+            self._pdo(CW_SHUTDOWN)
+        return out
+

@@ -1,0 +1,590 @@
+"""Driving the joints along a plan over CAN while recording, safely (docs/driving.md).
+
+The order of the safety checks is the point of this module:
+
+1. the profile's ``[joints.limits]`` (range, speed, acceleration per joint) and ``[joints.drive]``
+   settings are read and checked for sense (``DriveSettings.from_profile``);
+2. the plan is checked against them before any device is opened (``check_plan``): the commands as
+   they will be sent, at the command rate, starting and ending at rest; the first offending sample
+   is named;
+3. the start pose the motors report is checked and the slow ramp from it to the plan's first sample
+   is planned (``Schedule``); only then does anyone get asked to confirm;
+4. while moving, every command period checks each motor's reply: a motor that stops answering or
+   that falls behind its command by more than ``tracking_limit_deg`` aborts the run, as do Ctrl-C,
+   SIGTERM, another device lost or the recording failing; the abort sends stop to every motor at
+   once, in the same thread that sends the commands, without waiting for the next period.
+
+The protocols (``RmdJoints`` here, ``Cia402Joints`` in cia402.py) only turn "go to these angles",
+"stop" and "which angle are you at" into frames; the device (``JointsDrive``) owns the clock.
+"""
+from __future__ import annotations
+
+import math
+import threading
+import time
+from dataclasses import dataclass, field
+
+import can
+import numpy as np
+
+from ..errors import ProfileError, RecordError
+from . import can_joints
+
+JOINTS = ("theta2", "theta3")
+LEAD_S = 0.1   # from the drive's start to its first command: the other streams are already running
+
+
+class PlanRefused(RecordError):
+    """The plan (or the ramp from the start pose) breaks a limit of the profile; nothing has moved."""
+
+
+@dataclass(frozen=True)
+class JointLimit:
+    min_deg: float
+    max_deg: float
+    max_speed_dps: float
+    max_accel_dps2: float
+
+
+@dataclass(frozen=True)
+class DriveSettings:
+    """``[joints.drive]`` and ``[joints.limits]`` of a rig profile, checked."""
+    rate_hz: float
+    limits: dict
+    ramp_speed_dps: float = 5.0
+    settle_s: float = 0.5
+    tracking_limit_deg: float = 3.0
+    comm_timeout_ms: int = 100
+    comm_timeout_after_ms: int = 0
+    lost_after_periods: int = 5
+    end: str = "hold"
+    protocol: str = "rmd"
+    feedback: str = "reply"
+    resolution_deg: float = 1.0      # of the measured angle the safety checks see
+
+    @property
+    def period_s(self) -> float:
+        return 1.0 / self.rate_hz
+
+    @classmethod
+    def from_profile(cls, joints: dict, source: str = "the rig profile") -> "DriveSettings":
+        """Read and cross-check the drive settings (the schema has already checked types and ranges)."""
+        if not joints:
+            raise ProfileError(f"{source}: no [joints] table: nothing to drive")
+        lim = joints.get("limits")
+        if not lim:
+            raise ProfileError(f"{source}: driving needs [joints.limits.theta2] and [joints.limits.theta3] "
+                               "(min_deg, max_deg, max_speed_dps, max_accel_dps2): olident never moves a joint "
+                               "without them")
+        limits = {j: JointLimit(**lim[j]) for j in JOINTS}
+        d = dict(joints.get("drive") or {})
+        protocol = joints.get("protocol", "rmd")
+        version = int(joints.get("protocol_version", 4))
+        feedback = joints.get("feedback", "reply")
+        if protocol == "canopen":
+            res = 360.0 / int(joints.get("counts_per_rev", 4096))
+        elif feedback == "reply":
+            if version < 4:
+                raise ProfileError(f"{source}: [joints] protocol_version = 2 replies to 0xA4 with a single-turn "
+                                   "encoder count, not an angle: set feedback = \"multiturn\"")
+            res = 1.0     # V4.2 §2.21.3: the reply's angle is int16 in whole degrees
+        else:
+            res = 0.01    # 0x92: int32 of 0.01°
+        s = cls(rate_hz=float(d.get("rate_hz", 200.0)), limits=limits, protocol=protocol, feedback=feedback,
+                resolution_deg=res, **{k: d[k] for k in ("ramp_speed_dps", "settle_s", "tracking_limit_deg",
+                                                         "comm_timeout_ms", "comm_timeout_after_ms",
+                                                         "lost_after_periods", "end") if k in d})
+        for j, L in limits.items():
+            if not L.min_deg < L.max_deg:
+                raise ProfileError(f"{source}: [joints.limits.{j}] min_deg {L.min_deg:g} must be below max_deg "
+                                   f"{L.max_deg:g}")
+            if s.ramp_speed_dps > L.max_speed_dps:
+                raise ProfileError(f"{source}: [joints.drive] ramp_speed_dps {s.ramp_speed_dps:g} is above {j}'s "
+                                   f"max_speed_dps {L.max_speed_dps:g}")
+            if protocol == "rmd" and L.max_speed_dps < 1:
+                raise ProfileError(f"{source}: [joints.limits.{j}] max_speed_dps must be at least 1 °/s: 0xA4 "
+                                   "carries whole °/s and 0 means no limit at all")
+        if s.tracking_limit_deg < 2 * res:
+            raise ProfileError(f"{source}: [joints.drive] tracking_limit_deg {s.tracking_limit_deg:g} is below twice "
+                               f"the feedback's resolution ({res:g}°, feedback = \"{feedback}\"): every step of the "
+                               "reading would look like a tracking error")
+        if 0 < s.comm_timeout_ms < 3000.0 * s.period_s:
+            raise ProfileError(f"{source}: [joints.drive] comm_timeout_ms {s.comm_timeout_ms} is under three command "
+                               f"periods ({3000 * s.period_s:.0f} ms): the motors would cut out on ordinary jitter")
+        return s
+
+    def summary(self) -> dict:
+        return {"rate_hz": self.rate_hz, "ramp_speed_dps": self.ramp_speed_dps, "settle_s": self.settle_s,
+                "tracking_limit_deg": self.tracking_limit_deg, "comm_timeout_ms": self.comm_timeout_ms,
+                "comm_timeout_after_ms": self.comm_timeout_after_ms, "lost_after_periods": self.lost_after_periods,
+                "end": self.end, "feedback": self.feedback, "feedback_resolution_deg": self.resolution_deg,
+                "limits": {j: vars(L) for j, L in self.limits.items()}}
+
+
+def _first_breach(t, q: np.ndarray, lo: float, hi: float):
+    bad = np.flatnonzero((q < lo) | (q > hi))
+    return (float(t[bad[0]]), int(bad[0]), float(q[bad[0]])) if bad.size else None
+
+
+def command_profile(t, q, period_s: float):
+    """The commands for one joint as they will go out: the plan interpolated at the command rate, at
+    rest before the first and after the last. Returns (times, angles, speeds, accelerations), the
+    speeds and accelerations on the interval ends (a speed step within one period is an acceleration)."""
+    n = int(math.floor((t[-1] - t[0]) / period_s)) + 1
+    tc = t[0] + period_s * np.arange(n)
+    qc = np.interp(tc, t, q)
+    qp = np.concatenate(([qc[0]], qc, [q[-1], q[-1]]))   # at rest before; the last sample, then at rest
+    v = np.diff(qp) / period_s
+    a = np.diff(v) / period_s
+    return tc, qc, v[1:], a
+
+
+def check_plan(t, angles: dict, s: DriveSettings, what: str = "plan") -> None:
+    """Refuse a plan that breaks the profile's limits, naming the first offending sample.
+
+    Raises
+    ------
+    PlanRefused
+    """
+    t = np.asarray(t, float)
+    worst = None
+    for j in JOINTS:
+        L = s.limits[j]
+        q = np.asarray(angles[j], float)
+        if not np.all(np.isfinite(q)):
+            i = int(np.flatnonzero(~np.isfinite(q))[0])
+            raise PlanRefused(f"{what} refused before anything moved: {j} at sample {i} (t = {t[i]:.4g} s) is not "
+                              "a number")
+        b = _first_breach(t, q, L.min_deg, L.max_deg)
+        if b is not None:
+            tb, i, v = b
+            cand = (tb, f"{j} at sample {i} (t = {tb:.4g} s) is {v:.4g}°, outside its limits "
+                        f"[{L.min_deg:g}, {L.max_deg:g}]°")
+            worst = cand if worst is None or cand[0] < worst[0] else worst
+        tc, _, v, a = command_profile(t, q, s.period_s)
+        for arr, lim, name, unit in ((v, L.max_speed_dps, "speed", "°/s"), (a, L.max_accel_dps2, "acceleration",
+                                                                              "°/s²")):
+            bad = np.flatnonzero(np.abs(arr) > lim * (1 + 1e-9))
+            if bad.size:
+                k = int(bad[0])
+                tk = float(tc[min(k, tc.size - 1)])
+                i = int(np.searchsorted(t, tk, side="right") - 1)
+                cand = (tk, f"{j} near sample {max(i, 0)} (t = {tk:.4g} s): {name} {abs(arr[k]):.4g} {unit} at "
+                            f"{s.rate_hz:g} Hz commands exceeds max_{'speed_dps' if name == 'speed' else 'accel_dps2'}"
+                            f" = {lim:g}")
+                worst = cand if worst is None or cand[0] < worst[0] else worst
+    if worst is not None:
+        raise PlanRefused(f"{what} refused before anything moved: {worst[1]}")
+
+
+@dataclass
+class Schedule:
+    """What is commanded when, on the recording's clock: a half-cosine ramp from the start pose to the
+    plan's first sample (peak speed ``ramp_speed_dps``, within each joint's acceleration limit), a
+    pause of ``settle_s``, the plan, then its last sample held until the recording ends."""
+    plan_t: np.ndarray
+    plan: dict
+    start_pose: dict
+    settings: DriveSettings
+    plan_start_s: float
+    ramp_start_s: float = LEAD_S
+    ramp_s: float = field(init=False)
+
+    def __post_init__(self):
+        s = self.settings
+        self.plan_t = np.asarray(self.plan_t, float) - float(self.plan_t[0])
+        first = {j: float(self.plan[j][0]) for j in JOINTS}
+        for j in JOINTS:
+            L, p = s.limits[j], self.start_pose[j]
+            if not (isinstance(p, float) and math.isfinite(p)):
+                raise PlanRefused(f"the start pose is unknown: {j} reported {p!r}")
+            if not L.min_deg <= p <= L.max_deg:
+                raise PlanRefused(f"refused before anything moved: {j} reports {p:.4g}°, outside its limits "
+                                  f"[{L.min_deg:g}, {L.max_deg:g}]°; bring it inside by hand (or fix the limits)")
+        ramp = 0.0
+        for j in JOINTS:
+            d = abs(first[j] - self.start_pose[j])
+            ramp = max(ramp, math.pi * d / (2 * s.ramp_speed_dps), math.pi * math.sqrt(d / (2 * s.limits[j].max_accel_dps2)))
+        self.ramp_s = ramp
+        self.first = first
+        # the motion ends where the plan stops changing (plans from `simulate --out` hold the end pose)
+        q = np.vstack([np.asarray(self.plan[j], float) for j in JOINTS])
+        moving = np.flatnonzero(np.any(np.abs(np.diff(q, axis=1)) > 1e-9, axis=0))
+        self.motion_s = float(self.plan_t[moving[-1] + 1]) if moving.size else 0.0
+        self.requested_start_s = float(self.plan_start_s)
+        self.reschedule(self.ramp_start_s - LEAD_S)
+
+    def reschedule(self, now_s: float) -> None:
+        """The drive starts at ``now_s``: the ramp starts then, the plan when asked or as soon as the
+        ramp and the pause after it allow."""
+        self.ramp_start_s = max(self.ramp_start_s, now_s + LEAD_S)
+        self.plan_start_s = max(self.requested_start_s, self.ramp_start_s + self.ramp_s + self.settings.settle_s)
+
+    @property
+    def plan_end_s(self) -> float:
+        """When the planned motion ends on the recording's clock."""
+        return self.plan_start_s + self.motion_s
+
+    def at(self, t: float) -> tuple[str, dict]:
+        """The phase (ramp, settle, plan, hold) and the commanded angles at ``t`` on the recording's clock."""
+        if t < self.ramp_start_s:
+            return "ramp", dict(self.start_pose)
+        if t < self.ramp_start_s + self.ramp_s:
+            w = 0.5 * (1 - math.cos(math.pi * (t - self.ramp_start_s) / self.ramp_s))
+            return "ramp", {j: self.start_pose[j] + w * (self.first[j] - self.start_pose[j]) for j in JOINTS}
+        if t < self.plan_start_s:
+            return "settle", dict(self.first)
+        tau = t - self.plan_start_s
+        if tau <= self.motion_s:
+            return "plan", {j: float(np.interp(tau, self.plan_t, self.plan[j])) for j in JOINTS}
+        return "hold", {j: float(self.plan[j][-1]) for j in JOINTS}
+
+    def describe(self) -> str:
+        s = self.settings
+        lines = [f"  start pose     θ2 {self.start_pose['theta2']:8.3f}°   θ3 {self.start_pose['theta3']:8.3f}°  "
+                 "(as the motors report it)",
+                 f"  plan's first   θ2 {self.first['theta2']:8.3f}°   θ3 {self.first['theta3']:8.3f}°",
+                 f"  ramp           {self.ramp_s:.2f} s at most {s.ramp_speed_dps:g} °/s, from "
+                 f"t = {self.ramp_start_s:.2f} s; the plan starts at t = {self.plan_start_s:.2f} s and lasts "
+                 f"{self.plan_t[-1]:.2f} s",
+                 f"  commands       {s.rate_hz:g} Hz; stop on a tracking error over {s.tracking_limit_deg:g}°, "
+                 f"a motor silent for {s.lost_after_periods} periods, Ctrl-C or any failure",
+                 f"  motors' own    communication-loss stop after {s.comm_timeout_ms} ms" if s.comm_timeout_ms else
+                 "  motors' own    communication-loss stop: off (comm_timeout_ms = 0)",
+                 f"  at the end     {'hold the last pose' if s.end == 'hold' else 'motor output off'}"]
+        for j in JOINTS:
+            L = s.limits[j]
+            q = np.asarray(self.plan[j], float)
+            _, _, v, a = command_profile(self.plan_t, q, s.period_s)
+            lines.append(f"  {j:<14} range {q.min():.2f}…{q.max():.2f}° in [{L.min_deg:g}, {L.max_deg:g}]°, peak "
+                         f"{np.abs(v).max():.3g} of {L.max_speed_dps:g} °/s, {np.abs(a).max():.3g} of "
+                         f"{L.max_accel_dps2:g} °/s²")
+        return "\n".join(lines)
+
+
+class MotorsLost(RecordError):
+    """A motor did not answer (no reply within the wait)."""
+
+
+class RmdJoints:
+    """MyActuator RMD motors (protocol V4.2; V2 with ``protocol_version = 2``) on one CAN bus."""
+
+    def __init__(self, bus, motors: dict, settings: DriveSettings, version: int = 4):
+        self.bus = bus
+        self.ids = {j: int(motors[j]) for j in JOINTS}
+        self.s = settings
+        self.version = version
+        self._lock = threading.Lock()
+        self._cond = threading.Condition(self._lock)
+        self.latest: dict = {}      # joint -> (timestamp, angle °, 0xA4 reply seen since the last take)
+        self.replied: dict = {j: 0.0 for j in JOINTS}   # last reply of any kind, monotonic
+        self.echoes: list = []
+        self.sent = 0
+
+    def listeners(self) -> list:
+        return [self.on_frame]
+
+    def on_frame(self, msg) -> None:
+        r = can_joints.decode_reply(msg.arbitration_id, bytes(msg.data), self.version)
+        if r is None:
+            return
+        mid = r[0] if isinstance(r, tuple) else r.motor_id
+        joint = next((j for j, i in self.ids.items() if i == mid), None)
+        if joint is None:
+            return
+        now = time.monotonic()
+        with self._cond:
+            self.replied[joint] = now
+            if isinstance(r, can_joints.RmdEcho):
+                self.echoes.append((joint, r.command, r.value))
+            elif isinstance(r, tuple):          # 0x92: 0.01°
+                self.latest[joint] = (now, r[1], self.latest.get(joint, (0, 0, False))[2])
+            elif r.command == can_joints.CMD_POSITION:
+                if self.s.feedback == "reply":
+                    self.latest[joint] = (now, r.angle_deg, True)
+                else:
+                    old = self.latest.get(joint)
+                    self.latest[joint] = (old[0], old[1], True) if old else (now, math.nan, True)
+            self._cond.notify_all()
+
+    def _send(self, arb: int, data: bytes) -> None:
+        self.bus.send(can.Message(arbitration_id=arb, data=data, is_extended_id=False))
+        self.sent += 1
+
+    def read_pose(self, timeout_s: float = 0.3, tries: int = 3) -> dict:
+        """Each joint's multi-turn angle (0x92, 0.01°): read requests only, nothing moves."""
+        with self._cond:
+            self.latest.clear()
+        for _ in range(tries):
+            for j in JOINTS:
+                if j not in self.latest:
+                    self._send(*can_joints.request(self.ids[j], can_joints.CMD_MULTITURN))
+            deadline = time.monotonic() + timeout_s
+            with self._cond:
+                while len(self.latest) < len(JOINTS) and time.monotonic() < deadline:
+                    self._cond.wait(deadline - time.monotonic())
+                if len(self.latest) == len(JOINTS):
+                    return {j: float(self.latest[j][1]) for j in JOINTS}
+        silent = [f"{j} (RMD id {self.ids[j]})" for j in JOINTS if j not in self.latest]
+        raise MotorsLost(f"no answer to the angle request (0x92) from {', '.join(silent)} in {tries} tries: is the "
+                         "motor powered, its ID right and the bus terminated?")
+
+    def _confirmed(self, cmd: int, value: int, timeout_s: float = 0.3) -> list:
+        """Joints whose motors did not echo ``cmd`` within the wait."""
+        deadline = time.monotonic() + timeout_s
+        with self._cond:
+            while time.monotonic() < deadline:
+                got = {j for j, c, v in self.echoes if c == cmd and (cmd != can_joints.CMD_COMM_TIMEOUT or v == value)}
+                if got >= set(JOINTS):
+                    return []
+                self._cond.wait(deadline - time.monotonic())
+            got = {j for j, c, v in self.echoes if c == cmd}
+        return [j for j in JOINTS if j not in got]
+
+    def arm(self) -> dict:
+        """Before the first command: the motors' own communication-loss stop (0xB3, kept in their ROM),
+        and 0x88 for V2 motors. Returns what was set, for run.json."""
+        out = {}
+        if self.version >= 4:
+            with self._cond:
+                self.echoes.clear()
+            for j in JOINTS:
+                self._send(*can_joints.command(self.ids[j], can_joints.CMD_COMM_TIMEOUT, self.s.comm_timeout_ms))
+            missing = self._confirmed(can_joints.CMD_COMM_TIMEOUT, self.s.comm_timeout_ms)
+            if missing:
+                raise MotorsLost(f"{', '.join(missing)} did not confirm the communication-loss time (0xB3); "
+                                 "nothing was moved")
+            out["comm_timeout_ms"] = self.s.comm_timeout_ms
+        else:
+            out["comm_timeout_ms"] = None   # not in the V2 protocol: the motors keep their last command
+            for j in JOINTS:
+                self._send(*can_joints.command(self.ids[j], can_joints.CMD_RUN))
+        return out
+
+    def command(self, targets: dict, speeds: dict) -> None:
+        for j in JOINTS:
+            self._send(*can_joints.position_command(self.ids[j], targets[j], speeds[j]))
+            if self.s.feedback == "multiturn":
+                self._send(*can_joints.request(self.ids[j], can_joints.CMD_MULTITURN))
+
+    def take(self) -> dict:
+        """Each joint's newest (time, angle, answered the last command) and clear the 'answered' marks."""
+        with self._lock:
+            out = dict(self.latest)
+            for j, (t, a, _) in list(self.latest.items()):
+                self.latest[j] = (t, a, False)
+        return out
+
+    def stop(self) -> None:
+        """0x81 to every motor, back to back: each holds where it is (V4.2 §2.18)."""
+        errors = []
+        for j in JOINTS:
+            try:
+                self._send(*can_joints.command(self.ids[j], can_joints.CMD_STOP))
+            except can.CanError as exc:
+                errors.append(f"{j}: {exc}")
+        if errors:
+            raise can.CanError("stop could not be sent to " + "; ".join(errors))
+
+    def finish(self) -> dict:
+        """After the stop: output off if the profile says so (0x80), and the communication-loss time the
+        profile wants left in the motors (0xB3)."""
+        out = {"end": self.s.end}
+        if self.s.end == "off":
+            for j in JOINTS:
+                self._send(*can_joints.command(self.ids[j], can_joints.CMD_OFF))
+        if self.version >= 4:
+            with self._cond:
+                self.echoes.clear()
+            for j in JOINTS:
+                self._send(*can_joints.command(self.ids[j], can_joints.CMD_COMM_TIMEOUT, self.s.comm_timeout_after_ms))
+            missing = self._confirmed(can_joints.CMD_COMM_TIMEOUT, self.s.comm_timeout_after_ms, 0.2)
+            out["comm_timeout_after_ms"] = self.s.comm_timeout_after_ms
+            if missing:
+                out["not_confirmed"] = missing
+        return out
+
+    def describe(self, joint: str) -> str:
+        return f"{joint} (RMD id {self.ids[joint]})"
+
+
+def jitter_stats(scheduled: np.ndarray, sent: np.ndarray) -> dict:
+    """How late the commands went out against their schedule, and how even their intervals were [ms]."""
+    if sent.size < 2:
+        return {"commands": int(sent.size)}
+    late = 1e3 * (sent - scheduled)
+    iv = 1e3 * np.diff(sent)
+    return {"commands": int(sent.size), "late_ms_median": round(float(np.median(late)), 3),
+            "late_ms_p99": round(float(np.percentile(late, 99)), 3), "late_ms_max": round(float(late.max()), 3),
+            "interval_ms_mean": round(float(iv.mean()), 4), "interval_ms_sd": round(float(iv.std()), 4),
+            "interval_ms_max": round(float(iv.max()), 3)}
+
+
+def make_joints(bus, jc: dict, settings: DriveSettings):
+    """The protocol object for a profile's ``[joints]``: RMD frames or CiA-402 through canopen."""
+    if settings.protocol == "canopen":
+        from .cia402 import Cia402Joints
+        return Cia402Joints(bus, jc["motors"], settings, int(jc.get("counts_per_rev", 4096)), jc.get("eds"))
+    return RmdJoints(bus, jc["motors"], settings, int(jc.get("protocol_version", 4)))
+
+
+def _recorder_joints():
+    from .recorder import JointsCan
+    return JointsCan
+
+
+def _storage_error():
+    from .recorder import StorageError
+    return StorageError
+
+
+StorageError = _storage_error()
+
+
+class JointsDrive(_recorder_joints()):
+    """The joints device when olident drives them: it streams the schedule's commands at the command
+    rate on the recording's clock and records, per command, the instant it went out, the commanded
+    angles and the angles the motors answered with. See the module's docstring for the checks."""
+
+    drives = True
+
+    def __init__(self, name, interface, channel, jc: dict, settings: DriveSettings, folder):
+        from ..recording import JOINT_DRIVE_COLUMNS
+        self.columns = JOINT_DRIVE_COLUMNS
+        self.s = settings
+        self.jc = jc
+        self.schedule: Schedule | None = None
+        self.abort_reason: str | None = None
+        self.moving = False          # from the first command until the plan's last sample went out
+        self.interrupted = False     # stopped while moving
+        self.outcome: dict = {"state": "not started"}
+        self._stopped = False
+        super().__init__(name, interface, channel, dict(jc["motors"]), settings.rate_hz, folder,
+                         int(jc.get("protocol_version", 4)), protocol=settings.protocol,
+                         counts_per_rev=int(jc.get("counts_per_rev", 4096)))
+
+    def _listeners(self) -> list:
+        self.joints = make_joints(self.bus, self.jc, self.s)
+        return self.joints.listeners()
+
+    def read_pose(self) -> dict:
+        return self.joints.read_pose()
+
+    def _stop_all(self, clock) -> None:
+        if self._stopped:
+            return
+        self._stopped = True
+        try:
+            self.joints.stop()
+            self.outcome["stop_sent_s"] = round(clock(time.monotonic()), 6)
+        except Exception as exc:  # noqa: BLE001 - say so; the motors' own timeout is the next line of defence
+            self.outcome["stop_failed"] = f"{type(exc).__name__}: {exc}"
+
+    def abort(self, reason: str, stop: threading.Event, clock) -> None:
+        """Stop every motor now (this thread sends the commands, so nothing races the stop) and end the run."""
+        if self.abort_reason is None:
+            self.abort_reason = reason
+            self.outcome["abort_detected_s"] = round(clock(time.monotonic()), 6)
+        self._stop_all(clock)
+        stop.set()
+
+    def _check(self, pending, fb: dict, missed: dict, worst: dict) -> str | None:
+        _, targets = pending
+        s = self.s
+        for j in JOINTS:
+            rec = fb.get(j)
+            if rec is None or not rec[2]:
+                missed[j] += 1
+            else:
+                missed[j] = 0
+            if missed[j] >= s.lost_after_periods:
+                return (f"{self.joints.describe(j)} did not answer the last {missed[j]} commands "
+                        f"({1e3 * missed[j] * s.period_s:.0f} ms)")
+            if rec is not None and math.isfinite(rec[1]):
+                err = targets[j] - rec[1]
+                worst[j] = max(worst[j], abs(err))
+                if abs(err) > s.tracking_limit_deg:
+                    return (f"{j} tracking error {err:+.3g}° exceeds tracking_limit_deg = {s.tracking_limit_deg:g} "
+                            f"(commanded {targets[j]:.3f}°, measured {rec[1]:.3f}°)")
+        return None
+
+    def loop(self, stop, clock, emit):
+        from array import array
+        sch, s = self.schedule, self.s
+        if sch is None:
+            raise RecordError("the drive has no schedule: read the pose and check the plan first")
+        T = s.period_s
+        t0 = -clock(0.0)               # the recording clock's origin on time.monotonic()
+        self.outcome = {"state": "arming", "protocol": s.protocol}
+        try:
+            self.outcome.update(self.joints.arm())
+        except Exception as exc:  # noqa: BLE001 - nothing has moved; the run ends with the reason
+            self.abort(f"the motors could not be prepared: {exc}", stop, clock)
+            self.outcome["state"] = "not started"
+            return
+        t_first = clock(time.monotonic())
+        sch.reschedule(t_first)   # until the ramp starts, the start pose is commanded: the motors answer
+        # before anything moves, and a drive's own deadline (RPDO event timer, 0xB3) never sees silence
+        self.outcome.update({"state": "driving", "ramp_start_s": round(sch.ramp_start_s, 6),
+                             "ramp_s": round(sch.ramp_s, 4), "start_pose_deg": sch.start_pose})
+        speeds = {j: s.limits[j].max_speed_dps for j in JOINTS}
+        missed = {j: 0 for j in JOINTS}
+        worst = {j: 0.0 for j in JOINTS}
+        scheduled, sent = array("d"), array("d")
+        pending = None
+        skipped = 0
+        k = 0
+        try:
+            while not stop.is_set():
+                t_k = t_first + k * T
+                delay = t0 + t_k - time.monotonic()
+                if delay > 0 and stop.wait(delay):
+                    break
+                if pending is not None:
+                    fb = self.joints.take()
+                    why = self._check(pending, fb, missed, worst)
+                    row = [pending[0]] + [fb[j][1] if j in fb and fb[j][2] and math.isfinite(fb[j][1]) else None
+                                          for j in JOINTS]
+                    emit(tuple(row + [pending[1][j] for j in JOINTS]))
+                    if why:
+                        self.abort(why, stop, clock)
+                        break
+                late = time.monotonic() - (t0 + t_k)
+                if late > T:           # the host stalled: keep the path's timing, skip the missed slots
+                    n = int(late // T)
+                    skipped += n
+                    k += n
+                    t_k = t_first + k * T
+                phase, targets = sch.at(t_k)
+                if phase == "plan" and "plan_start_s" not in self.outcome:
+                    self.outcome["plan_start_s"] = round(sch.plan_start_s, 6)   # the plan's t = 0
+                self.moving = phase != "hold"
+                if phase == "hold" and "plan_end_s" not in self.outcome:
+                    self.outcome["plan_end_s"] = round(t_k, 6)
+                self.joints.command(targets, speeds)
+                t_sent = clock(time.monotonic())
+                scheduled.append(t_k)
+                sent.append(t_sent)
+                pending = (t_sent, targets)
+                self.state.last = f"{phase} θ2 {targets['theta2']:.2f}° θ3 {targets['theta3']:.2f}°"
+                k += 1
+        except StorageError:
+            self.interrupted = self.moving
+            self._stop_all(clock)     # first the motors, then the recorder hears why
+            raise
+        except MotorsLost as exc:
+            self.abort(str(exc), stop, clock)
+        except Exception as exc:  # noqa: BLE001 - a bus error while moving: stop, then say why
+            self.abort(f"CAN: {type(exc).__name__}: {exc}", stop, clock)
+        finally:
+            self.interrupted = self.interrupted or self.moving
+            self._stop_all(clock)
+            try:
+                self.outcome["finish"] = self.joints.finish()
+            except Exception as exc:  # noqa: BLE001
+                self.outcome["finish"] = {"failed": f"{type(exc).__name__}: {exc}"}
+            self.outcome.update({"state": "aborted" if (self.abort_reason or self.interrupted) else "completed",
+                                 "reason": self.abort_reason, "skipped_periods": skipped,
+                                 "max_tracking_error_deg": {j: round(v, 4) for j, v in worst.items()},
+                                 "jitter": jitter_stats(np.frombuffer(scheduled), np.frombuffer(sent)),
+                                 "frames_sent": self.joints.sent})
