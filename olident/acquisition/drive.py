@@ -162,12 +162,13 @@ def check_plan(t, angles: dict, s: DriveSettings, what: str = "plan") -> None:
                         f"[{L.min_deg:g}, {L.max_deg:g}]°")
             worst = cand if worst is None or cand[0] < worst[0] else worst
         tc, _, v, a = command_profile(t, q, s.period_s)
-        for arr, lim, name, unit in ((v, L.max_speed_dps, "speed", "°/s"), (a, L.max_accel_dps2, "acceleration",
-                                                                              "°/s²")):
+        # v[k] is the move to command k + 1; a[k] the change of speed at command k
+        for arr, shift, lim, name, unit in ((v, 1, L.max_speed_dps, "speed", "°/s"),
+                                            (a, 0, L.max_accel_dps2, "acceleration", "°/s²")):
             bad = np.flatnonzero(np.abs(arr) > lim * (1 + 1e-9))
             if bad.size:
                 k = int(bad[0])
-                tk = float(tc[min(k, tc.size - 1)])
+                tk = float(tc[min(k + shift, tc.size - 1)])
                 i = int(np.searchsorted(t, tk, side="right") - 1)
                 cand = (tk, f"{j} near sample {max(i, 0)} (t = {tk:.4g} s): {name} {abs(arr[k]):.4g} {unit} at "
                             f"{s.rate_hz:g} Hz commands exceeds max_{'speed_dps' if name == 'speed' else 'accel_dps2'}"
@@ -459,6 +460,7 @@ class JointsDrive(_recorder_joints()):
         self.interrupted = False     # stopped while moving
         self.outcome: dict = {"state": "not started"}
         self._stopped = False
+        self._row_written = True
         super().__init__(name, interface, channel, dict(jc["motors"]), settings.rate_hz, folder,
                          int(jc.get("protocol_version", 4)), protocol=settings.protocol,
                          counts_per_rev=int(jc.get("counts_per_rev", 4096)))
@@ -546,6 +548,7 @@ class JointsDrive(_recorder_joints()):
                     row = [pending[0]] + [fb[j][1] if j in fb and fb[j][2] and math.isfinite(fb[j][1]) else None
                                           for j in JOINTS]
                     emit(tuple(row + [pending[1][j] for j in JOINTS]))
+                    self._row_written = True
                     if why:
                         self.abort(why, stop, clock)
                         break
@@ -566,6 +569,7 @@ class JointsDrive(_recorder_joints()):
                 scheduled.append(t_k)
                 sent.append(t_sent)
                 pending = (t_sent, targets)
+                self._row_written = False
                 self.state.last = f"{phase} θ2 {targets['theta2']:.2f}° θ3 {targets['theta3']:.2f}°"
                 k += 1
         except StorageError:
@@ -579,6 +583,13 @@ class JointsDrive(_recorder_joints()):
         finally:
             self.interrupted = self.interrupted or self.moving
             self._stop_all(clock)
+            if pending is not None and not self._row_written:   # the last command's row, whatever answered it
+                try:
+                    fb = self.joints.take()
+                    emit(tuple([pending[0]] + [fb[j][1] if j in fb and fb[j][2] and math.isfinite(fb[j][1])
+                                               else None for j in JOINTS] + [pending[1][j] for j in JOINTS]))
+                except Exception:  # noqa: BLE001 - the storage that failed, or a drive fault: the rest is written
+                    pass
             try:
                 self.outcome["finish"] = self.joints.finish()
             except Exception as exc:  # noqa: BLE001

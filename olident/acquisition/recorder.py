@@ -354,10 +354,26 @@ class JointsCan(Device):
         self._lock = threading.Lock()
         try:
             self.logger = can.Logger(str(folder / CAN_CSV))
-            self.notifier = can.Notifier(self.bus, [self.logger, *self._listeners()])
+            self._log_lock = threading.Lock()
+            self._wrap_send()
+            self.notifier = can.Notifier(self.bus, [self._log, *self._listeners()])
         except Exception:
             self.bus.shutdown()
             raise
+
+    def _log(self, msg) -> None:
+        with self._log_lock:   # frames received (the notifier's thread) and sent (the caller's), one per line
+            self.logger.on_message_received(msg)
+
+    def _wrap_send(self) -> None:
+        """can.csv keeps the frames olident sends too: the bus does not hand them back on every interface."""
+        real = self.bus.send
+
+        def send(msg, timeout=None):
+            real(msg, timeout)
+            self._log(can.Message(timestamp=time.time(), arbitration_id=msg.arbitration_id, data=msg.data,
+                                  is_extended_id=msg.is_extended_id, is_rx=False))
+        self.bus.send = send
 
     def _listeners(self) -> list:
         return [self._on_frame]
@@ -487,7 +503,7 @@ class Recorder:
         t0 = time.monotonic() if t0 is None else t0
         t_begin = time.monotonic()
         clock = lambda t: t - t0  # noqa: E731 - one clock and one t0 for all streams
-        stop = threading.Event()
+        stop = self.stop_event = threading.Event()   # set by anything that ends the run; the drive wakes on it
         storage = []            # the first storage failure, from any thread: it ends the run
         lost = []               # a device lost while the drive moved the joints: it ends the run too
         threads = []
@@ -521,15 +537,15 @@ class Recorder:
         if threading.current_thread() is threading.main_thread():
             for sig in (signal.SIGTERM, signal.SIGHUP):
                 old[sig] = signal.signal(sig, on_signal)
-        for d in self.devices:
-            th = threading.Thread(target=runner, args=(d,), name=d.state.name, daemon=True)
-            th.start()
-            threads.append(th)
         from .status import StatusBoard
         tty = sys.stderr.isatty() if status_line is None else status_line
         board = StatusBoard(bool(tty))
         status, reason = None, None
         try:
+            for d in self.devices:   # inside the try: a signal while they start still ends the run cleanly
+                th = threading.Thread(target=runner, args=(d,), name=d.state.name, daemon=True)
+                th.start()
+                threads.append(th)
             last_beat = 0.0
             while not storage and not stop.is_set():
                 el = time.monotonic() - t0

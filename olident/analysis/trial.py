@@ -82,6 +82,9 @@ def load_trial(folder: str | Path, pitch_column: str = "pitch_deg") -> Trial:
     except InputError as exc:
         raise AnalysisError(str(exc)) from None
     exp = run.get("experiment") or {}
+    if run.get("status") == "aborted":
+        raise AnalysisError(f"{label}: olident stopped the joints in the middle of this trial ({run.get('reason')}); "
+                            "the error of a motion cut short says nothing about the strategy")
     if exp.get("kind") != "trajectory":
         raise AnalysisError(f"{label}: not a trajectory trial (run.json experiment kind is {exp.get('kind')!r})")
     try:

@@ -1,0 +1,477 @@
+"""Driving the joints over CAN (olident/acquisition/drive.py, docs/driving.md).
+
+Every test runs the real driver (JointsDrive inside the Recorder) on python-can's virtual bus
+against fakes that answer with the real bytes and move towards their command at a limited speed:
+RMD V4 motors (sim/devices.py) and CiA-402 drives built on canopen's LocalNode (sim/cia402.py).
+A spy on the same bus keeps every frame with its time stamp; the assertions on the stop frames
+and their timing are made on that log.
+"""
+from __future__ import annotations
+
+import json
+import os
+import signal
+import threading
+import time
+import uuid
+
+import can
+import numpy as np
+import pytest
+
+from olident.acquisition import can_joints, drive as drv
+from olident.acquisition.recorder import Recorder, StreamWriter
+from olident.acquisition.sim.cia402 import FakeDrives
+from olident.acquisition.sim.devices import RmdMotors
+from olident.errors import ProfileError
+
+RATE = 100.0            # commands per second in these tests: T = 10 ms
+T = 1.0 / RATE
+FAKE_SPEED = 120.0      # °/s the fakes can move
+BANDWIDTH = 20.0        # Hz: the fakes' position loop, lag = v / (2π·20 Hz)
+LIMIT = {"min_deg": -90.0, "max_deg": 180.0, "max_speed_dps": 60.0, "max_accel_dps2": 5000.0}
+
+
+def profile(channel, protocol="rmd", feedback="multiturn", **drive):
+    return {"interface": "virtual", "channel": channel, "motors": {"theta2": 1, "theta3": 2}, "protocol": protocol,
+            "feedback": feedback, "counts_per_rev": 4096,
+            "drive": {"rate_hz": RATE, "ramp_speed_dps": 20.0, "settle_s": 0.1, "tracking_limit_deg": 3.0,
+                      "comm_timeout_ms": 100, "lost_after_periods": 3, **drive},
+            "limits": {"theta2": dict(LIMIT), "theta3": dict(LIMIT)}}
+
+
+def smooth_plan(duration=1.5, a2=15.0, a3=-10.0, start=(0.0, 80.0)):
+    """A rest-to-rest plan (sin² ramps): peak speed π·a/(2·duration)·2 ≈ 31 °/s for a = 15°."""
+    t = np.linspace(0.0, duration, int(duration * 400) + 1)
+    w = np.sin(np.pi * t / (2 * duration)) ** 2
+    return t, {"theta2": start[0] + a2 * w, "theta3": start[1] + a3 * w}
+
+
+class Spy:
+    """Every frame on the bus, (time.time() stamp, id, data), in order."""
+
+    def __init__(self, channel):
+        self.bus = can.Bus(interface="virtual", channel=channel, receive_own_messages=False)
+        self.frames = []
+        self.notifier = can.Notifier(self.bus, [self._on])
+
+    def _on(self, msg):
+        self.frames.append((msg.timestamp, msg.arbitration_id, bytes(msg.data)))
+
+    def first(self, pred, after=0.0):
+        return next((f for f in self.frames if f[0] >= after and pred(f)), None)
+
+    def close(self):
+        self.notifier.stop()
+        self.bus.shutdown()
+
+
+@pytest.fixture
+def bench(tmp_path):
+    """Fakes on a fresh virtual channel, a spy, and a runner for one driven recording."""
+    made = []
+
+    class Bench:
+        def __init__(self):
+            self.channel = f"drive-{uuid.uuid4().hex[:8]}"
+            self.spy = Spy(self.channel)
+            made.append(self.spy)
+
+        def fakes(self, protocol="rmd", start=(0.0, 80.0)):
+            if protocol == "rmd":
+                self.fake = RmdMotors(self.channel, {1: start[0], 2: start[1]}, max_speed_dps=FAKE_SPEED,
+                                      bandwidth_hz=BANDWIDTH)
+            else:
+                self.fake = FakeDrives(self.channel, {1: start[0], 2: start[1]}, max_speed_dps=FAKE_SPEED,
+                                       bandwidth_hz=BANDWIDTH)
+            made.append(self.fake)
+            return self.fake
+
+        def device(self, jc):
+            self.settings = drv.DriveSettings.from_profile(jc)
+            self.dev = drv.JointsDrive("joints", "virtual", self.channel, jc, self.settings, tmp_path)
+            return self.dev
+
+        def run(self, jc, plan, duration, during=None, plan_start=0.3):
+            dev = self.device(jc)
+            pose = dev.read_pose()
+            dev.schedule = drv.Schedule(plan[0], plan[1], pose, self.settings, plan_start)
+            if during is not None:
+                threading.Thread(target=during, args=(self,), daemon=True).start()
+            status = Recorder(tmp_path, [dev], {}).run(duration, status_line=False)
+            self.run_json = json.loads((tmp_path / "run.json").read_text())
+            rows = np.genfromtxt(tmp_path / "joints.csv", delimiter=",", names=True)
+            return status, rows
+
+    yield Bench()
+    for m in made:
+        try:
+            (m.close if isinstance(m, Spy) else m.stop)()
+        except Exception:  # noqa: BLE001
+            pass
+
+
+def is_rmd(cmd, mid=None):
+    return lambda f: (f[1] == can_joints.REQUEST_BASE + mid if mid else can_joints.REQUEST_BASE < f[1] <= 0x160) \
+        and f[2][0] == cmd
+
+
+def stops_rmd(bench, after=0.0):
+    return {mid: bench.spy.first(is_rmd(can_joints.CMD_STOP, mid), after) for mid in (1, 2)}
+
+
+def assert_stopped_within_one_period(bench, trigger, stops):
+    for mid, f in stops.items():
+        assert f is not None, f"no stop frame to motor {mid}"
+        assert trigger - 1e-3 <= f[0] <= trigger + T, f"motor {mid}: stop {1e3 * (f[0] - trigger):.1f} ms after"
+    last_stop = max(f[0] for f in stops.values())
+    # and no position command after the stop
+    assert bench.spy.first(is_rmd(can_joints.CMD_POSITION), after=last_stop + 1e-6) is None
+
+
+# -- the plan check: refused before anything opens ----------------------------------------------------
+
+def test_settings_need_limits_and_sane_values():
+    jc = profile("x")
+    jc.pop("limits")
+    with pytest.raises(ProfileError, match="limits"):
+        drv.DriveSettings.from_profile(jc)
+    with pytest.raises(ProfileError, match="twice the feedback's resolution"):   # 1° replies, 1.5° limit
+        drv.DriveSettings.from_profile(profile("x", feedback="reply", tracking_limit_deg=1.5))
+    with pytest.raises(ProfileError, match="three command periods"):
+        drv.DriveSettings.from_profile(profile("x", comm_timeout_ms=20))
+    with pytest.raises(ProfileError, match="ramp_speed_dps"):
+        drv.DriveSettings.from_profile(profile("x", ramp_speed_dps=90.0))
+    assert drv.DriveSettings.from_profile(profile("x", feedback="reply")).resolution_deg == 1.0
+
+
+@pytest.mark.parametrize("breach, match", [
+    ("range", r"theta3 at sample 301 \(t = 0\.7525 s\) is 85\.0\d+°, outside its limits \[-90, 85\]°"),
+    ("speed", r"theta2 near sample \d+ \(t = 0\.\d+ s\): speed \d+(\.\d+)? °/s at 100 Hz commands exceeds "
+              r"max_speed_dps = 60"),
+    ("accel", r"theta2 near sample 0 \(t = 0 s\): acceleration .* exceeds max_accel_dps2 = 5000"),
+])
+def test_a_plan_beyond_a_limit_is_refused_with_its_first_offending_sample(breach, match):
+    jc = profile("x")
+    jc["limits"]["theta3"]["max_deg"] = 85.0
+    s = drv.DriveSettings.from_profile(jc)
+    t, plan = smooth_plan()
+    if breach == "range":
+        plan["theta3"] = 80.0 + 10.0 * np.sin(np.pi * t / 3.0) ** 2   # crosses 85° half-way: sample 301 first
+        assert np.argmax(plan["theta3"] > 85.0) == 301
+    elif breach == "speed":
+        plan["theta2"] = plan["theta2"] * 4   # peak ≈ 126 °/s
+    else:
+        plan["theta2"] = plan["theta2"] + 60 * t   # starts at 60 °/s: from rest in one period = 6000 °/s²
+    with pytest.raises(drv.PlanRefused, match=match):
+        drv.check_plan(t, plan, s)
+    drv.check_plan(*smooth_plan(), s)   # the unmodified plan passes
+
+
+def test_refused_plan_sends_no_frame_at_all(bench, tmp_path):
+    """Through the library entry point: the plan is checked before the bus is even opened."""
+    from olident.acquisition.session import record
+    from olident.errors import RecordError
+    bench.fakes()
+    prof = tmp_path / "rig.toml"
+    jc = profile(bench.channel)
+    lim = "\n".join(f"[joints.limits.{j}]\n" + "\n".join(f"{k} = {v}" for k, v in LIMIT.items()) for j in ("theta2", "theta3"))
+    prof.write_text(f'[rig]\nname = "test"\nsimulated = false\n\n[joints]\ninterface = "virtual"\nchannel = "{bench.channel}"\n'
+                    f'motors = {{ theta2 = 1, theta3 = 2 }}\nfeedback = "multiturn"\n\n[joints.drive]\nrate_hz = {RATE}\n'
+                    f"tracking_limit_deg = 3\n\n{lim}\n")
+    t, plan = smooth_plan()
+    plan_csv = tmp_path / "plan.csv"
+    np.savetxt(plan_csv, np.column_stack([t, plan["theta2"] * 4, plan["theta3"]]), delimiter=",",
+               header="t_s,theta2_deg,theta3_deg", comments="")
+    with pytest.raises(RecordError, match="refused before anything moved: theta2 near sample"):
+        record(tmp_path / "out", rig=prof, experiment="trajectory", plan=plan_csv, drive=True, confirm=True)
+    time.sleep(0.05)
+    assert bench.spy.frames == [] and jc   # not even a read request
+    assert not (tmp_path / "out" / "can.csv").exists()
+    # a confirmation is needed on a real rig: refused before the first command, after the pose was read
+    np.savetxt(plan_csv, np.column_stack([t, plan["theta2"], plan["theta3"]]), delimiter=",",
+               header="t_s,theta2_deg,theta3_deg", comments="")
+    with pytest.raises(RecordError, match="needs a confirmation"):
+        record(tmp_path / "out2", rig=prof, experiment="trajectory", plan=plan_csv, drive=True)
+    with pytest.raises(RecordError, match="not confirmed"):
+        record(tmp_path / "out3", rig=prof, experiment="trajectory", plan=plan_csv, drive=True, confirm=lambda s: False)
+    time.sleep(0.05)
+    cmds = {f[2][0] for f in bench.spy.frames if can_joints.REQUEST_BASE < f[1] <= 0x160}
+    assert cmds == {can_joints.CMD_MULTITURN}    # the start pose was read; nothing was commanded
+
+
+def test_start_pose_outside_the_limits_is_refused(bench):
+    bench.fakes(start=(0.0, 170.0))
+    jc = profile(bench.channel)
+    jc["limits"]["theta3"]["max_deg"] = 150.0
+    dev = bench.device(jc)
+    pose = dev.read_pose()
+    with pytest.raises(drv.PlanRefused, match=r"theta3 reports 170°, outside its limits \[-90, 150\]°"):
+        drv.Schedule(*smooth_plan(), pose, bench.settings, 0.3)
+    dev.close()
+
+
+# -- following the plan -----------------------------------------------------------------------------
+
+@pytest.mark.parametrize("protocol, feedback", [("rmd", "multiturn"), ("rmd", "reply"), ("canopen", "reply")])
+def test_the_plan_is_followed_after_a_slow_ramp(bench, protocol, feedback):
+    bench.fakes(protocol, start=(5.0, 70.0))        # 5° and 10° away from the plan's first sample
+    jc = profile(bench.channel, protocol, feedback)
+    plan = smooth_plan()
+    status, rows = bench.run(jc, plan, 2.9)
+    d = bench.run_json["drive"]
+    assert status == "complete" and d["state"] == "completed", bench.run_json.get("reason")
+    res = bench.settings.resolution_deg
+    # the ramp: a half cosine from the pose the motors reported, never faster than ramp_speed_dps
+    assert d["start_pose_deg"]["theta2"] == pytest.approx(5.0, abs=res)
+    ramp = (rows["t_s"] >= d["ramp_start_s"]) & (rows["t_s"] <= d["ramp_start_s"] + d["ramp_s"])
+    assert ramp.sum() > 10
+    peaks = {}
+    for j in ("theta2", "theta3"):
+        cmd = rows[f"{j}_cmd_deg"]
+        assert cmd[0] == pytest.approx(d["start_pose_deg"][j], abs=1e-6)   # no jump at the first command
+        peaks[j] = np.max(np.abs(np.diff(cmd[ramp]))) / T
+    # both joints arrive together: the farther one (θ3, 10°) at the profile's 20 °/s, θ2 at half that
+    assert peaks["theta3"] <= 20.0 * 1.001 and peaks["theta3"] > 0.95 * 20.0
+    assert peaks["theta2"] == pytest.approx(peaks["theta3"] / 2, rel=0.05)
+    # the commands are the plan on the recording's clock (t = 0 at plan_start_s), sampled when sent:
+    # off by at most the peak speed × how late a command went out
+    start = d["plan_start_s"]
+    inplan = (rows["t_s"] > start) & (rows["t_s"] < d["plan_end_s"])
+    late = d["jitter"]["late_ms_max"] / 1e3 + 1e-4
+    for j in ("theta2", "theta3"):
+        want = np.interp(rows["t_s"][inplan] - start, plan[0], plan[1][j])
+        assert np.max(np.abs(rows[f"{j}_cmd_deg"][inplan] - want)) <= 32.0 * late
+        # tracking: the fake lags by v/(2π·20 Hz) plus one period's step, read to the feedback's resolution
+        err = rows[f"{j}_cmd_deg"][inplan] - rows[f"{j}_deg"][inplan]
+        bound = 32.0 / (2 * np.pi * BANDWIDTH) + 32.0 * T + res / 2 + 32.0 * late
+        assert np.nanmax(np.abs(err)) <= bound, (j, np.nanmax(np.abs(err)), bound)
+    # jitter measured and stored: every command counted
+    assert d["jitter"]["commands"] == rows.size
+    assert abs(d["jitter"]["interval_ms_mean"] - 1e3 * T) < 0.5
+    if protocol == "rmd":
+        # the motors' own communication-loss stop was set (0xB3, 100 ms) before the first 0xA4
+        b3 = bench.spy.first(is_rmd(can_joints.CMD_COMM_TIMEOUT))
+        a4 = bench.spy.first(is_rmd(can_joints.CMD_POSITION))
+        assert b3 is not None and b3[0] < a4[0] and b3[2][4:] == (100).to_bytes(4, "little")
+        assert bench.fake.servo(1).timeout_s == 0.0      # …and comm_timeout_after_ms (0) written after
+        # every 0xA4 carries the joint's speed limit (60 °/s → 0x3C 0x00)
+        assert all(f[2][2:4] == b"\x3c\x00" for f in bench.spy.frames if f[2][:1] == b"\xa4" and f[1] < 0x160)
+    else:
+        node = bench.fake.nodes[1]
+        assert node.data_store[0x6060][0] == bytes([8])                     # CSP
+        assert int.from_bytes(node.data_store[0x1400][5], "little") == 100  # RPDO deadline = comm timeout
+        assert d["comm_timeout_by"].startswith("RPDO1 event timer")
+
+
+# -- every abort path stops every motor within one command period ---------------------------------
+
+def test_sigterm_stops_every_motor_within_one_period(bench):
+    bench.fakes()
+    when = {}
+
+    def kill(b):
+        time.sleep(0.8)                 # in the middle of the plan
+        when["t"] = time.time()
+        os.kill(os.getpid(), signal.SIGTERM)
+
+    status, rows = bench.run(profile(bench.channel), smooth_plan(), 3.0, during=kill)
+    assert status == "aborted" and bench.run_json["reason"] == "SIGTERM"
+    assert bench.run_json["drive"]["state"] == "aborted"
+    assert_stopped_within_one_period(bench, when["t"], stops_rmd(bench))
+
+
+def test_a_silent_motor_stops_every_motor(bench):
+    bench.fakes()
+    bench.fake_silenced = None
+
+    def silence(b):
+        time.sleep(0.8)
+        b.fake.silence(2)
+
+    status, _ = bench.run(profile(bench.channel), smooth_plan(), 3.0, during=silence)
+    assert status == "aborted"
+    assert "theta3 (RMD id 2) did not answer the last 3 commands (30 ms)" in bench.run_json["reason"]
+    replies = [f for f in bench.spy.frames if f[1] == can_joints.REPLY_BASE + 2]
+    cmds = [f for f in bench.spy.frames if is_rmd(can_joints.CMD_POSITION, 2)(f) and f[0] > replies[-1][0]]
+    # the third unanswered command is found missing at the next period: the stop goes out then
+    trigger = cmds[2][0] + T
+    assert_stopped_within_one_period(bench, trigger, stops_rmd(bench))
+
+
+def test_a_tracking_error_beyond_the_limit_stops_every_motor(bench):
+    bench.fakes()
+
+    def jam(b):
+        time.sleep(0.7)
+        b.fake.jam(1)
+
+    status, rows = bench.run(profile(bench.channel), smooth_plan(), 3.0, during=jam)
+    assert status == "aborted" and "theta2 tracking error" in bench.run_json["reason"]
+    assert "exceeds tracking_limit_deg = 3" in bench.run_json["reason"]
+    # the first reply showing the shaft more than 3° behind the command it answers is the trigger
+    last_cmd, trigger = None, None
+    for f in bench.spy.frames:
+        if is_rmd(can_joints.CMD_POSITION, 1)(f):
+            last_cmd = int.from_bytes(f[2][4:], "little", signed=True) / 100
+        elif f[1] == can_joints.REPLY_BASE + 1 and f[2][0] == can_joints.CMD_MULTITURN and last_cmd is not None:
+            if abs(last_cmd - int.from_bytes(f[2][4:], "little", signed=True) / 100) > 3.0:
+                trigger = f[0]
+                break
+    assert trigger is not None
+    # it is read at the next period's start
+    assert_stopped_within_one_period(bench, trigger + T, stops_rmd(bench))
+    assert bench.run_json["drive"]["max_tracking_error_deg"]["theta2"] > 3.0
+
+
+def test_the_recording_failing_stops_every_motor(bench, monkeypatch):
+    bench.fakes()
+    when = {}
+    real = StreamWriter.os_write
+
+    def failing(fd, data):
+        if when.get("armed") and "t" not in when:
+            when["t"] = time.time()
+        if "t" in when:
+            raise OSError(28, "No space left on device")
+        return real(fd, data)
+
+    monkeypatch.setattr(StreamWriter, "os_write", staticmethod(failing))
+
+    def disk_full(b):
+        time.sleep(0.8)
+        when["armed"] = True
+
+    status, _ = bench.run(profile(bench.channel), smooth_plan(), 3.0, during=disk_full)
+    assert status == "aborted"
+    assert bench.run_json["reason"].startswith("the recording failed: joints.csv: No space left")
+    assert_stopped_within_one_period(bench, when["t"], stops_rmd(bench))
+
+
+def test_cia402_tracking_abort_sends_quick_stop_to_every_drive(bench):
+    bench.fakes("canopen")
+
+    def jam(b):
+        time.sleep(0.7)
+        b.fake.jam(2)
+
+    status, _ = bench.run(profile(bench.channel, "canopen", "reply"), smooth_plan(), 3.0, during=jam)
+    assert status == "aborted" and "theta3 tracking error" in bench.run_json["reason"]
+    # quick stop (controlword 0x0002) in RPDO1 to both nodes, then SYNC to apply it
+    stops = {n: bench.spy.first(lambda f, n=n: f[1] == 0x200 + n and f[2][:2] == b"\x02\x00") for n in (1, 2)}
+    assert all(stops.values())
+    sync = bench.spy.first(lambda f: f[1] == 0x80, after=max(s[0] for s in stops.values()))
+    detected = bench.run_json["drive"]["abort_detected_s"]
+    assert sync is not None and sync[0] - max(s[0] for s in stops.values()) < T
+    assert bench.run_json["drive"]["stop_sent_s"] - detected < T
+    with bench.fake.bank.lock:
+        assert {n: bench.fake.bank.servos[n].mode for n in (1, 2)} == {1: "stopped", 2: "stopped"}
+
+
+def test_sigint_is_ctrl_c_and_stops_every_motor(bench):
+    bench.fakes()
+    when = {}
+
+    def interrupt(b):
+        time.sleep(0.8)
+        when["t"] = time.time()
+        os.kill(os.getpid(), signal.SIGINT)
+
+    status, _ = bench.run(profile(bench.channel), smooth_plan(), 3.0, during=interrupt)
+    assert status == "aborted" and bench.run_json["reason"] == "Ctrl-C"
+    assert_stopped_within_one_period(bench, when["t"], stops_rmd(bench))
+
+
+def test_another_device_lost_while_moving_stops_every_motor(bench, tmp_path):
+    """A laser or the IMU lost in the middle of the motion: the trial could not be analysed, so it stops."""
+    from olident.acquisition.recorder import Device
+    bench.fakes()
+    when = {}
+
+    class Flaky(Device):
+        stream, columns = "laser_y.csv", ("t_s", "distance_mm")
+
+        def loop(self, stop, clock, emit):
+            time.sleep(0.8)
+            when["t"] = time.time()
+            raise OSError(5, "Input/output error: the adapter was unplugged")
+
+    dev = bench.device(profile(bench.channel))
+    dev.schedule = drv.Schedule(*smooth_plan(), dev.read_pose(), bench.settings, 0.3)
+    status = Recorder(tmp_path, [dev, Flaky("laser_y")], {}).run(3.0, status_line=False)
+    run = json.loads((tmp_path / "run.json").read_text())
+    assert status == "aborted"
+    assert run["reason"].startswith("laser_y lost while the joints moved (OSError")
+    assert_stopped_within_one_period(bench, when["t"], stops_rmd(bench))
+
+
+def test_the_motors_own_timeout_stops_them_when_the_host_goes_quiet(bench):
+    """What 0xB3 is for: a host that dies without a word. The fake keeps the time it was given and
+    cuts its output when nothing arrives for that long (V4.2 §2.30)."""
+    fake = bench.fakes()
+    bus = can.Bus(interface="virtual", channel=bench.channel)
+    try:
+        bus.send(can.Message(arbitration_id=0x141, data=can_joints.command(1, can_joints.CMD_COMM_TIMEOUT, 100)[1],
+                             is_extended_id=False))
+        for _ in range(20):      # 0.2 s of commands towards 10°, then silence
+            bus.send(can.Message(arbitration_id=0x141, data=can_joints.position_command(1, 10.0, 60)[1],
+                                 is_extended_id=False))
+            time.sleep(0.01)
+        moving = fake.angle(1)
+        time.sleep(0.3)
+        assert fake.servo(1).mode == "off" and fake.servo(1).protection_trips == 1
+        assert fake.angle(1) == pytest.approx(moving, abs=60 * 0.12)   # stopped within the 100 ms (+ a step)
+    finally:
+        bus.shutdown()
+
+
+def test_dry_run_from_the_cli_then_analyze_shows_tracking(run_cli, tmp_path):
+    """--dry-run: the real profile's limits, the simulated rig's fake motors, the same JointsDrive; the
+    plan reaches the fakes only as 0xA4 frames (can.csv), and analyze reads commanded beside measured."""
+    sim = tmp_path / "sim"
+    code, _, err = run_cli("simulate", "--duration", 2, "--forcing", "newton", "--strategy", "adjust2", "--out", sim)
+    assert code == 0, err
+    # the bundled bench's deliberately low limits refuse the paper's plan (a speed step at its start)
+    code, _, err = run_cli("record", "--rig", "bench-2m", "--experiment", "trajectory", "--plan", sim / "adjust2.csv",
+                           "--dry-run", "--duration", 3.5, "--out", tmp_path / "refused")
+    assert code != 0 and "refused before anything moved: theta3 near sample 0 (t = 0 s): acceleration" in err
+    code, _, _ = run_cli("rigs", "--copy", "bench-2m", tmp_path / "mine.toml")
+    text = (tmp_path / "mine.toml").read_text()
+    (tmp_path / "mine.toml").write_text(text.replace("max_accel_dps2 = 6000", "max_accel_dps2 = 20000")
+                                        .replace("max_speed_dps = 30", "max_speed_dps = 60"))
+    out = tmp_path / "dry"
+    code, _, err = run_cli("record", "--rig", tmp_path / "mine.toml", "--experiment", "trajectory", "--plan",
+                           sim / "adjust2.csv", "--dry-run", "--duration", 3.5, "--out", out)
+    assert code == 0, err
+    run = json.loads((out / "run.json").read_text())
+    assert run["experiment"]["dry_run"] and run["rig"]["profile"].endswith("(dry run on the simulated rig)")
+    assert run["drive_settings"]["limits"]["theta3"]["max_accel_dps2"] == 20000   # the real profile's
+    assert run["drive"]["state"] == "completed" and run["status"] == "complete"
+    # every commanded angle in joints.csv went out as a 0xA4 frame to that motor (python-can's CSV log)
+    rows = np.genfromtxt(out / "joints.csv", delimiter=",", names=True)
+    frames = [line.split(",") for line in (out / "can.csv").read_text().splitlines()[1:]]
+    import base64
+    a4 = {1: [], 2: []}
+    for f in frames:
+        data = base64.b64decode(f[-1]) if f[-1] else b""
+        if int(f[1], 16) in (0x141, 0x142) and data[:1] == b"\xa4":
+            a4[int(f[1], 16) - 0x140].append(int.from_bytes(data[4:8], "little", signed=True) / 100)
+    assert len(a4[1]) == rows.size and np.allclose(a4[1], rows["theta2_cmd_deg"], atol=0.005)
+    assert np.allclose(a4[2], rows["theta3_cmd_deg"], atol=0.005)
+    code, js, err = run_cli("analyze", out, "--json")
+    assert code == 0, err
+    tr = json.loads(js)["trials"][0]["tracking"]
+    # the fake's lag at the plan's peak speed (≈ 40 °/s) is v/(2π·20 Hz) ≈ 0.32°, read to 0.01°
+    for j in ("theta2", "theta3"):
+        assert 0 < tr[j]["max_abs_deg"] < 0.5 and tr[j]["rms_deg"] <= tr[j]["max_abs_deg"]
+    assert 0 < tr["end_mm"]["mean_abs"] < 2.0
+    code, text, _ = run_cli("analyze", out)
+    assert "Joint tracking (measured − commanded" in text
+
+
+def test_analyze_says_nothing_of_tracking_without_commanded_angles(run_cli, tmp_path):
+    from pathlib import Path
+    trial = Path(__file__).resolve().parents[1] / "data" / "trajectory" / "adjust1-1"
+    code, js, err = run_cli("analyze", trial, "--json")
+    assert code == 0, err
+    assert json.loads(js)["trials"][0]["tracking"] is None
