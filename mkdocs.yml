@@ -32,6 +32,7 @@ nav:
       - Simulating the coupled model: simulate.md
       - Analysing trajectory trials: analyze.md
       - Recording on the bench: recording.md
+      - Driving the joints: driving.md
       - Reports and the demo: report.md
       - Examples: examples.md
   - Reference:

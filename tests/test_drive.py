@@ -143,6 +143,11 @@ def test_settings_need_limits_and_sane_values():
     with pytest.raises(ProfileError, match="ramp_speed_dps"):
         drv.DriveSettings.from_profile(profile("x", ramp_speed_dps=90.0))
     assert drv.DriveSettings.from_profile(profile("x", feedback="reply")).resolution_deg == 1.0
+    # 0x60C2 holds the CSP period as an 8-bit value × 10^index s: 300 Hz (3.333… ms) cannot be said
+    with pytest.raises(ProfileError, match="0x60C2"):
+        drv.DriveSettings.from_profile(profile("x", "canopen", rate_hz=300.0))
+    from olident.acquisition.cia402 import interpolation_period
+    assert interpolation_period(1 / 400) == (25, -4) and interpolation_period(1 / 200) == (5, -3)
 
 
 @pytest.mark.parametrize("breach, match", [
@@ -195,6 +200,8 @@ def test_refused_plan_sends_no_frame_at_all(bench, tmp_path):
         record(tmp_path / "out2", rig=prof, experiment="trajectory", plan=plan_csv, drive=True)
     with pytest.raises(RecordError, match="not confirmed"):
         record(tmp_path / "out3", rig=prof, experiment="trajectory", plan=plan_csv, drive=True, confirm=lambda s: False)
+    # a refusal leaves nothing behind: the same folder can be used again without --force
+    assert not (tmp_path / "out").exists() and not (tmp_path / "out3").exists()
     time.sleep(0.05)
     cmds = {f[2][0] for f in bench.spy.frames if can_joints.REQUEST_BASE < f[1] <= 0x160}
     assert cmds == {can_joints.CMD_MULTITURN}    # the start pose was read; nothing was commanded
@@ -260,7 +267,13 @@ def test_the_plan_is_followed_after_a_slow_ramp(bench, protocol, feedback):
     else:
         node = bench.fake.nodes[1]
         assert node.data_store[0x6060][0] == bytes([8])                     # CSP
-        assert int.from_bytes(node.data_store[0x1400][5], "little") == 100  # RPDO deadline = comm timeout
+        # RPDO1's deadline (0x1400:05) set over SDO to comm_timeout_ms before the first RPDO, and to
+        # comm_timeout_after_ms (0) after the stop: expedited downloads 2B 00 14 05 <u16>
+        sdo = [f for f in bench.spy.frames if f[1] == 0x601 and f[2][:4] == b"\x2b\x00\x14\x05"]
+        first_rpdo = bench.spy.first(lambda f: f[1] == 0x201)
+        assert [int.from_bytes(f[2][4:6], "little") for f in sdo] == [100, 0]
+        assert sdo[0][0] < first_rpdo[0] < sdo[1][0]
+        assert node.data_store[0x1400][5] == bytes(2)
         assert d["comm_timeout_by"].startswith("RPDO1 event timer")
 
 
@@ -475,3 +488,34 @@ def test_analyze_says_nothing_of_tracking_without_commanded_angles(run_cli, tmp_
     code, js, err = run_cli("analyze", trial, "--json")
     assert code == 0, err
     assert json.loads(js)["trials"][0]["tracking"] is None
+
+
+def test_a_stop_after_the_planned_motion_leaves_the_trial_complete_but_degraded(bench):
+    """A motor silent while the last pose is held: every motor is stopped, but the motion it was
+    asked for was finished, so the trial is not 'aborted' (analyze would refuse it)."""
+    bench.fakes()
+
+    def silence_late(b):
+        time.sleep(2.4)                 # the plan ends at about 0.3 + 0.5 + 1.5 s
+        b.fake.silence(1)
+
+    status, rows = bench.run(profile(bench.channel), smooth_plan(), 3.5, during=silence_late)
+    d = bench.run_json["drive"]
+    assert d["state"] == "completed" and status == "degraded"
+    assert bench.run_json["reason"].startswith("after the planned motion: theta2 (RMD id 1) did not answer")
+    assert all(stops_rmd(bench).values())
+
+
+def test_dry_run_of_a_cia402_profile_plays_on_the_simulated_rmd_motors(tmp_path):
+    from olident import rigs
+    from olident.acquisition.session import record
+    text = rigs.text("bench-2m")[0].replace('interface = "socketcan"', 'interface = "socketcan"\nprotocol = "canopen"')
+    text = text.replace("max_accel_dps2 = 6000", "max_accel_dps2 = 20000").replace("max_speed_dps = 30", "max_speed_dps = 60")
+    (tmp_path / "cia.toml").write_text(text)
+    t, plan = smooth_plan(start=(0.0, 60.0))
+    np.savetxt(tmp_path / "plan.csv", np.column_stack([t, plan["theta2"], plan["theta3"]]), delimiter=",",
+               header="t_s,theta2_deg,theta3_deg", comments="")
+    run = record(tmp_path / "dry", rig=tmp_path / "cia.toml", experiment="trajectory", plan=tmp_path / "plan.csv",
+                 dry_run=True, duration_s=3.0)
+    assert run.status == "complete", run.run.get("reason")
+    assert run.run["drive"]["protocol"] == "rmd" and run.run["drive"]["state"] == "completed"

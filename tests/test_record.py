@@ -142,7 +142,6 @@ def test_trajectory_trial_from_the_simulated_rig(run_cli, tmp_path):
     assert before.sum() > 3 and np.allclose(j2.y[before], 0.5, atol=0.011)
     settled = (j2.t > drive["ramp_start_s"] + drive["ramp_s"] + 0.2) & (j2.t < start - 0.01)
     assert settled.sum() > 3 and np.allclose(j2.y[settled], plan.y[0], atol=0.011)
-    early = j2.t < 0.9
     # desired.csv is the rigid path of the original plan (docs/model.md §9) with l1 = 0.1 m from the profile
     des = read_signal(out / "desired.csv", signal="y_mm")
     assert des.y[0] == pytest.approx(200.0, abs=1e-6)  # l2·sin 0 + l3·sin 90°

@@ -16,7 +16,7 @@ olident configures each drive over SDO and then talks to it only with PDOs and S
 - stop: RPDO1 with controlword 0x0002 (quick stop) and SYNC, to every drive back to back.
 
 ``object_dictionary()`` is the generic CiA-402 subset olident uses; a profile's ``eds`` names the
-drive's own EDS file instead. The fake drive for tests and the dry run is ``sim.cia402.FakeDrive``.
+drive's own EDS file instead. The fake drives the tests use are ``sim.cia402.FakeDrives``.
 """
 from __future__ import annotations
 
@@ -31,6 +31,15 @@ from .drive import JOINTS, DriveSettings, MotorsLost
 CSP = 8
 CW_SHUTDOWN, CW_SWITCH_ON, CW_ENABLE, CW_QUICK_STOP = 0x06, 0x07, 0x0F, 0x02
 SW_FAULT = 0x0008
+
+
+def interpolation_period(period_s: float):
+    """0x60C2's (value, index): the period as an 8-bit value × 10^index s, exactly; None if it cannot be."""
+    for index in (-3, -4, -5):
+        v = period_s * 10.0 ** -index
+        if abs(v - round(v)) < 1e-6 and 1 <= round(v) <= 255:
+            return int(round(v)), index
+    return None
 
 
 def _var(name, index, sub=0, dtype=od.UNSIGNED32, access="rw", default=0):
@@ -133,17 +142,13 @@ class Cia402Joints:
 
     def arm(self) -> dict:
         done: dict = {}
-        period_ms = 1e3 * self.s.period_s
         try:
             for j, node in self.nodes.items():
                 node.nmt.state = "PRE-OPERATIONAL"
                 node.sdo[0x6060].raw = CSP
-                if float(period_ms).is_integer():
-                    node.sdo[0x60C2][1].raw = int(period_ms)
-                    node.sdo[0x60C2][2].raw = -3
-                else:   # e.g. 300 Hz: 3333 µs
-                    node.sdo[0x60C2][1].raw = int(round(period_ms * 10))
-                    node.sdo[0x60C2][2].raw = -4
+                value, index = interpolation_period(self.s.period_s)   # checked with the profile
+                node.sdo[0x60C2][1].raw = value
+                node.sdo[0x60C2][2].raw = index
                 self._optional(node, 0x605A, 6, done, "quick_stop_holds")
                 self._optional(node, 0x6007, 3, done, "abort_connection_quick_stop")
                 node.rpdo.read()
@@ -154,7 +159,7 @@ class Cia402Joints:
                 rp.add_variable(0x607A)
                 rp.cob_id = 0x200 + node.id
                 rp.trans_type = 1
-                rp.event_timer = self.s.comm_timeout_ms or None
+                rp.event_timer = self.s.comm_timeout_ms   # 0 switches a previous run's deadline off
                 rp.enabled = True
                 tp = node.tpdo[1]
                 tp.clear()
@@ -222,7 +227,15 @@ class Cia402Joints:
 
     def finish(self) -> dict:
         out = {"end": self.s.end}
-        if self.configured and self.s.end == "off":
+        if not self.configured:
+            return out
+        if self.s.end == "off":
             self._pdo(CW_SHUTDOWN)
+        for j, node in self.nodes.items():   # the deadline the profile wants left in the drives
+            try:
+                node.sdo[0x1400][5].raw = self.s.comm_timeout_after_ms
+            except (canopen.SdoCommunicationError, canopen.SdoAbortedError) as exc:
+                out.setdefault("not_confirmed", []).append(f"{j}: {exc}")
+        out["comm_timeout_after_ms"] = self.s.comm_timeout_after_ms
         return out
 

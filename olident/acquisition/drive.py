@@ -61,6 +61,7 @@ class DriveSettings:
     protocol: str = "rmd"
     feedback: str = "reply"
     resolution_deg: float = 1.0      # of the measured angle the safety checks see
+    protocol_version: int = 4
 
     @property
     def period_s(self) -> float:
@@ -91,7 +92,7 @@ class DriveSettings:
         else:
             res = 0.01    # 0x92: int32 of 0.01°
         s = cls(rate_hz=float(d.get("rate_hz", 200.0)), limits=limits, protocol=protocol, feedback=feedback,
-                resolution_deg=res, **{k: d[k] for k in ("ramp_speed_dps", "settle_s", "tracking_limit_deg",
+                resolution_deg=res, protocol_version=version, **{k: d[k] for k in ("ramp_speed_dps", "settle_s", "tracking_limit_deg",
                                                          "comm_timeout_ms", "comm_timeout_after_ms",
                                                          "lost_after_periods", "end") if k in d})
         for j, L in limits.items():
@@ -108,6 +109,12 @@ class DriveSettings:
             raise ProfileError(f"{source}: [joints.drive] tracking_limit_deg {s.tracking_limit_deg:g} is below twice "
                                f"the feedback's resolution ({res:g}°, feedback = \"{feedback}\"): every step of the "
                                "reading would look like a tracking error")
+        if protocol == "canopen":
+            from .cia402 import interpolation_period
+            if interpolation_period(s.period_s) is None:
+                raise ProfileError(f"{source}: [joints.drive] rate_hz {s.rate_hz:g} gives a period of "
+                                   f"{1e3 * s.period_s:.4g} ms that 0x60C2 (an 8-bit value × 10^index s) cannot hold "
+                                   "exactly; choose e.g. 100, 125, 200, 250, 400 or 500 Hz")
         if 0 < s.comm_timeout_ms < 3000.0 * s.period_s:
             raise ProfileError(f"{source}: [joints.drive] comm_timeout_ms {s.comm_timeout_ms} is under three command "
                                f"periods ({3000 * s.period_s:.0f} ms): the motors would cut out on ordinary jitter")
@@ -250,8 +257,10 @@ class Schedule:
                  f"{self.plan_t[-1]:.2f} s",
                  f"  commands       {s.rate_hz:g} Hz; stop on a tracking error over {s.tracking_limit_deg:g}°, "
                  f"a motor silent for {s.lost_after_periods} periods, Ctrl-C or any failure",
-                 f"  motors' own    communication-loss stop after {s.comm_timeout_ms} ms" if s.comm_timeout_ms else
-                 "  motors' own    communication-loss stop: off (comm_timeout_ms = 0)",
+                 ("  motors' own    communication-loss stop: none (not in the RMD V2 protocol)"
+                  if s.protocol == "rmd" and s.protocol_version < 4 else
+                  f"  motors' own    communication-loss stop after {s.comm_timeout_ms} ms" if s.comm_timeout_ms else
+                  "  motors' own    communication-loss stop: off (comm_timeout_ms = 0)"),
                  f"  at the end     {'hold the last pose' if s.end == 'hold' else 'motor output off'}"]
         for j in JOINTS:
             L = s.limits[j]
@@ -502,7 +511,7 @@ class JointsDrive(_recorder_joints()):
             if missed[j] >= s.lost_after_periods:
                 return (f"{self.joints.describe(j)} did not answer the last {missed[j]} commands "
                         f"({1e3 * missed[j] * s.period_s:.0f} ms)")
-            if rec is not None and math.isfinite(rec[1]):
+            if rec is not None and rec[2] and math.isfinite(rec[1]):   # only an answer to this command
                 err = targets[j] - rec[1]
                 worst[j] = max(worst[j], abs(err))
                 if abs(err) > s.tracking_limit_deg:
@@ -554,6 +563,11 @@ class JointsDrive(_recorder_joints()):
                         break
                 late = time.monotonic() - (t0 + t_k)
                 if late > T:           # the host stalled: keep the path's timing, skip the missed slots
+                    if s.protocol == "canopen" and self.moving and late > s.lost_after_periods * T:
+                        # CSP has no speed limit per command: the drive would jump the skipped stretch
+                        self.abort(f"the host stalled for {1e3 * late:.0f} ms ({late / T:.0f} command periods) "
+                                   "while the joints moved", stop, clock)
+                        break
                     n = int(late // T)
                     skipped += n
                     k += n
@@ -594,7 +608,8 @@ class JointsDrive(_recorder_joints()):
                 self.outcome["finish"] = self.joints.finish()
             except Exception as exc:  # noqa: BLE001
                 self.outcome["finish"] = {"failed": f"{type(exc).__name__}: {exc}"}
-            self.outcome.update({"state": "aborted" if (self.abort_reason or self.interrupted) else "completed",
+            # aborted: the motion was cut short; a stop after the plan's last sample leaves it complete
+            self.outcome.update({"state": "aborted" if self.interrupted else "completed",
                                  "reason": self.abort_reason, "skipped_periods": skipped,
                                  "max_tracking_error_deg": {j: round(v, 4) for j, v in worst.items()},
                                  "jitter": jitter_stats(np.frombuffer(scheduled), np.frombuffer(sent)),

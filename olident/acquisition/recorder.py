@@ -449,9 +449,11 @@ class Recorder:
         return out
 
     def _write_run(self, status: str, elapsed: float | None = None, **extra) -> None:
+        drive = getattr(self, "_drive", None)
         doc = {"schema": SCHEMA, "status": status, "olident_version": __version__, "pid": os.getpid(),
                "start_utc": self._start_utc, "updated_utc": utc_now(), **self.run_info,
-               "streams": self._streams(elapsed), **extra}
+               "streams": self._streams(elapsed), **({"drive": dict(drive.outcome)} if drive is not None else {}),
+               **extra}
         tmp = self.folder / (RUN_JSON + ".tmp")
         tmp.write_text(json.dumps(doc, indent=2, ensure_ascii=False))
         os.replace(tmp, self.folder / RUN_JSON)
@@ -507,7 +509,10 @@ class Recorder:
         storage = []            # the first storage failure, from any thread: it ends the run
         lost = []               # a device lost while the drive moved the joints: it ends the run too
         threads = []
-        drive = next((d for d in self.devices if getattr(d, "drives", False)), None)
+        drive = self._drive = next((d for d in self.devices if getattr(d, "drives", False)), None)
+        switch = sys.getswitchinterval()
+        if drive is not None:   # the commanding thread waits at most 1 ms for the GIL, not 5 (stalls of 50 ms at 500 Hz)
+            sys.setswitchinterval(min(switch, 0.001))
         self._write_run("recording")
 
         def runner(dev: Device):
@@ -582,20 +587,23 @@ class Recorder:
                     pass
             for w in self.writers.values():
                 w.close()
-            if drive is not None and (drive.abort_reason or drive.interrupted):
+            if drive is not None and drive.interrupted:
                 # the motion was cut short: say by what, the drive's own finding first
                 why = drive.abort_reason or (lost[0] if lost else None) or (
                     f"the recording failed: {storage[0]}" if storage else None) or reason or "the recording ended"
                 status, reason = "aborted", why
+            elif drive is not None and drive.abort_reason and status is None and not storage:
+                # the planned motion was complete; the stop came while the last pose was held
+                status, reason = "degraded", f"after the planned motion: {drive.abort_reason}"
             elif storage:
                 status, reason = "failed", storage[0]
             elif status is None:
                 why = self._shortfalls(elapsed)
                 status, reason = ("degraded", "; ".join(why)) if why else ("complete", None)
-            extra = {"drive": drive.outcome} if drive is not None else {}
+            sys.setswitchinterval(switch)
             try:
                 self._write_run(status, elapsed, end_utc=utc_now(), reason=reason,
-                                duration_s=round(time.monotonic() - t0, 3), rate_tolerance=RATE_TOLERANCE, **extra)
+                                duration_s=round(time.monotonic() - t0, 3), rate_tolerance=RATE_TOLERANCE)
             except OSError as exc:
                 print(f"\nolident record: cannot write {RUN_JSON} ({exc.strerror or exc}); the streams are "
                       "closed with every whole row", file=sys.stderr)

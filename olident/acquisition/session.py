@@ -297,6 +297,7 @@ def record(out: str | Path, *, rig: str | Path = "sim", experiment: str = "free-
         raise RecordError(f"{out} exists and is not a folder")
     if out.exists() and any(out.iterdir()) and not force:
         raise RecordError(f"{out} is not empty; choose a new folder (or force=True)")
+    created = not out.exists()
     out.mkdir(parents=True, exist_ok=True)
     lock = _lock(out)   # held until the run ends: a second recorder into this folder is refused
     if force:           # a previous run's streams must not pass for this run's
@@ -309,6 +310,20 @@ def record(out: str | Path, *, rig: str | Path = "sim", experiment: str = "free-
         return _record(out, cfg, experiment, duration_s, plan, desired_from, strategy, plan_start_s, load_kg, sag_m,
                        {k: v for k, v in (("operator", operator), ("notes", notes)) if v is not None},
                        drive, confirm, dry_run)
+    except BaseException:
+        from ..recording import CAN_CSV, RUN_JSON
+        if not (out / RUN_JSON).exists():   # refused before recording: leave the folder as it was found
+            for name in (LOCK_FILE, CAN_CSV):
+                try:
+                    (out / name).unlink()
+                except OSError:
+                    pass
+            if created:
+                try:
+                    out.rmdir()
+                except OSError:
+                    pass
+        raise
     finally:
         os.close(lock)
 
@@ -348,6 +363,8 @@ def _record(out, cfg, experiment, duration_s, plan, desired_from, strategy, plan
         if dry_run:
             cfg = dry_run_profile(cfg)
             start_deg = (float(traj.plan[1][0]), float(traj.plan[2][0]))
+            # the fakes speak RMD: the same limits and rate, the simulated rig's protocol and feedback
+            settings = DriveSettings.from_profile(cfg["joints"], cfg["_source"])
     simulated = bool(cfg.get("rig", {}).get("simulated"))
     rig_cfg = cfg.get("rig", {})
     devices, sim = build_devices(cfg, out, settings, trajectory=traj is not None, start_deg=start_deg)

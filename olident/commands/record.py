@@ -84,7 +84,9 @@ def cmd_record(args) -> int:
     if args.yes and not args.drive:
         raise ParameterError("--yes only confirms --drive")
     confirm = None
-    if args.drive and not args.dry_run:
+    from .. import rigs
+    simulated = bool(rigs.load(args.rig).get("rig", {}).get("simulated"))   # nothing real to move: no question
+    if args.drive and not args.dry_run and not simulated:
         if args.yes:
             confirm = _told
         elif sys.stdin.isatty():
@@ -97,4 +99,5 @@ def cmd_record(args) -> int:
                  drive=args.drive, confirm=confirm, dry_run=args.dry_run)
     why = f" ({run.run.get('reason')})" if run.status not in ("complete",) and run.run.get("reason") else ""
     print(f"olident record: {run.status}{why}; recording in {run.folder}", file=sys.stderr)
-    return {"complete": 0, "interrupted": 130}.get(run.status, 130 if why.startswith(" (Ctrl-C") else 1)
+    signalled = run.run.get("reason") in ("Ctrl-C", "SIGTERM", "SIGHUP")
+    return 0 if run.status == "complete" else 130 if run.status == "interrupted" or signalled else 1

@@ -369,6 +369,15 @@ def _experiment(w: Writer, g: Gathered, figs: dict) -> None:
             "Error budget: the mean |part| of the end error due to the joints, the arm's pitch, the line's static "
             "sag and its vibration; closure: the largest amount by which the four parts fail to add up to e.",
             widths=[1.8, 1, 1, 1, 1, 1], numeric=[False] + [True] * 5)
+    driven = [t for t in an["trials"] if t.get("tracking")]
+    if driven:
+        w.table(["trial", "mean |e| [mm]", "θ2 max [°]", "θ2 rms [°]", "θ3 max [°]", "θ3 rms [°]", "servo at end [mm]"],
+                [[_name(t["recording"]), number(t["error"]["mean_mm"], 2)]
+                 + [number(t["tracking"][j][k], 3) for j in ("theta2", "theta3") for k in ("max_abs_deg", "rms_deg")]
+                 + [number(t["tracking"]["end_mm"]["mean_abs"], 3)] for t in driven],
+                "Joint tracking of the trials olident drove: measured minus commanded angle over the planned motion, "
+                "and the mean |shift| of the end it causes, beside the end error: the servos' share of the error, "
+                "apart from the line's.", widths=[1.8, 1, 0.9, 0.9, 0.9, 0.9, 1.1], numeric=[False] + [True] * 6)
     if g.analysis_result is not None:
         fig = g.analysis_result.plot()
         fig.set_size_inches(8.27, 7.5)
