@@ -220,12 +220,13 @@ def test_start_pose_outside_the_limits_is_refused(bench):
 
 # -- following the plan -----------------------------------------------------------------------------
 
-@pytest.mark.parametrize("protocol, feedback", [("rmd", "multiturn"), ("rmd", "reply"), ("canopen", "reply")])
+@pytest.mark.parametrize("protocol, feedback", [("rmd", "multiturn"), pytest.param("rmd", "reply", marks=pytest.mark.slow),
+                                                ("canopen", "reply")])
 def test_the_plan_is_followed_after_a_slow_ramp(bench, protocol, feedback):
     bench.fakes(protocol, start=(5.0, 70.0))        # 5° and 10° away from the plan's first sample
     jc = profile(bench.channel, protocol, feedback)
-    plan = smooth_plan()
-    status, rows = bench.run(jc, plan, 2.9)
+    plan = smooth_plan(duration=1.2)
+    status, rows = bench.run(jc, plan, 2.4)
     d = bench.run_json["drive"]
     assert status == "complete" and d["state"] == "completed", bench.run_json.get("reason")
     res = bench.settings.resolution_deg
@@ -438,6 +439,7 @@ def test_the_motors_own_timeout_stops_them_when_the_host_goes_quiet(bench):
         bus.shutdown()
 
 
+@pytest.mark.slow   # two recordings and an analysis; CI runs it with -m slow
 def test_dry_run_from_the_cli_then_analyze_shows_tracking(run_cli, tmp_path):
     """--dry-run: the real profile's limits, the simulated rig's fake motors, the same JointsDrive; the
     plan reaches the fakes only as 0xA4 frames (can.csv), and analyze reads commanded beside measured."""
@@ -490,6 +492,7 @@ def test_analyze_says_nothing_of_tracking_without_commanded_angles(run_cli, tmp_
     assert json.loads(js)["trials"][0]["tracking"] is None
 
 
+@pytest.mark.slow   # a few seconds of recording; CI runs it with -m slow
 def test_a_stop_after_the_planned_motion_leaves_the_trial_complete_but_degraded(bench):
     """A motor silent while the last pose is held: every motor is stopped, but the motion it was
     asked for was finished, so the trial is not 'aborted' (analyze would refuse it)."""
@@ -506,6 +509,7 @@ def test_a_stop_after_the_planned_motion_leaves_the_trial_complete_but_degraded(
     assert all(stops_rmd(bench).values())
 
 
+@pytest.mark.slow   # a few seconds of recording; CI runs it with -m slow
 def test_dry_run_of_a_cia402_profile_plays_on_the_simulated_rmd_motors(tmp_path):
     from olident import rigs
     from olident.acquisition.session import record
