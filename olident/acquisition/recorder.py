@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import collections
 import errno
+import gc
 import json
 import logging
 import os
@@ -511,8 +512,12 @@ class Recorder:
         threads = []
         drive = self._drive = next((d for d in self.devices if getattr(d, "drives", False)), None)
         switch = sys.getswitchinterval()
-        if drive is not None:   # the commanding thread waits at most 1 ms for the GIL, not 5 (stalls of 50 ms at 500 Hz)
+        if drive is not None:
+            # the commanding thread must not stall: it waits at most 1 ms for the GIL (not 5), and the
+            # objects that exist now (numpy, scipy, pandas: a big heap) leave the collector's sight, so a
+            # full collection scans only what the run allocates (it took 40-55 ms, 25 periods at 500 Hz)
             sys.setswitchinterval(min(switch, 0.001))
+            gc.freeze()
         self._write_run("recording")
 
         def runner(dev: Device):
@@ -601,6 +606,8 @@ class Recorder:
                 why = self._shortfalls(elapsed)
                 status, reason = ("degraded", "; ".join(why)) if why else ("complete", None)
             sys.setswitchinterval(switch)
+            if drive is not None:
+                gc.unfreeze()
             try:
                 self._write_run(status, elapsed, end_utc=utc_now(), reason=reason,
                                 duration_s=round(time.monotonic() - t0, 3), rate_tolerance=RATE_TOLERANCE)
