@@ -154,6 +154,11 @@ def check_plan(t, angles: dict, s: DriveSettings, what: str = "plan") -> None:
     PlanRefused
     """
     t = np.asarray(t, float)
+    if t.size < 2:
+        raise PlanRefused(f"{what} refused: it has {t.size} sample; a plan needs at least two")
+    if t[0] < 0:
+        raise PlanRefused(f"{what} refused before anything moved: its t_s starts at {t[0]:g} s; t_s counts from the "
+                          "plan's start, so the samples before 0 would never be sent")
     worst = None
     for j in JOINTS:
         L = s.limits[j]
@@ -200,7 +205,8 @@ class Schedule:
 
     def __post_init__(self):
         s = self.settings
-        self.plan_t = np.asarray(self.plan_t, float) - float(self.plan_t[0])
+        # t_s counts from the plan's start (docs/formats.md): a first sample at t > 0 is held until then
+        self.plan_t = np.asarray(self.plan_t, float)
         first = {j: float(self.plan[j][0]) for j in JOINTS}
         for j in JOINTS:
             L, p = s.limits[j], self.start_pose[j]

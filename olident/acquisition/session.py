@@ -46,7 +46,7 @@ class TrajectoryInput:
         import numpy as np
         pt, p2, p3 = self.plan
         moving = np.flatnonzero((np.abs(np.diff(p2)) > 1e-9) | (np.abs(np.diff(p3)) > 1e-9))
-        return float(pt[moving[-1] + 1] - pt[0]) if moving.size else float(pt[-1] - pt[0])
+        return float(pt[moving[-1] + 1]) if moving.size else float(pt[-1])   # t_s counts from the plan's start
 
 
 def read_trajectory(plan, desired_from) -> TrajectoryInput:
