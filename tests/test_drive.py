@@ -382,6 +382,7 @@ def test_cia402_tracking_abort_sends_quick_stop_to_every_drive(bench):
         assert {n: bench.fake.bank.servos[n].mode for n in (1, 2)} == {1: "stopped", 2: "stopped"}
 
 
+@pytest.mark.slow   # seconds of recording; CI runs it with -m slow
 def test_sigint_is_ctrl_c_and_stops_every_motor(bench):
     bench.fakes()
     when = {}
@@ -523,3 +524,158 @@ def test_dry_run_of_a_cia402_profile_plays_on_the_simulated_rmd_motors(tmp_path)
                  dry_run=True, duration_s=3.0)
     assert run.status == "complete", run.run.get("reason")
     assert run.run["drive"]["protocol"] == "rmd" and run.run["drive"]["state"] == "completed"
+
+
+# -- found by a hostile review ----------------------------------------------------------------------
+
+def _real_profile(tmp_path, channel, **extra):
+    """A real (not simulated) rig whose only device is the joints on a virtual channel."""
+    lim = "\n".join(f"[joints.limits.{j}]\n" + "\n".join(f"{k} = {v}" for k, v in LIMIT.items())
+                    for j in ("theta2", "theta3"))
+    more = "".join(f"{k} = {v}\n" for k, v in extra.items())
+    prof = tmp_path / "rig.toml"
+    prof.write_text(f'[rig]\nname = "test"\nsimulated = false\n\n[joints]\ninterface = "virtual"\n'
+                    f'channel = "{channel}"\nmotors = {{ theta2 = 1, theta3 = 2 }}\nfeedback = "multiturn"\n{more}\n'
+                    f"[joints.drive]\nrate_hz = {RATE}\ntracking_limit_deg = 3\nsettle_s = 0.1\n\n{lim}\n")
+    return prof
+
+
+def _plan_csv(path, t, plan):
+    np.savetxt(path, np.column_stack([t, plan["theta2"], plan["theta3"]]), delimiter=",",
+               header="t_s,theta2_deg,theta3_deg", comments="")
+    return path
+
+
+def test_a_simulated_profile_pointing_at_another_bus_is_refused(bench, tmp_path):
+    from olident import rigs
+    from olident.acquisition.session import record
+    from olident.errors import RecordError
+    bench.fakes()
+    text = rigs.text("sim")[0].replace('channel = "sim"', f'channel = "{bench.channel}"')
+    (tmp_path / "sim-copy.toml").write_text(text)
+    plan = _plan_csv(tmp_path / "p.csv", *smooth_plan(start=(0.5, 89.0)))
+    with pytest.raises(RecordError, match="a simulated rig drives only its own fake motors"):
+        record(tmp_path / "out", rig=tmp_path / "sim-copy.toml", experiment="trajectory", plan=plan, duration_s=3)
+    time.sleep(0.05)
+    assert bench.spy.frames == []
+
+
+def test_confirmation_plan_cells_ids_and_threads(bench, tmp_path):
+    from olident.acquisition.session import record
+    from olident.errors import RecordError
+    bench.fakes()
+    prof = _real_profile(tmp_path, bench.channel)
+    t, plan = smooth_plan()
+    good = _plan_csv(tmp_path / "good.csv", t, plan)
+    # only True confirms: a callable returning "no" (truthy) moves nothing
+    with pytest.raises(RecordError, match="not confirmed"):
+        record(tmp_path / "o1", rig=prof, experiment="trajectory", plan=good, drive=True, confirm=lambda s: "no")
+    # a plan with an empty cell is refused with its line, never dropped (the columns would slip apart)
+    text = good.read_text().splitlines()
+    text[50] = text[50].split(",")[0] + ",," + text[50].split(",")[2]
+    (tmp_path / "hole.csv").write_text("\n".join(text) + "\n")
+    with pytest.raises(RecordError, match=r"line 51.*a plan must have every cell"):
+        record(tmp_path / "o2", rig=prof, experiment="trajectory", plan=tmp_path / "hole.csv", drive=True, confirm=True)
+    with pytest.raises(RecordError, match="is a folder"):
+        record(tmp_path / "o3", rig=prof, experiment="trajectory", plan=tmp_path, drive=True, confirm=True)
+    # the same ID for both joints
+    from olident.errors import ProfileError
+    with pytest.raises(ProfileError, match="the same ID 1"):
+        drv.DriveSettings.from_profile({**profile("x"), "motors": {"theta2": 1, "theta3": 1}})
+    # real motors only from the main thread, where Ctrl-C and SIGTERM reach the recorder
+    got = {}
+
+    def in_thread():
+        try:
+            record(tmp_path / "o4", rig=prof, experiment="trajectory", plan=good, drive=True, confirm=True)
+        except RecordError as exc:
+            got["error"] = str(exc)
+    th = threading.Thread(target=in_thread)
+    th.start()
+    th.join(20)
+    assert "must run in the main thread" in got.get("error", "")
+    time.sleep(0.05)
+    assert not any(f[2][:1] == b"\xa4" for f in bench.spy.frames)
+
+
+def test_a_can_log_that_cannot_be_written_stops_both_motors(bench, monkeypatch):
+    from can.io.csv import CSVWriter
+    bench.fakes()
+    real = CSVWriter.on_message_received
+    when = {}
+
+    def full(self, msg):
+        if when.get("armed"):
+            when.setdefault("t", time.time())   # the first write that fails
+            raise OSError(28, "No space left on device")
+        return real(self, msg)
+    monkeypatch.setattr(CSVWriter, "on_message_received", full)
+
+    def disk_full(b):
+        time.sleep(0.8)
+        when["armed"] = True
+
+    status, _ = bench.run(profile(bench.channel), smooth_plan(), 3.0, during=disk_full)
+    assert status == "aborted" and bench.run_json["reason"].startswith("the recording failed: can.csv: No space left")
+    stops = stops_rmd(bench, after=when["t"])
+    assert all(stops.values())          # both motors, although every send's log line failed
+    assert max(f[0] for f in stops.values()) - when["t"] <= T + 1e-3
+
+
+@pytest.mark.slow   # seconds of recording; CI runs it with -m slow
+def test_a_slow_disk_never_holds_up_the_commands(bench, monkeypatch):
+    """The rows reach the disk from another thread: an fsync of 0.3 s (a slow SD card) costs no command."""
+    real = os.fsync
+
+    def slow(fd):
+        time.sleep(0.3)
+        return real(fd)
+    monkeypatch.setattr(os, "fsync", slow)
+    bench.fakes()
+    status, rows = bench.run(profile(bench.channel), smooth_plan(), 3.0)
+    j = bench.run_json["drive"]["jitter"]
+    assert status == "complete"
+    assert bench.run_json["drive"]["skipped_periods"] <= 2 and j["interval_ms_max"] < 100   # not 300 ms stalls
+
+
+@pytest.mark.slow   # seconds of recording; CI runs it with -m slow
+def test_the_pose_is_read_again_before_the_first_command(bench, tmp_path):
+    fake = bench.fakes()
+    jc = profile(bench.channel)
+
+    def moved_by_hand(angle):
+        with fake.bank.lock:        # while the operator read the summary
+            fake.bank.servos[1].angle = fake.bank.servos[1].target = angle
+
+    dev = bench.device(jc)
+    dev.schedule = drv.Schedule(*smooth_plan(), dev.read_pose(), bench.settings, 0.3)
+    moved_by_hand(1.5)              # within the tracking limit: the ramp starts from where it is now
+    status = Recorder(tmp_path, [dev], {}).run(3.0, status_line=False)
+    rows = np.genfromtxt(tmp_path / "joints.csv", delimiter=",", names=True)
+    assert status == "complete"
+    assert rows["theta2_cmd_deg"][0] == pytest.approx(1.5, abs=0.011)
+    dev2 = bench.device(jc)
+    dev2.schedule = drv.Schedule(*smooth_plan(), dev2.read_pose(), bench.settings, 0.3)
+    moved_by_hand(8.0)              # further than the tracking limit: refused, nothing commanded
+    n_a4 = sum(1 for f in bench.spy.frames if f[2][:1] == b"\xa4")
+    Recorder(tmp_path, [dev2], {}).run(2.0, status_line=False)
+    run = json.loads((tmp_path / "run.json").read_text())
+    assert run["drive"]["state"] == "not started"
+    assert "moved 7° after its pose was read" in run["drive"]["reason"]   # from 15° (the first plan's end) to 8°
+    assert sum(1 for f in bench.spy.frames if f[2][:1] == b"\xa4") == n_a4
+
+
+@pytest.mark.slow   # seconds of recording; CI runs it with -m slow
+def test_commands_are_the_samples_the_check_saw(bench, tmp_path):
+    """A 10 kHz plan with a 20° bump 3 ms wide between two command instants: the check samples the
+    grid t = kT from the plan's start, and the drive sends exactly those samples, so the bump is
+    neither refused nor sent."""
+    bench.fakes()
+    t = np.arange(0, 1.5 + 1e-9, 1e-4)
+    plan = {"theta2": 5 * np.sin(np.pi * t / 3.0) ** 2, "theta3": 80.0 + 0 * t}
+    bump = (t > 1.0015) & (t < 1.0045)
+    plan["theta3"] = plan["theta3"] + 20 * bump
+    drv.check_plan(t, plan, drv.DriveSettings.from_profile(profile("x")))
+    status, rows = bench.run(profile(bench.channel), (t, plan), 3.0, plan_start=0.537)
+    assert status == "complete", bench.run_json["reason"]
+    assert np.max(np.abs(np.diff(rows["theta3_cmd_deg"]))) < 1e-6      # θ3 never commanded off 80°

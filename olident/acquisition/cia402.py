@@ -100,6 +100,9 @@ class Cia402Joints:
         self.faults: dict = {}
         self.sent = 0
         self.configured = False
+        self.cancel = threading.Event()   # set when the run ends: the enabling wait gives up
+        self.statusword: dict = {}
+        self.stop_errors: dict = {}
 
     def listeners(self) -> list:
         return list(self.net.listeners)
@@ -136,6 +139,7 @@ class Cia402Joints:
             pos = int(pdo_map[0x6064].raw)
             with self._lock:
                 self.latest[joint] = (time.monotonic(), self.deg(pos), True)
+                self.statusword[joint] = sw
                 if sw & SW_FAULT:
                     self.faults[joint] = sw
         return cb
@@ -183,7 +187,7 @@ class Cia402Joints:
             self._pdo(cw)
             time.sleep(0.01)
         deadline = time.monotonic() + 0.5
-        while time.monotonic() < deadline:
+        while time.monotonic() < deadline and not self.cancel.is_set():
             sws = {j: node.sdo[0x6041].raw for j, node in self.nodes.items()}
             if all(sw & 0x6F == 0x27 for sw in sws.values()):   # operation enabled
                 break
@@ -196,20 +200,24 @@ class Cia402Joints:
         out.update(done)
         return out
 
-    def _pdo(self, controlword: int, targets: dict | None = None) -> None:
-        for j, node in self.nodes.items():
-            rp = node.rpdo[1]
-            rp[0x6040].raw = controlword
-            if targets is not None:
-                rp[0x607A].raw = self.counts(targets[j])
-            rp.transmit()
-            self.sent += 1
+    def _pdo(self, controlword: int, targets: dict | None = None, joints=JOINTS) -> list:
+        """RPDO1 to each of ``joints``, then one SYNC; a failure on one drive never keeps the frame from
+        the other. Returns the joints whose RPDO could not be sent; raises if the SYNC could not."""
+        failed = []
+        for j in joints:
+            rp = self.nodes[j].rpdo[1]
+            try:
+                rp[0x6040].raw = controlword
+                if targets is not None:
+                    rp[0x607A].raw = self.counts(targets[j])
+                rp.transmit()
+                self.sent += 1
+            except Exception as exc:  # noqa: BLE001
+                failed.append(j)
+                self.stop_errors[j] = f"{type(exc).__name__}: {exc}"
         self.net.sync.transmit()
         self.sent += 1
-
-    def command(self, targets: dict, speeds: dict) -> None:
-        # CSP has no per-command speed limit: the plan check and the drive's own limits bound it
-        self._pdo(CW_ENABLE, targets)
+        return failed
 
     def take(self) -> dict:
         with self._lock:
@@ -221,17 +229,59 @@ class Cia402Joints:
                 self.latest[j] = (t, a, False)
         return out
 
-    def stop(self) -> None:
-        if self.configured:
-            self._pdo(CW_QUICK_STOP)
+    def command(self, targets: dict, speeds: dict) -> None:
+        # CSP has no per-command speed limit: the plan check and the drive's own limits bound it
+        failed = self._pdo(CW_ENABLE, targets)
+        if failed:
+            raise MotorsLost(f"RPDO1 could not be sent to {', '.join(self.describe(j) for j in failed)} "
+                             f"({'; '.join(self.stop_errors[j] for j in failed)})")
 
-    def finish(self) -> dict:
+    def stop(self) -> list:
+        """Quick stop (controlword 0x0002) in RPDO1 to every drive, then SYNC to apply it; each part
+        tried three times. Returns the joints it could not be sent to."""
+        if not self.configured:
+            return []
+        self.stop_errors = {}
+        left = list(JOINTS)
+        for _ in range(3):
+            try:
+                left = self._pdo(CW_QUICK_STOP, joints=left) if left else []
+                if not left:
+                    return []
+            except Exception as exc:  # noqa: BLE001 - the SYNC: send it all again
+                self.stop_errors["sync"] = f"{type(exc).__name__}: {exc}"
+            time.sleep(0.001)
+        return left
+
+    def stop_unconfirmed(self) -> list:
+        """The drives whose TPDO1 statusword does not show *quick stop active* (or a power stage that is
+        off) within 50 ms, SYNCs and the stop sent again in between."""
+        if not self.configured:
+            return []
+        deadline = time.monotonic() + 0.05
+        left = list(JOINTS)
+        while left and time.monotonic() < deadline:
+            time.sleep(0.01)
+            with self._lock:
+                left = [j for j in left if (self.statusword.get(j, 0x27) & 0x6F) not in (0x07,)
+                        and (self.statusword.get(j, 0x27) & 0x4F) != 0x40]
+            if left:
+                try:
+                    self._pdo(CW_QUICK_STOP, joints=left)
+                except Exception:  # noqa: BLE001
+                    pass
+        return left
+
+    def finish(self, keep_protection=()) -> dict:
         out = {"end": self.s.end}
         if not self.configured:
             return out
         if self.s.end == "off":
             self._pdo(CW_SHUTDOWN)
         for j, node in self.nodes.items():   # the deadline the profile wants left in the drives
+            if j in keep_protection:
+                out.setdefault("protection_kept", []).append(j)
+                continue
             try:
                 node.sdo[0x1400][5].raw = self.s.comm_timeout_after_ms
             except (canopen.SdoCommunicationError, canopen.SdoAbortedError) as exc:

@@ -95,6 +95,13 @@ class DriveSettings:
                 resolution_deg=res, protocol_version=version, **{k: d[k] for k in ("ramp_speed_dps", "settle_s", "tracking_limit_deg",
                                                          "comm_timeout_ms", "comm_timeout_after_ms",
                                                          "lost_after_periods", "end") if k in d})
+        ids = {j: int(joints.get("motors", {}).get(j, 0)) for j in JOINTS}
+        most = 127 if protocol == "canopen" else 32   # CANopen node IDs; RMD: 0x140 + 1…32 (V4.2 §1.1)
+        if ids["theta2"] == ids["theta3"]:
+            raise ProfileError(f"{source}: [joints] motors gives theta2 and theta3 the same ID {ids['theta2']}")
+        for j, i in ids.items():
+            if not 1 <= i <= most:
+                raise ProfileError(f"{source}: [joints] motors {j} = {i} is outside 1…{most} for {protocol}")
         for j, L in limits.items():
             if not L.min_deg < L.max_deg:
                 raise ProfileError(f"{source}: [joints.limits.{j}] min_deg {L.min_deg:g} must be below max_deg "
@@ -134,11 +141,13 @@ def _first_breach(t, q: np.ndarray, lo: float, hi: float):
 
 
 def command_profile(t, q, period_s: float):
-    """The commands for one joint as they will go out: the plan interpolated at the command rate, at
-    rest before the first and after the last. Returns (times, angles, speeds, accelerations), the
+    """The commands for one joint as they will go out: the plan interpolated at the command rate on
+    the grid t = kT from its start, at rest before the first and after the last. Returns (times, angles, speeds, accelerations), the
     speeds and accelerations on the interval ends (a speed step within one period is an acceleration)."""
-    n = int(math.floor((t[-1] - t[0]) / period_s)) + 1
-    tc = t[0] + period_s * np.arange(n)
+    # the grid the drive samples: t = 0, T, 2T … from the plan's start (before its first sample the
+    # first sample is held)
+    n = int(math.floor(t[-1] / period_s + 1e-9)) + 1
+    tc = period_s * np.arange(n)
     qc = np.interp(tc, t, q)
     qp = np.concatenate(([qc[0]], qc, [q[-1], q[-1]]))   # at rest before; the last sample, then at rest
     v = np.diff(qp) / period_s
@@ -215,12 +224,8 @@ class Schedule:
             if not L.min_deg <= p <= L.max_deg:
                 raise PlanRefused(f"refused before anything moved: {j} reports {p:.4g}°, outside its limits "
                                   f"[{L.min_deg:g}, {L.max_deg:g}]°; bring it inside by hand (or fix the limits)")
-        ramp = 0.0
-        for j in JOINTS:
-            d = abs(first[j] - self.start_pose[j])
-            ramp = max(ramp, math.pi * d / (2 * s.ramp_speed_dps), math.pi * math.sqrt(d / (2 * s.limits[j].max_accel_dps2)))
-        self.ramp_s = ramp
         self.first = first
+        self.ramp_s = self._ramp_s(self.start_pose)
         # the motion ends where the plan stops changing (plans from `simulate --out` hold the end pose)
         q = np.vstack([np.asarray(self.plan[j], float) for j in JOINTS])
         moving = np.flatnonzero(np.any(np.abs(np.diff(q, axis=1)) > 1e-9, axis=0))
@@ -228,11 +233,32 @@ class Schedule:
         self.requested_start_s = float(self.plan_start_s)
         self.reschedule(self.ramp_start_s - LEAD_S)
 
+    def _ramp_s(self, pose: dict) -> float:
+        s, ramp = self.settings, 0.0
+        for j in JOINTS:
+            d = abs(self.first[j] - pose[j])
+            ramp = max(ramp, math.pi * d / (2 * s.ramp_speed_dps), math.pi * math.sqrt(d / (2 * s.limits[j].max_accel_dps2)))
+        return ramp
+
     def reschedule(self, now_s: float) -> None:
-        """The drive starts at ``now_s``: the ramp starts then, the plan when asked or as soon as the
-        ramp and the pause after it allow."""
+        """The drive's first command goes out at ``now_s``: the ramp starts ``LEAD_S`` later, the plan
+        when asked or as soon as the ramp and the pause after it allow, on the command grid (so that
+        the commands are the very samples ``check_plan`` checked)."""
+        T = self.settings.period_s
         self.ramp_start_s = max(self.ramp_start_s, now_s + LEAD_S)
-        self.plan_start_s = max(self.requested_start_s, self.ramp_start_s + self.ramp_s + self.settings.settle_s)
+        start = max(self.requested_start_s, self.ramp_start_s + self.ramp_s + self.settings.settle_s)
+        self.plan_start_s = now_s + math.ceil((start - now_s) / T - 1e-9) * T
+
+    def restart(self, pose: dict, now_s: float) -> None:
+        """From the pose read again just before the first command (it may have moved since the summary)."""
+        for j in JOINTS:
+            L, p = self.settings.limits[j], pose[j]
+            if not L.min_deg <= p <= L.max_deg:
+                raise PlanRefused(f"{j} now reports {p:.4g}°, outside its limits [{L.min_deg:g}, {L.max_deg:g}]°")
+        self.start_pose = dict(pose)
+        self.ramp_s = self._ramp_s(pose)
+        self.ramp_start_s = 0.0
+        self.reschedule(now_s)
 
     @property
     def plan_end_s(self) -> float:
@@ -292,10 +318,12 @@ class RmdJoints:
         self.version = version
         self._lock = threading.Lock()
         self._cond = threading.Condition(self._lock)
-        self.latest: dict = {}      # joint -> (timestamp, angle °, 0xA4 reply seen since the last take)
-        self.replied: dict = {j: 0.0 for j in JOINTS}   # last reply of any kind, monotonic
+        # joint -> (time, angle °, 0xA4 answered since the last take, 0x92 answered since the last take)
+        self.latest: dict = {}
         self.echoes: list = []
         self.sent = 0
+        self.cancel = threading.Event()   # set when the run ends: waits for echoes give up at once
+        self._resume_pending = version < 4
 
     def listeners(self) -> list:
         return [self.on_frame]
@@ -310,17 +338,16 @@ class RmdJoints:
             return
         now = time.monotonic()
         with self._cond:
-            self.replied[joint] = now
+            old = self.latest.get(joint, (now, math.nan, False, False))
             if isinstance(r, can_joints.RmdEcho):
                 self.echoes.append((joint, r.command, r.value))
             elif isinstance(r, tuple):          # 0x92: 0.01°
-                self.latest[joint] = (now, r[1], self.latest.get(joint, (0, 0, False))[2])
+                self.latest[joint] = (now, r[1], old[2], True)
             elif r.command == can_joints.CMD_POSITION:
                 if self.s.feedback == "reply":
-                    self.latest[joint] = (now, r.angle_deg, True)
+                    self.latest[joint] = (now, r.angle_deg, True, True)
                 else:
-                    old = self.latest.get(joint)
-                    self.latest[joint] = (old[0], old[1], True) if old else (now, math.nan, True)
+                    self.latest[joint] = (old[0], old[1], True, old[3])
             self._cond.notify_all()
 
     def _send(self, arb: int, data: bytes) -> None:
@@ -337,44 +364,47 @@ class RmdJoints:
                     self._send(*can_joints.request(self.ids[j], can_joints.CMD_MULTITURN))
             deadline = time.monotonic() + timeout_s
             with self._cond:
-                while len(self.latest) < len(JOINTS) and time.monotonic() < deadline:
-                    self._cond.wait(deadline - time.monotonic())
+                while len(self.latest) < len(JOINTS) and time.monotonic() < deadline and not self.cancel.is_set():
+                    self._cond.wait(min(0.01, max(deadline - time.monotonic(), 0.0)))
                 if len(self.latest) == len(JOINTS):
-                    return {j: float(self.latest[j][1]) for j in JOINTS}
+                    pose = {j: float(self.latest[j][1]) for j in JOINTS}
+                    self.latest.clear()
+                    return pose
+            if self.cancel.is_set():
+                break
         silent = [f"{j} (RMD id {self.ids[j]})" for j in JOINTS if j not in self.latest]
         raise MotorsLost(f"no answer to the angle request (0x92) from {', '.join(silent)} in {tries} tries: is the "
                          "motor powered, its ID right and the bus terminated?")
 
-    def _confirmed(self, cmd: int, value: int, timeout_s: float = 0.3) -> list:
-        """Joints whose motors did not echo ``cmd`` within the wait."""
+    def _missing(self, cmd: int, joints, value: int | None = None, timeout_s: float = 0.3,
+                 cancellable: bool = True) -> list:
+        """Those of ``joints`` whose motors did not echo ``cmd`` (with ``value``) within the wait (cut
+        short when the run ends, unless ``cancellable`` is false: the checks after the stop)."""
         deadline = time.monotonic() + timeout_s
         with self._cond:
-            while time.monotonic() < deadline:
-                got = {j for j, c, v in self.echoes if c == cmd and (cmd != can_joints.CMD_COMM_TIMEOUT or v == value)}
-                if got >= set(JOINTS):
-                    return []
-                self._cond.wait(deadline - time.monotonic())
-            got = {j for j, c, v in self.echoes if c == cmd}
-        return [j for j in JOINTS if j not in got]
+            while True:
+                got = {j for j, c, v in self.echoes if c == cmd and (value is None or v == value)}
+                left = [j for j in joints if j not in got]
+                if not left or time.monotonic() >= deadline or (cancellable and self.cancel.is_set()):
+                    return left
+                self._cond.wait(min(0.01, max(deadline - time.monotonic(), 0.0)))
 
     def arm(self) -> dict:
-        """Before the first command: the motors' own communication-loss stop (0xB3, kept in their ROM),
-        and 0x88 for V2 motors. Returns what was set, for run.json."""
+        """Before the first command: the motors' own communication-loss stop (0xB3, kept in their ROM).
+        Returns what was set, for run.json."""
         out = {}
         if self.version >= 4:
             with self._cond:
                 self.echoes.clear()
             for j in JOINTS:
                 self._send(*can_joints.command(self.ids[j], can_joints.CMD_COMM_TIMEOUT, self.s.comm_timeout_ms))
-            missing = self._confirmed(can_joints.CMD_COMM_TIMEOUT, self.s.comm_timeout_ms)
+            missing = self._missing(can_joints.CMD_COMM_TIMEOUT, JOINTS, self.s.comm_timeout_ms)
             if missing:
-                raise MotorsLost(f"{', '.join(missing)} did not confirm the communication-loss time (0xB3); "
-                                 "nothing was moved")
+                raise MotorsLost(f"{', '.join(missing)} did not confirm the communication-loss time (0xB3)"
+                                 + (" before the run ended" if self.cancel.is_set() else "") + "; nothing was moved")
             out["comm_timeout_ms"] = self.s.comm_timeout_ms
         else:
             out["comm_timeout_ms"] = None   # not in the V2 protocol: the motors keep their last command
-            for j in JOINTS:
-                self._send(*can_joints.command(self.ids[j], can_joints.CMD_RUN))
         return out
 
     def command(self, targets: dict, speeds: dict) -> None:
@@ -382,42 +412,78 @@ class RmdJoints:
             self._send(*can_joints.position_command(self.ids[j], targets[j], speeds[j]))
             if self.s.feedback == "multiturn":
                 self._send(*can_joints.request(self.ids[j], can_joints.CMD_MULTITURN))
+        if self._resume_pending:
+            # V2 motors after a 0x81 wait for 0x88; it goes after the first command, which holds the start
+            # pose, so that a motor resuming cannot head for an older target
+            self._resume_pending = False
+            for j in JOINTS:
+                self._send(*can_joints.command(self.ids[j], can_joints.CMD_RUN))
 
     def take(self) -> dict:
-        """Each joint's newest (time, angle, answered the last command) and clear the 'answered' marks."""
+        """Each joint's newest (time, angle, answered the last command) and clear the 'answered' marks.
+        With ``feedback = "multiturn"`` a command is answered when both its 0xA4 and its 0x92 were."""
         with self._lock:
-            out = dict(self.latest)
-            for j, (t, a, _) in list(self.latest.items()):
-                self.latest[j] = (t, a, False)
+            out = {}
+            for j, (t, a, a4, m92) in list(self.latest.items()):
+                out[j] = (t, a, a4 and (m92 or self.s.feedback == "reply"))
+                self.latest[j] = (t, a, False, False)
         return out
 
-    def stop(self) -> None:
-        """0x81 to every motor, back to back: each holds where it is (V4.2 §2.18)."""
-        errors = []
-        for j in JOINTS:
-            try:
-                self._send(*can_joints.command(self.ids[j], can_joints.CMD_STOP))
-            except can.CanError as exc:
-                errors.append(f"{j}: {exc}")
-        if errors:
-            raise can.CanError("stop could not be sent to " + "; ".join(errors))
+    def stop(self) -> list:
+        """0x81 to every motor, back to back: each holds where it is (V4.2 §2.18). A failure to send to
+        one never keeps the stop from the other; each failed send is tried twice more. Returns the
+        joints it could not be sent to."""
+        with self._cond:
+            self.echoes = [e for e in self.echoes if e[1] != can_joints.CMD_STOP]
+        left = list(JOINTS)
+        self.stop_errors = {}
+        for attempt in range(3):
+            for j in list(left):
+                try:
+                    self._send(*can_joints.command(self.ids[j], can_joints.CMD_STOP))
+                    left.remove(j)
+                except Exception as exc:  # noqa: BLE001 - any failure: try the next motor, then again
+                    self.stop_errors[j] = f"{type(exc).__name__}: {exc}"
+            if not left:
+                break
+            time.sleep(0.001)
+        return left
 
-    def finish(self) -> dict:
+    def stop_unconfirmed(self) -> list:
+        """The joints whose motors did not echo the stop within 50 ms, after sending it twice more."""
+        left = self._missing(can_joints.CMD_STOP, JOINTS, timeout_s=0.05, cancellable=False)
+        for _ in range(2):
+            if not left:
+                break
+            for j in left:
+                try:
+                    self._send(*can_joints.command(self.ids[j], can_joints.CMD_STOP))
+                except Exception:  # noqa: BLE001
+                    pass
+            left = self._missing(can_joints.CMD_STOP, left, timeout_s=0.05, cancellable=False)
+        return left
+
+    def finish(self, keep_protection=()) -> dict:
         """After the stop: output off if the profile says so (0x80), and the communication-loss time the
-        profile wants left in the motors (0xB3)."""
+        profile wants left in the motors (0xB3), except on those whose stop was not confirmed: they keep
+        the protection they were driven with."""
         out = {"end": self.s.end}
         if self.s.end == "off":
             for j in JOINTS:
                 self._send(*can_joints.command(self.ids[j], can_joints.CMD_OFF))
         if self.version >= 4:
+            joints = [j for j in JOINTS if j not in keep_protection]
             with self._cond:
-                self.echoes.clear()
-            for j in JOINTS:
+                self.echoes = [e for e in self.echoes if e[1] != can_joints.CMD_COMM_TIMEOUT]
+            for j in joints:
                 self._send(*can_joints.command(self.ids[j], can_joints.CMD_COMM_TIMEOUT, self.s.comm_timeout_after_ms))
-            missing = self._confirmed(can_joints.CMD_COMM_TIMEOUT, self.s.comm_timeout_after_ms, 0.2)
+            missing = self._missing(can_joints.CMD_COMM_TIMEOUT, joints, self.s.comm_timeout_after_ms, 0.2,
+                                    cancellable=False)
             out["comm_timeout_after_ms"] = self.s.comm_timeout_after_ms
             if missing:
                 out["not_confirmed"] = missing
+            if keep_protection:
+                out["protection_kept"] = list(keep_protection)
         return out
 
     def describe(self, joint: str) -> str:
@@ -457,6 +523,39 @@ def _storage_error():
 StorageError = _storage_error()
 
 
+class _Spool:
+    """Rows handed from the commanding thread to the disk by another thread: a slow write or fsync
+    must never hold up a command or a stop. The first failure is kept and ends the run (``stop``)."""
+
+    def __init__(self, emit, stop: threading.Event):
+        import queue
+        self.emit, self.stop = emit, stop
+        self.q = queue.SimpleQueue()
+        self.error: BaseException | None = None
+        self.thread = threading.Thread(target=self._run, name="joints-writer", daemon=True)
+        self.thread.start()
+
+    def put(self, row) -> None:
+        self.q.put(row)
+
+    def _run(self) -> None:
+        while True:
+            row = self.q.get()
+            if row is None:
+                return
+            if self.error is not None:
+                continue
+            try:
+                self.emit(row)
+            except BaseException as exc:  # noqa: BLE001 - kept, and the run ends on it
+                self.error = exc
+                self.stop.set()
+
+    def close(self, timeout_s: float = 10.0) -> None:
+        self.q.put(None)
+        self.thread.join(timeout_s)
+
+
 class JointsDrive(_recorder_joints()):
     """The joints device when olident drives them: it streams the schedule's commands at the command
     rate on the recording's clock and records, per command, the instant it went out, the commanded
@@ -475,7 +574,6 @@ class JointsDrive(_recorder_joints()):
         self.interrupted = False     # stopped while moving
         self.outcome: dict = {"state": "not started"}
         self._stopped = False
-        self._row_written = True
         super().__init__(name, interface, channel, dict(jc["motors"]), settings.rate_hz, folder,
                          int(jc.get("protocol_version", 4)), protocol=settings.protocol,
                          counts_per_rev=int(jc.get("counts_per_rev", 4096)))
@@ -492,8 +590,10 @@ class JointsDrive(_recorder_joints()):
             return
         self._stopped = True
         try:
-            self.joints.stop()
+            unsent = self.joints.stop()
             self.outcome["stop_sent_s"] = round(clock(time.monotonic()), 6)
+            if unsent:
+                self.outcome["stop_failed"] = {j: getattr(self.joints, "stop_errors", {}).get(j, "?") for j in unsent}
         except Exception as exc:  # noqa: BLE001 - say so; the motors' own timeout is the next line of defence
             self.outcome["stop_failed"] = f"{type(exc).__name__}: {exc}"
 
@@ -525,6 +625,21 @@ class JointsDrive(_recorder_joints()):
                             f"(commanded {targets[j]:.3f}°, measured {rec[1]:.3f}°)")
         return None
 
+    def _step_breach(self, last: dict, targets: dict) -> str | None:
+        """A command that would move a joint faster than its max speed within one period: after a host
+        stall the path has run ahead. RMD motors obey the 0xA4 speed limit anyway; a CSP drive would
+        jump, so for it this ends the run."""
+        if self.s.protocol != "canopen":
+            return None
+        T = self.s.period_s
+        for j in JOINTS:
+            step = abs(targets[j] - last[j])
+            lim = self.s.limits[j].max_speed_dps * T
+            if step > lim * 1.01 + 1e-9:
+                return (f"{j}: the next command would move {step:.3g}° in one period ({step / T:.4g} °/s, "
+                        f"max_speed_dps = {self.s.limits[j].max_speed_dps:g}) after the host stalled")
+        return None
+
     def loop(self, stop, clock, emit):
         from array import array
         sch, s = self.schedule, self.s
@@ -533,17 +648,10 @@ class JointsDrive(_recorder_joints()):
         T = s.period_s
         t0 = -clock(0.0)               # the recording clock's origin on time.monotonic()
         self.outcome = {"state": "arming", "protocol": s.protocol}
-        try:
-            self.outcome.update(self.joints.arm())
-        except Exception as exc:  # noqa: BLE001 - nothing has moved; the run ends with the reason
-            self.abort(f"the motors could not be prepared: {exc}", stop, clock)
-            self.outcome["state"] = "not started"
-            return
-        t_first = clock(time.monotonic())
-        sch.reschedule(t_first)   # until the ramp starts, the start pose is commanded: the motors answer
-        # before anything moves, and a drive's own deadline (RPDO event timer, 0xB3) never sees silence
-        self.outcome.update({"state": "driving", "ramp_start_s": round(sch.ramp_start_s, 6),
-                             "ramp_s": round(sch.ramp_s, 4), "start_pose_deg": sch.start_pose})
+        cancel = threading.Thread(target=lambda: (stop.wait(), self.joints.cancel.set()), daemon=True)
+        cancel.start()                  # a stop while arming ends its waits at once
+        spool = _Spool(emit, stop)
+        self.on_log_error = stop.set     # can.csv failing ends the run at once, as joints.csv failing does
         speeds = {j: s.limits[j].max_speed_dps for j in JOINTS}
         missed = {j: 0 for j in JOINTS}
         worst = {j: 0.0 for j in JOINTS}
@@ -551,72 +659,107 @@ class JointsDrive(_recorder_joints()):
         pending = None
         skipped = 0
         k = 0
+        armed = False
         try:
+            try:
+                self.outcome.update(self.joints.arm())
+                armed = True
+                if stop.is_set():
+                    raise MotorsLost("the run ended while the motors were being prepared")
+                # the pose again, now: the arm may have been moved by hand while the operator read the summary
+                pose = self.joints.read_pose()
+            except Exception as exc:  # noqa: BLE001 - nothing has moved; the run ends with the reason
+                if not stop.is_set():     # (a Ctrl-C while arming is the recorder's reason, not this)
+                    self.abort(f"the motors could not be prepared: {exc}", stop, clock)
+                return
+            drift = max(abs(pose[j] - sch.start_pose[j]) for j in JOINTS)
+            if drift > s.tracking_limit_deg:
+                self.abort(f"the arm moved {drift:.3g}° after its pose was read (before the confirmation); "
+                           "nothing was moved", stop, clock)
+                return
+            t_first = clock(time.monotonic())
+            sch.restart(pose, t_first)   # the ramp from where the arm is now, on the command grid
+            self.outcome.update({"state": "driving", "ramp_start_s": round(sch.ramp_start_s, 6),
+                                 "ramp_s": round(sch.ramp_s, 4), "start_pose_deg": sch.start_pose})
+            last = dict(sch.start_pose)
             while not stop.is_set():
                 t_k = t_first + k * T
                 delay = t0 + t_k - time.monotonic()
                 if delay > 0 and stop.wait(delay):
                     break
+                if spool.error is not None or getattr(self, "log_error", None) is not None:
+                    break
                 if pending is not None:
                     fb = self.joints.take()
                     why = self._check(pending, fb, missed, worst)
-                    row = [pending[0]] + [fb[j][1] if j in fb and fb[j][2] and math.isfinite(fb[j][1]) else None
-                                          for j in JOINTS]
-                    emit(tuple(row + [pending[1][j] for j in JOINTS]))
-                    self._row_written = True
+                    spool.put(self._row(pending, fb))
+                    pending = None
                     if why:
                         self.abort(why, stop, clock)
                         break
                 late = time.monotonic() - (t0 + t_k)
                 if late > T:           # the host stalled: keep the path's timing, skip the missed slots
-                    if s.protocol == "canopen" and self.moving and late > s.lost_after_periods * T:
-                        # CSP has no speed limit per command: the drive would jump the skipped stretch
-                        self.abort(f"the host stalled for {1e3 * late:.0f} ms ({late / T:.0f} command periods) "
-                                   "while the joints moved", stop, clock)
-                        break
                     n = int(late // T)
                     skipped += n
                     k += n
                     t_k = t_first + k * T
                 phase, targets = sch.at(t_k)
+                why = self._step_breach(last, targets) if self.moving or phase != "hold" else None
+                if why:
+                    self.abort(why, stop, clock)
+                    break
                 if phase == "plan" and "plan_start_s" not in self.outcome:
                     self.outcome["plan_start_s"] = round(sch.plan_start_s, 6)   # the plan's t = 0
                 self.moving = phase != "hold"
                 if phase == "hold" and "plan_end_s" not in self.outcome:
                     self.outcome["plan_end_s"] = round(t_k, 6)
                 self.joints.command(targets, speeds)
+                last = targets
                 t_sent = clock(time.monotonic())
                 scheduled.append(t_k)
                 sent.append(t_sent)
                 pending = (t_sent, targets)
-                self._row_written = False
                 self.state.last = f"{phase} θ2 {targets['theta2']:.2f}° θ3 {targets['theta3']:.2f}°"
                 k += 1
-        except StorageError:
-            self.interrupted = self.moving
-            self._stop_all(clock)     # first the motors, then the recorder hears why
-            raise
         except MotorsLost as exc:
             self.abort(str(exc), stop, clock)
         except Exception as exc:  # noqa: BLE001 - a bus error while moving: stop, then say why
             self.abort(f"CAN: {type(exc).__name__}: {exc}", stop, clock)
         finally:
             self.interrupted = self.interrupted or self.moving
-            self._stop_all(clock)
-            if pending is not None and not self._row_written:   # the last command's row, whatever answered it
+            self._stop_all(clock)                         # first the motors, whatever happened
+            unconfirmed = []
+            try:
+                unconfirmed = self.joints.stop_unconfirmed() if armed or sent else []
+            except Exception as exc:  # noqa: BLE001
+                unconfirmed = list(JOINTS)
+                self.outcome["stop_check_failed"] = f"{type(exc).__name__}: {exc}"
+            if unconfirmed:
+                self.outcome["stop_unconfirmed"] = unconfirmed
+            if pending is not None:                        # the last command's row, whatever answered it
                 try:
-                    fb = self.joints.take()
-                    emit(tuple([pending[0]] + [fb[j][1] if j in fb and fb[j][2] and math.isfinite(fb[j][1])
-                                               else None for j in JOINTS] + [pending[1][j] for j in JOINTS]))
-                except Exception:  # noqa: BLE001 - the storage that failed, or a drive fault: the rest is written
+                    spool.put(self._row(pending, self.joints.take()))
+                except Exception:  # noqa: BLE001 - a drive fault: the rest is written
                     pass
             try:
-                self.outcome["finish"] = self.joints.finish()
+                self.outcome["finish"] = self.joints.finish(keep_protection=unconfirmed)
             except Exception as exc:  # noqa: BLE001
                 self.outcome["finish"] = {"failed": f"{type(exc).__name__}: {exc}"}
-            # aborted: the motion was cut short; a stop after the plan's last sample leaves it complete
-            self.outcome.update({"state": "aborted" if self.interrupted else "completed",
+            state = ("aborted" if self.interrupted else "completed" if sent else "not started")
+            self.outcome.update({"state": state,
                                  "reason": self.abort_reason, "skipped_periods": skipped,
                                  "max_tracking_error_deg": {j: round(v, 4) for j, v in worst.items()},
                                  "jitter": jitter_stats(np.frombuffer(scheduled), np.frombuffer(sent)),
                                  "frames_sent": self.joints.sent})
+            spool.close()
+            stop.set()   # the cancel watcher's wait ends too
+        log_error = getattr(self, "log_error", None)
+        if spool.error is not None:
+            raise spool.error
+        if log_error is not None:
+            raise StorageError(log_error.errno or 5, f"{self.logger_name}: {log_error.strerror or log_error}")
+
+    def _row(self, pending, fb) -> tuple:
+        t_sent, targets = pending
+        meas = [fb[j][1] if j in fb and fb[j][2] and math.isfinite(fb[j][1]) else None for j in JOINTS]
+        return tuple([t_sent] + meas + [targets[j] for j in JOINTS])

@@ -362,9 +362,22 @@ class JointsCan(Device):
             self.bus.shutdown()
             raise
 
+    log_error: OSError | None = None   # the first failure to write can.csv (a full disk): it ends the run
+    logger_name = CAN_CSV
+    on_log_error = None                # called on that failure (the drive wakes on it and stops the motors)
+
     def _log(self, msg) -> None:
-        with self._log_lock:   # frames received (the notifier's thread) and sent (the caller's), one per line
-            self.logger.on_message_received(msg)
+        """can.csv: frames received (the notifier's thread) and sent (the caller's), one per line. It
+        never raises: a send, above all a stop, must not fail because the log could not be written."""
+        if self.log_error is not None:
+            return
+        try:
+            with self._log_lock:
+                self.logger.on_message_received(msg)
+        except Exception as exc:  # noqa: BLE001
+            self.log_error = exc if isinstance(exc, OSError) else OSError(5, str(exc))
+            if self.on_log_error is not None:
+                self.on_log_error()
 
     def _wrap_send(self) -> None:
         """can.csv keeps the frames olident sends too: the bus does not hand them back on every interface."""
@@ -411,6 +424,8 @@ class JointsCan(Device):
             stop.wait(max(nxt - time.monotonic(), 0.0005))
             with self._lock:
                 vals = [self.latest.pop(mid, None) for mid in ids]
+            if self.log_error is not None:
+                raise StorageError(self.log_error.errno or 5, f"{CAN_CSV}: {self.log_error.strerror or self.log_error}")
             if all(v is not None for v in vals):
                 emit((clock(t_req + period / 2), vals[0][1], vals[1][1]))
                 self.state.last = f"θ2 {vals[0][1]:.1f}° θ3 {vals[1][1]:.1f}°"

@@ -10,10 +10,12 @@ import html
 import json
 import math
 import os
+import threading
 from dataclasses import dataclass
 from pathlib import Path
 
 import can
+import numpy as np
 
 from .. import constants as C
 from ..checks import positive
@@ -23,12 +25,21 @@ EXPERIMENTS = ("free-vibration", "trajectory")
 
 
 def read_plan(path: Path):
+    """A plan's (t_s, θ2°, θ3°): every cell present, both columns on the same rows. A plan is what the
+    motors will be told, so an empty, NaN or infinite cell is refused, never dropped."""
     from ..recording import read_signal
+    path = Path(path)
+    if path.is_dir():
+        raise RecordError(f"plan: {path} is a folder; give the plan's CSV file (a Recording's plan is its plan.csv)")
     try:
         a = read_signal(path, time="t_s", signal="theta2_deg")
         b = read_signal(path, time="t_s", signal="theta3_deg")
     except InputError as exc:
         raise RecordError(f"plan: {exc}") from None
+    dropped = [w for w in (*a.warnings, *b.warnings) if "dropped" in w]
+    if dropped or not np.array_equal(a.t, b.t):
+        raise RecordError(f"plan: {dropped[0] if dropped else f'{path}: theta2_deg and theta3_deg differ in rows'}; "
+                          "a plan must have every cell: fill or remove those rows")
     return a.t, a.y, b.y
 
 
@@ -311,9 +322,9 @@ def record(out: str | Path, *, rig: str | Path = "sim", experiment: str = "free-
                        {k: v for k, v in (("operator", operator), ("notes", notes)) if v is not None},
                        drive, confirm, dry_run)
     except BaseException:
-        from ..recording import CAN_CSV, RUN_JSON
+        from ..recording import CAN_CSV, DESIRED_CSV, PLAN_CSV, RUN_JSON
         if not (out / RUN_JSON).exists():   # refused before recording: leave the folder as it was found
-            for name in (LOCK_FILE, CAN_CSV):
+            for name in (LOCK_FILE, CAN_CSV, PLAN_CSV, DESIRED_CSV):
                 try:
                     (out / name).unlink()
                 except OSError:
@@ -366,21 +377,31 @@ def _record(out, cfg, experiment, duration_s, plan, desired_from, strategy, plan
             # the fakes speak RMD: the same limits and rate, the simulated rig's protocol and feedback
             settings = DriveSettings.from_profile(cfg["joints"], cfg["_source"])
     simulated = bool(cfg.get("rig", {}).get("simulated"))
+    if settings is not None and simulated and not fakes_only(cfg):
+        jc = cfg.get("joints") or {}
+        raise RecordError(f"{cfg['_source']}: [rig] simulated = true, but [joints] names channel "
+                          f"{jc.get('channel')!r} on {jc.get('interface', 'socketcan')!r}: a simulated rig drives only "
+                          "its own fake motors (channel = \"sim\", interface = \"virtual\"), without asking; for real "
+                          "motors set simulated = false, and --drive asks before anything moves")
+    if settings is not None and not simulated and threading.current_thread() is not threading.main_thread():
+        raise RecordError("driving real motors must run in the main thread: only there do Ctrl-C and SIGTERM reach "
+                          "the recorder, which stops the motors (run olident.record in the main thread, or use "
+                          "dry_run)")
     rig_cfg = cfg.get("rig", {})
+    # the plan's files first (a 10^7-row plan takes a while): after the confirmation nothing slow is left
+    exp = (trajectory_files(out, cfg, traj, strategy, plan_start_s) if traj is not None else
+           {"kind": "free-vibration", "load_kg": load_kg or masses.get("m0_kg"), "sag_m": sag_m})
     devices, sim = build_devices(cfg, out, settings, trajectory=traj is not None, start_deg=start_deg)
+    summary = None
     try:
         if settings is not None:
             schedule = _schedule(devices, traj, settings, plan_start_s, duration_s)
+            summary = _summary(schedule, cfg)
             if not simulated:
-                _confirmed(confirm, schedule, cfg)
-        if traj is not None:
-            exp = trajectory_files(out, cfg, traj, strategy, plan_start_s)
-            if settings is not None:
-                exp.update({"driven": True, "plan_start_s": round(schedule.plan_start_s, 6)})
-                if dry_run:
-                    exp["dry_run"] = True
-        else:
-            exp = {"kind": "free-vibration", "load_kg": load_kg or masses.get("m0_kg"), "sag_m": sag_m}
+                _confirmed(confirm, summary)
+            exp.update({"driven": True, "plan_start_s": round(schedule.plan_start_s, 6)})
+            if dry_run:
+                exp["dry_run"] = True
     except BaseException:
         _close(devices, sim)
         raise
@@ -389,6 +410,7 @@ def _record(out, cfg, experiment, duration_s, plan, desired_from, strategy, plan
             "experiment": exp, **about}
     if settings is not None:
         info["drive_settings"] = settings.summary()
+        info["drive_summary"] = summary.splitlines()   # what was shown (and confirmed) before anything moved
     if sim:
         info["simulation"] = {k: cfg.get(k) for k in ("line", "free_vibration", "noise", "trajectory")}
     try:
@@ -434,13 +456,22 @@ def _schedule(devices, traj, settings, plan_start_s, duration_s):
     return schedule
 
 
-def _confirmed(confirm, schedule, cfg) -> None:
-    text = (f"olident is about to move the joints of {cfg.get('rig', {}).get('name', cfg['_source'])}:\n"
+def fakes_only(cfg: dict) -> bool:
+    """The profile's joints are the simulated rig's own fake motors (or it has none)."""
+    jc = cfg.get("joints")
+    return not jc or (jc.get("channel") == "sim" and jc.get("interface", "socketcan") == "virtual")
+
+
+def _summary(schedule, cfg) -> str:
+    return (f"olident is about to move the joints of {cfg.get('rig', {}).get('name', cfg['_source'])}:\n"
             + schedule.describe())
+
+
+def _confirmed(confirm, text: str) -> None:
     if confirm is True:
         return
     if callable(confirm):
-        if not confirm(text):
+        if confirm(text) is not True:    # True and nothing else: a stray "no" string must not move an arm
             raise RecordError("not confirmed: nothing was moved")
         return
     raise RecordError("driving the motors of a real rig needs a confirmation: confirm=True (the CLI's --yes) or a "

@@ -60,13 +60,26 @@ def add_parser(sub) -> None:
 
 
 def _ask(summary: str) -> bool:
+    import signal
+    import termios
+
     print(summary, file=sys.stderr)
     print("Is the robot lifted (or the line clear), the stop button in reach, and nobody near the arm?",
           file=sys.stderr)
+
+    def refuse(signum, _frame):   # SIGTERM at the prompt: nothing moved, and the folder is left clean
+        raise KeyboardInterrupt
+    old = signal.signal(signal.SIGTERM, refuse)
     try:
-        return input("Type yes to move the motors: ").strip().lower() == "yes"
+        try:
+            termios.tcflush(sys.stdin, termios.TCIFLUSH)   # what was typed before the question is no answer
+        except (termios.error, OSError, ValueError):
+            pass
+        return input("Type yes to move the motors: ").strip() == "yes"
     except EOFError:
         return False
+    finally:
+        signal.signal(signal.SIGTERM, old)
 
 
 def _told(summary: str) -> bool:
@@ -85,7 +98,9 @@ def cmd_record(args) -> int:
         raise ParameterError("--yes only confirms --drive")
     confirm = None
     from .. import rigs
-    simulated = bool(rigs.load(args.rig).get("rig", {}).get("simulated"))   # nothing real to move: no question
+    from ..acquisition.session import fakes_only
+    cfg = rigs.load(args.rig)
+    simulated = bool(cfg.get("rig", {}).get("simulated")) and fakes_only(cfg)   # nothing real to move: no question
     if args.drive and not args.dry_run and not simulated:
         if args.yes:
             confirm = _told
