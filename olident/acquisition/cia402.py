@@ -87,6 +87,14 @@ def object_dictionary() -> od.ObjectDictionary:
     return d
 
 
+def _map(pdo, cob_id: int, objects) -> object:
+    pdo.clear()
+    for index in objects:
+        pdo.add_variable(index)
+    pdo.cob_id, pdo.trans_type, pdo.enabled = cob_id, 1, True
+    return pdo
+
+
 class Cia402Joints:
     """The two joints as CiA-402 drives (node IDs from ``[joints] motors``), in CSP mode."""
 
@@ -157,21 +165,10 @@ class Cia402Joints:
                 self._optional(node, 0x6007, 3, done, "abort_connection_quick_stop")
                 node.rpdo.read()
                 node.tpdo.read()
-                rp = node.rpdo[1]
-                rp.clear()
-                rp.add_variable(0x6040)
-                rp.add_variable(0x607A)
-                rp.cob_id = 0x200 + node.id
-                rp.trans_type = 1
+                # both synchronous (type 1): RPDO1 applied at the next SYNC, TPDO1 sent on every SYNC
+                rp = _map(node.rpdo[1], 0x200 + node.id, (0x6040, 0x607A))
                 rp.event_timer = self.s.comm_timeout_ms   # 0 switches a previous run's deadline off
-                rp.enabled = True
-                tp = node.tpdo[1]
-                tp.clear()
-                tp.add_variable(0x6041)
-                tp.add_variable(0x6064)
-                tp.cob_id = 0x180 + node.id
-                tp.trans_type = 1
-                tp.enabled = True
+                tp = _map(node.tpdo[1], 0x180 + node.id, (0x6041, 0x6064))
                 node.rpdo.save()
                 node.tpdo.save()
                 tp.add_callback(self._on_tpdo(j))
