@@ -536,7 +536,7 @@ def _real_profile(tmp_path, channel, **extra):
     prof = tmp_path / "rig.toml"
     prof.write_text(f'[rig]\nname = "test"\nsimulated = false\n\n[joints]\ninterface = "virtual"\n'
                     f'channel = "{channel}"\nmotors = {{ theta2 = 1, theta3 = 2 }}\nfeedback = "multiturn"\n{more}\n'
-                    f"[joints.drive]\nrate_hz = {RATE}\ntracking_limit_deg = 3\nsettle_s = 0.1\n\n{lim}\n")
+                    f"[joints.drive]\nrate_hz = {RATE}\ntracking_limit_deg = 3\nsettle_s = 0.1\nramp_speed_dps = 20\n\n{lim}\n")
     return prof
 
 
@@ -636,6 +636,7 @@ def test_a_slow_disk_never_holds_up_the_commands(bench, monkeypatch):
     j = bench.run_json["drive"]["jitter"]
     assert status == "complete"
     assert bench.run_json["drive"]["skipped_periods"] <= 2 and j["interval_ms_max"] < 100   # not 300 ms stalls
+    assert rows.size == j["commands"]      # and every row reached the disk, however slowly
 
 
 @pytest.mark.slow   # seconds of recording; CI runs it with -m slow
@@ -658,9 +659,9 @@ def test_the_pose_is_read_again_before_the_first_command(bench, tmp_path):
     dev2.schedule = drv.Schedule(*smooth_plan(), dev2.read_pose(), bench.settings, 0.3)
     moved_by_hand(8.0)              # further than the tracking limit: refused, nothing commanded
     n_a4 = sum(1 for f in bench.spy.frames if f[2][:1] == b"\xa4")
-    Recorder(tmp_path, [dev2], {}).run(2.0, status_line=False)
+    status = Recorder(tmp_path, [dev2], {}).run(2.0, status_line=False)
     run = json.loads((tmp_path / "run.json").read_text())
-    assert run["drive"]["state"] == "not started"
+    assert status == "aborted" and run["drive"]["state"] == "not started"   # nothing moved: not a trial
     assert "moved 7° after its pose was read" in run["drive"]["reason"]   # from 15° (the first plan's end) to 8°
     assert sum(1 for f in bench.spy.frames if f[2][:1] == b"\xa4") == n_a4
 
@@ -679,3 +680,62 @@ def test_commands_are_the_samples_the_check_saw(bench, tmp_path):
     status, rows = bench.run(profile(bench.channel), (t, plan), 3.0, plan_start=0.537)
     assert status == "complete", bench.run_json["reason"]
     assert np.max(np.abs(np.diff(rows["theta3_cmd_deg"]))) < 1e-6      # θ3 never commanded off 80°
+
+
+def test_a_slow_can_log_never_holds_back_the_second_stop(bench, monkeypatch):
+    from can.io.csv import CSVWriter
+    bench.fakes()
+    real = CSVWriter.on_message_received
+
+    def slow_on_stop(self, msg):
+        if bytes(msg.data)[:1] == b"\x81":
+            time.sleep(0.3)                # a disk that takes 0.3 s for this line
+        return real(self, msg)
+    monkeypatch.setattr(CSVWriter, "on_message_received", slow_on_stop)
+
+    def jam(b):
+        time.sleep(0.7)
+        b.fake.jam(1)
+
+    status, _ = bench.run(profile(bench.channel), smooth_plan(), 3.0, during=jam)
+    assert status == "aborted"
+    stops = stops_rmd(bench)
+    assert all(stops.values()) and abs(stops[1][0] - stops[2][0]) < 1e-3   # back to back, not 0.3 s apart
+
+
+def test_an_unconfirmed_stop_is_said_and_keeps_that_motors_protection(bench):
+    fake = bench.fakes()
+    fake.mute_echo(2, can_joints.CMD_STOP)
+    status, _ = bench.run(profile(bench.channel), smooth_plan(duration=1.0), 2.2)
+    d = bench.run_json["drive"]
+    assert status == "degraded" and "the stop was not confirmed by theta3" in bench.run_json["reason"]
+    assert d["stop_unconfirmed"] == ["theta3"] and d["finish"]["protection_kept"] == ["theta3"]
+    # three 0x81 to motor 2 (the stop and two more tries), its protection still 100 ms, motor 1's restored to 0
+    assert sum(1 for f in bench.spy.frames if is_rmd(can_joints.CMD_STOP, 2)(f)) == 3
+    assert fake.servo(2).timeout_s == pytest.approx(0.1) and fake.servo(1).timeout_s == 0.0
+
+
+@pytest.mark.slow   # two recordings; CI runs it with -m slow
+def test_force_keeps_the_previous_recording_when_refused(bench, tmp_path):
+    from olident.acquisition.session import record
+    from olident.errors import RecordError
+    bench.fakes()
+    prof = _real_profile(tmp_path, bench.channel)
+    t, plan = smooth_plan(duration=1.0)
+    out = tmp_path / "runA"
+    first = record(out, rig=prof, experiment="trajectory", plan=_plan_csv(tmp_path / "p.csv", t, plan), drive=True,
+                   confirm=True, duration_s=2.2)
+    assert first.status == "complete"
+    before = {f.name: f.read_bytes() for f in out.iterdir() if f.is_file()}
+    fast = _plan_csv(tmp_path / "fast.csv", t, {k: v * 20 for k, v in plan.items()})
+    with pytest.raises(RecordError, match="refused before anything moved"):
+        record(out, rig=prof, experiment="trajectory", plan=fast, drive=True, confirm=True, force=True)
+    with pytest.raises(RecordError, match="not confirmed"):    # refused after the bus was opened
+        record(out, rig=prof, experiment="trajectory", plan=out / "plan.csv", drive=True, confirm=lambda s: False,
+               force=True)
+    after = {f.name: f.read_bytes() for f in out.iterdir() if f.is_file()}
+    assert after == before                                     # run.json, the streams, can.csv: as they were
+    # and the run's own plan.csv can be driven again into the same folder
+    again = record(out, rig=prof, experiment="trajectory", plan=out / "plan.csv", drive=True, confirm=True,
+                   force=True, duration_s=4.0)   # the ramp back from where the first run left the arm
+    assert again.status == "complete"

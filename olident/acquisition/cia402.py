@@ -176,11 +176,15 @@ class Cia402Joints:
             raise MotorsLost(f"a drive refused or did not answer its configuration over SDO ({exc}); nothing was "
                              "moved") from None
         self.configured = True
+        if self.cancel.is_set():   # Ctrl-C while configuring: never switch the drives on
+            raise MotorsLost("the run ended while the drives were being configured; they were not enabled")
         pose = self.read_pose()
         for j, node in self.nodes.items():
             node.nmt.state = "OPERATIONAL"
             node.rpdo[1][0x607A].raw = self.counts(pose[j])
         for cw in (CW_SHUTDOWN, CW_SWITCH_ON, CW_ENABLE):
+            if self.cancel.is_set():
+                raise MotorsLost("the run ended while the drives were being enabled")
             self._pdo(cw)
             time.sleep(0.01)
         deadline = time.monotonic() + 0.5

@@ -31,7 +31,8 @@ from ..errors import ProfileError, RecordError
 from . import can_joints
 
 JOINTS = ("theta2", "theta3")
-LEAD_S = 0.1   # from the drive's start to its first command: the other streams are already running
+LEAD_S = 0.1   # from the drive's first command (the start pose, held) to the ramp's start
+MAX_COMMANDS = 1e8   # 55 h at 500 Hz: longer plans are typos (a t_s in ms read as s), and the check's arrays
 
 
 class PlanRefused(RecordError):
@@ -165,6 +166,9 @@ def check_plan(t, angles: dict, s: DriveSettings, what: str = "plan") -> None:
     t = np.asarray(t, float)
     if t.size < 2:
         raise PlanRefused(f"{what} refused: it has {t.size} sample; a plan needs at least two")
+    if t[-1] / s.period_s > MAX_COMMANDS:
+        raise PlanRefused(f"{what} refused: it lasts {t[-1]:.4g} s, {t[-1] / s.period_s:.3g} commands at {s.rate_hz:g} Hz; "
+                          f"olident drives plans of at most {MAX_COMMANDS:.0e} commands ({MAX_COMMANDS * s.period_s / 3600:.0f} h)")
     if t[0] < 0:
         raise PlanRefused(f"{what} refused before anything moved: its t_s starts at {t[0]:g} s; t_s counts from the "
                           "plan's start, so the samples before 0 would never be sent")
@@ -585,6 +589,13 @@ class JointsDrive(_recorder_joints()):
     def read_pose(self) -> dict:
         return self.joints.read_pose()
 
+    def needed_until(self) -> float:
+        """Until when the recording must run for the motion to end (0 before it is scheduled, and once
+        the drive has stopped): the plan's end as rescheduled at run time, and a quarter second more."""
+        if self.schedule is None or self._stopped or self.outcome.get("state") != "driving":
+            return 0.0
+        return self.schedule.plan_end_s + 0.25
+
     def _stop_all(self, clock) -> None:
         if self._stopped:
             return
@@ -659,11 +670,9 @@ class JointsDrive(_recorder_joints()):
         pending = None
         skipped = 0
         k = 0
-        armed = False
         try:
             try:
                 self.outcome.update(self.joints.arm())
-                armed = True
                 if stop.is_set():
                     raise MotorsLost("the run ended while the motors were being prepared")
                 # the pose again, now: the arm may have been moved by hand while the operator read the summary
@@ -699,6 +708,12 @@ class JointsDrive(_recorder_joints()):
                         break
                 late = time.monotonic() - (t0 + t_k)
                 if late > T:           # the host stalled: keep the path's timing, skip the missed slots
+                    if s.protocol == "canopen" and self.moving and late >= 2 * T:
+                        # a CSP target carries no speed limit: after two periods or more the path has run
+                        # ahead by a step the plan check never saw (its speed, its acceleration)
+                        self.abort(f"the host stalled for {1e3 * late:.0f} ms ({late / T:.1f} command periods) "
+                                   "while the joints moved", stop, clock)
+                        break
                     n = int(late // T)
                     skipped += n
                     k += n
@@ -729,8 +744,8 @@ class JointsDrive(_recorder_joints()):
             self.interrupted = self.interrupted or self.moving
             self._stop_all(clock)                         # first the motors, whatever happened
             unconfirmed = []
-            try:
-                unconfirmed = self.joints.stop_unconfirmed() if armed or sent else []
+            try:   # always: even a run that ended while arming may have enabled a drive
+                unconfirmed = self.joints.stop_unconfirmed()
             except Exception as exc:  # noqa: BLE001
                 unconfirmed = list(JOINTS)
                 self.outcome["stop_check_failed"] = f"{type(exc).__name__}: {exc}"
@@ -738,9 +753,10 @@ class JointsDrive(_recorder_joints()):
                 self.outcome["stop_unconfirmed"] = unconfirmed
             if pending is not None:                        # the last command's row, whatever answered it
                 try:
-                    spool.put(self._row(pending, self.joints.take()))
-                except Exception:  # noqa: BLE001 - a drive fault: the rest is written
-                    pass
+                    fb = self.joints.take()
+                except Exception:  # noqa: BLE001 - a drive fault: the row without its answer
+                    fb = {}
+                spool.put(self._row(pending, fb))
             try:
                 self.outcome["finish"] = self.joints.finish(keep_protection=unconfirmed)
             except Exception as exc:  # noqa: BLE001

@@ -355,9 +355,13 @@ class JointsCan(Device):
         self._lock = threading.Lock()
         try:
             self.logger = can.Logger(str(folder / CAN_CSV))
-            self._log_lock = threading.Lock()
+            # can.csv is written by its own thread: neither a send (above all a stop) nor the notifier's
+            # handling of replies ever waits for the disk
+            self._log_q = queue.SimpleQueue()
+            self._log_thread = threading.Thread(target=self._log_writer, name=f"{name}-can.csv", daemon=True)
+            self._log_thread.start()
             self._wrap_send()
-            self.notifier = can.Notifier(self.bus, [self._log, *self._listeners()])
+            self.notifier = can.Notifier(self.bus, [self._log_q.put, *self._listeners()])
         except Exception:
             self.bus.shutdown()
             raise
@@ -366,18 +370,19 @@ class JointsCan(Device):
     logger_name = CAN_CSV
     on_log_error = None                # called on that failure (the drive wakes on it and stops the motors)
 
-    def _log(self, msg) -> None:
-        """can.csv: frames received (the notifier's thread) and sent (the caller's), one per line. It
-        never raises: a send, above all a stop, must not fail because the log could not be written."""
-        if self.log_error is not None:
-            return
-        try:
-            with self._log_lock:
+    def _log_writer(self) -> None:
+        while True:
+            msg = self._log_q.get()
+            if msg is None:
+                return
+            if self.log_error is not None:
+                continue
+            try:
                 self.logger.on_message_received(msg)
-        except Exception as exc:  # noqa: BLE001
-            self.log_error = exc if isinstance(exc, OSError) else OSError(5, str(exc))
-            if self.on_log_error is not None:
-                self.on_log_error()
+            except Exception as exc:  # noqa: BLE001 - kept; it ends the run
+                self.log_error = exc if isinstance(exc, OSError) else OSError(5, str(exc))
+                if self.on_log_error is not None:
+                    self.on_log_error()
 
     def _wrap_send(self) -> None:
         """can.csv keeps the frames olident sends too: the bus does not hand them back on every interface."""
@@ -385,8 +390,8 @@ class JointsCan(Device):
 
         def send(msg, timeout=None):
             real(msg, timeout)
-            self._log(can.Message(timestamp=time.time(), arbitration_id=msg.arbitration_id, data=msg.data,
-                                  is_extended_id=msg.is_extended_id, is_rx=False))
+            self._log_q.put(can.Message(timestamp=time.time(), arbitration_id=msg.arbitration_id, data=msg.data,
+                                        is_extended_id=msg.is_extended_id, is_rx=False))
         self.bus.send = send
 
     def _listeners(self) -> list:
@@ -434,6 +439,8 @@ class JointsCan(Device):
 
     def close(self):
         self.notifier.stop()
+        self._log_q.put(None)
+        self._log_thread.join(10.0)
         self.logger.stop()
         self.bus.shutdown()
 
@@ -527,13 +534,6 @@ class Recorder:
         threads = []
         drive = self._drive = next((d for d in self.devices if getattr(d, "drives", False)), None)
         switch = sys.getswitchinterval()
-        if drive is not None:
-            # the commanding thread must not stall: it waits at most 1 ms for the GIL (not 5), and the
-            # objects that exist now (numpy, scipy, pandas: a big heap) leave the collector's sight, so a
-            # full collection scans only what the run allocates (it took 40-55 ms, 25 periods at 500 Hz)
-            sys.setswitchinterval(min(switch, 0.001))
-            gc.freeze()
-        self._write_run("recording")
 
         def runner(dev: Device):
             dev.state.status = "recording"
@@ -567,6 +567,13 @@ class Recorder:
         board = StatusBoard(bool(tty))
         status, reason = None, None
         try:
+            if drive is not None:
+                # the commanding thread must not stall: it waits at most 1 ms for the GIL (not 5), and the
+                # objects that exist now (numpy, scipy, pandas: a big heap) leave the collector's sight, so
+                # a full collection scans only what the run allocates (40-55 ms: 25 periods at 500 Hz)
+                sys.setswitchinterval(min(switch, 0.001))
+                gc.freeze()
+            self._write_run("recording")
             for d in self.devices:   # inside the try: a signal while they start still ends the run cleanly
                 th = threading.Thread(target=runner, args=(d,), name=d.state.name, daemon=True)
                 th.start()
@@ -574,7 +581,10 @@ class Recorder:
             last_beat = 0.0
             while not storage and not stop.is_set():
                 el = time.monotonic() - t0
-                if duration_s is not None and el >= duration_s:
+                # a driven plan that started later than planned (a slow arming, a longer ramp from the pose
+                # read again) is not cut off by the duration: the recording runs until it has ended
+                until = duration_s if drive is None or duration_s is None else max(duration_s, drive.needed_until())
+                if duration_s is not None and el >= until:
                     break
                 time.sleep(0.1)
                 if el - last_beat >= 1.0:
@@ -598,8 +608,9 @@ class Recorder:
                 old.setdefault(signal.SIGINT, signal.getsignal(signal.SIGINT))
                 for sig in old:
                     signal.signal(sig, signal.SIG_IGN)
-            for th in threads:
-                th.join(2.0)
+            for d, th in zip(self.devices, threads):
+                # the drive stops the motors first, then drains its rows to the disk: give it the time
+                th.join(30.0 if d is drive else 2.0)
             for d in self.devices:
                 try:
                     d.close()
@@ -607,8 +618,9 @@ class Recorder:
                     pass
             for w in self.writers.values():
                 w.close()
-            if drive is not None and drive.interrupted:
-                # the motion was cut short: say by what, the drive's own finding first
+            not_started = drive is not None and drive.outcome.get("state") == "not started"
+            if drive is not None and (drive.interrupted or (not_started and drive.abort_reason)):
+                # the motion was cut short, or never began: say by what, the drive's own finding first
                 why = drive.abort_reason or (lost[0] if lost else None) or (
                     f"the recording failed: {storage[0]}" if storage else None) or reason or "the recording ended"
                 status, reason = "aborted", why
@@ -620,6 +632,9 @@ class Recorder:
             elif status is None:
                 why = self._shortfalls(elapsed)
                 status, reason = ("degraded", "; ".join(why)) if why else ("complete", None)
+            if drive is not None and drive.outcome.get("stop_unconfirmed") and status in ("complete", "degraded"):
+                why = f"the stop was not confirmed by {', '.join(drive.outcome['stop_unconfirmed'])}"
+                status, reason = "degraded", "; ".join(r for r in (reason, why) if r)
             sys.setswitchinterval(switch)
             if drive is not None:
                 gc.unfreeze()

@@ -70,8 +70,9 @@ def read_trajectory(plan, desired_from) -> TrajectoryInput:
     return TrajectoryInput(plan, src, read_plan(plan), read_plan(src))
 
 
-def trajectory_files(out: Path, cfg: dict, traj: TrajectoryInput, strategy, plan_start_s) -> dict:
-    """plan.csv and desired.csv into the Recording (docs/formats.md); returns run.json's experiment."""
+def trajectory_files(out: Path, cfg: dict, traj: TrajectoryInput, strategy, plan_start_s, stage=None) -> dict:
+    """plan.csv and desired.csv into the Recording (docs/formats.md; under ``.part`` names through
+    ``stage`` until the run starts); returns run.json's experiment."""
     import numpy as np
 
     from ..recording import DESIRED_COLUMNS, DESIRED_CSV, PLAN_COLUMNS, PLAN_CSV, write_csv
@@ -84,8 +85,9 @@ def trajectory_files(out: Path, cfg: dict, traj: TrajectoryInput, strategy, plan
     # docs/model.md §9: the ideal rigid path of the original plan with a level, unmoving base
     x = l1 + l2 * np.cos(r2) + l3 * np.cos(r2 + r3)
     y = l2 * np.sin(r2) + l3 * np.sin(r2 + r3)
-    write_csv(out / PLAN_CSV, dict(zip(PLAN_COLUMNS, (t, th2, th3))))
-    write_csv(out / DESIRED_CSV, dict(zip(DESIRED_COLUMNS, (dt_, 1e3 * x, 1e3 * y))))
+    where = (lambda name: stage.part(name)) if stage is not None else (lambda name: out / name)  # noqa: E731
+    write_csv(where(PLAN_CSV), dict(zip(PLAN_COLUMNS, (t, th2, th3))))
+    write_csv(where(DESIRED_CSV), dict(zip(DESIRED_COLUMNS, (dt_, 1e3 * x, 1e3 * y))))
     return {"kind": "trajectory", "strategy": strategy or traj.plan_path.stem, "plan": PLAN_CSV,
             "desired": DESIRED_CSV, "plan_start_s": plan_start_s, "plan_source": str(traj.plan_path),
             "desired_source": str(traj.desired_path)}
@@ -310,23 +312,19 @@ def record(out: str | Path, *, rig: str | Path = "sim", experiment: str = "free-
         raise RecordError(f"{out} is not empty; choose a new folder (or force=True)")
     created = not out.exists()
     out.mkdir(parents=True, exist_ok=True)
+    had_lock = (out / LOCK_FILE).exists()
     lock = _lock(out)   # held until the run ends: a second recorder into this folder is refused
-    if force:           # a previous run's streams must not pass for this run's
-        from ..recording import CAN_CSV, DESIRED_CSV, PLAN_CSV, RUN_JSON, STREAMS
-        for name in (*STREAMS, CAN_CSV, PLAN_CSV, DESIRED_CSV, RUN_JSON):
-            f = out / name
-            if f.is_file() or f.is_symlink():
-                f.unlink()
+    stage = Staging(out, force)
     try:
         return _record(out, cfg, experiment, duration_s, plan, desired_from, strategy, plan_start_s, load_kg, sag_m,
                        {k: v for k, v in (("operator", operator), ("notes", notes)) if v is not None},
-                       drive, confirm, dry_run)
+                       drive, confirm, dry_run, stage)
     except BaseException:
-        from ..recording import CAN_CSV, DESIRED_CSV, PLAN_CSV, RUN_JSON
-        if not (out / RUN_JSON).exists():   # refused before recording: leave the folder as it was found
-            for name in (LOCK_FILE, CAN_CSV, PLAN_CSV, DESIRED_CSV):
+        if not stage.recording:   # refused before recording: leave the folder as it was found
+            stage.undo()
+            if not had_lock:
                 try:
-                    (out / name).unlink()
+                    (out / LOCK_FILE).unlink()
                 except OSError:
                     pass
             if created:
@@ -338,6 +336,57 @@ def record(out: str | Path, *, rig: str | Path = "sim", experiment: str = "free-
     finally:
         os.close(lock)
 
+
+class Staging:
+    """What a run puts into its folder before it knows it will record: the plan's files under a
+    ``.part`` name, and (with ``force``) the previous run's can.csv set aside. ``commit`` makes them
+    this run's and removes the previous run's streams; ``undo`` puts the folder back as it was."""
+
+    def __init__(self, out: Path, force: bool):
+        self.out, self.force, self.recording = out, force, False
+        self.parts: list = []
+        self.aside = None
+
+    def part(self, name: str) -> Path:
+        p = self.out / (name + ".part")
+        self.parts.append((p, self.out / name))
+        return p
+
+    def set_can_log_aside(self) -> None:
+        from ..recording import CAN_CSV
+        f = self.out / CAN_CSV
+        if f.is_file():
+            self.aside = self.out / (CAN_CSV + ".previous")
+            os.replace(f, self.aside)
+
+    def commit(self) -> None:
+        from ..recording import RUN_JSON, STREAMS
+        if self.force:           # a previous run's streams must not pass for this run's
+            for name in (*STREAMS, RUN_JSON):
+                f = self.out / name
+                if f.is_file() or f.is_symlink():
+                    f.unlink()
+        for part, final in self.parts:
+            os.replace(part, final)
+        if self.aside is not None:
+            self.aside.unlink()
+            self.aside = None
+        self.recording = True
+
+    def undo(self) -> None:
+        from ..recording import CAN_CSV
+        for part, _ in self.parts:
+            try:
+                part.unlink()
+            except OSError:
+                pass
+        if self.aside is not None:
+            os.replace(self.aside, self.out / CAN_CSV)
+        elif not self.force:
+            try:
+                (self.out / CAN_CSV).unlink()
+            except OSError:
+                pass
 
 LOCK_FILE = ".olident-record.lock"
 
@@ -356,7 +405,7 @@ def _lock(out: Path) -> int:
 
 
 def _record(out, cfg, experiment, duration_s, plan, desired_from, strategy, plan_start_s, load_kg, sag_m, about,
-            drive=False, confirm=None, dry_run=False):
+            drive=False, confirm=None, dry_run=False, stage=None):
     from .recorder import Recorder, StorageError
 
     masses = cfg.get("rig", {}).get("masses", {})
@@ -389,8 +438,10 @@ def _record(out, cfg, experiment, duration_s, plan, desired_from, strategy, plan
                           "dry_run)")
     rig_cfg = cfg.get("rig", {})
     # the plan's files first (a 10^7-row plan takes a while): after the confirmation nothing slow is left
-    exp = (trajectory_files(out, cfg, traj, strategy, plan_start_s) if traj is not None else
+    stage = stage or Staging(out, False)
+    exp = (trajectory_files(out, cfg, traj, strategy, plan_start_s, stage) if traj is not None else
            {"kind": "free-vibration", "load_kg": load_kg or masses.get("m0_kg"), "sag_m": sag_m})
+    stage.set_can_log_aside()
     devices, sim = build_devices(cfg, out, settings, trajectory=traj is not None, start_deg=start_deg)
     summary = None
     try:
@@ -413,6 +464,11 @@ def _record(out, cfg, experiment, duration_s, plan, desired_from, strategy, plan
         info["drive_summary"] = summary.splitlines()   # what was shown (and confirmed) before anything moved
     if sim:
         info["simulation"] = {k: cfg.get(k) for k in ("line", "free_vibration", "noise", "trajectory")}
+    try:
+        stage.commit()
+    except BaseException:
+        _close(devices, sim)
+        raise
     try:
         status = Recorder(out, devices, info).run(duration_s, t0=sim.t0 if sim else None)
     except StorageError as exc:

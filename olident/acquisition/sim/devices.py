@@ -207,6 +207,7 @@ class RmdMotors:
         self.bank = ServoBank({mid: Servo(a, max_speed_dps, bandwidth_hz) for mid, a in start_deg.items()}, on_step)
         self._stop = threading.Event()
         self._silent: set = set()
+        self._muted: set = set()
         self.answered = 0
         self.log: list = []
         self._thread = threading.Thread(target=self._serve, daemon=True)
@@ -214,6 +215,10 @@ class RmdMotors:
 
     def silence(self, mid: int) -> None:
         self._silent.add(mid)
+
+    def mute_echo(self, mid: int, cmd: int) -> None:
+        """Carry out ``cmd`` but never echo it (a reply lost on the bus)."""
+        self._muted.add((mid, cmd))
 
     def jam(self, mid: int) -> None:
         with self.bank.lock:
@@ -257,6 +262,8 @@ class RmdMotors:
             elif cmd == can_joints.CMD_MULTITURN:
                 arb, out = can_joints.encode_multiturn_reply(mid, angle)
             elif cmd in can_joints.ECHO_REPLIES:
+                if (mid, cmd) in self._muted:
+                    continue
                 arb, out = can_joints.REPLY_BASE + mid, data
             else:
                 continue
