@@ -397,6 +397,7 @@ def test_sigint_is_ctrl_c_and_stops_every_motor(bench):
     assert_stopped_within_one_period(bench, when["t"], stops_rmd(bench))
 
 
+@pytest.mark.slow   # seconds of recording; CI runs it with -m slow
 def test_another_device_lost_while_moving_stops_every_motor(bench, tmp_path):
     """A laser or the IMU lost in the middle of the motion: the trial could not be analysed, so it stops."""
     from olident.acquisition.recorder import Device
@@ -682,6 +683,7 @@ def test_commands_are_the_samples_the_check_saw(bench, tmp_path):
     assert np.max(np.abs(np.diff(rows["theta3_cmd_deg"]))) < 1e-6      # θ3 never commanded off 80°
 
 
+@pytest.mark.slow   # seconds of recording; CI runs it with -m slow
 def test_a_slow_can_log_never_holds_back_the_second_stop(bench, monkeypatch):
     from can.io.csv import CSVWriter
     bench.fakes()
@@ -703,6 +705,7 @@ def test_a_slow_can_log_never_holds_back_the_second_stop(bench, monkeypatch):
     assert all(stops.values()) and abs(stops[1][0] - stops[2][0]) < 1e-3   # back to back, not 0.3 s apart
 
 
+@pytest.mark.slow   # seconds of recording; CI runs it with -m slow
 def test_an_unconfirmed_stop_is_said_and_keeps_that_motors_protection(bench):
     fake = bench.fakes()
     fake.mute_echo(2, can_joints.CMD_STOP)
