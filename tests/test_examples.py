@@ -58,6 +58,7 @@ def script():
     return mod
 
 
+@pytest.mark.slow   # several seconds; CI runs it with -m slow
 def test_script_runs_from_outside_the_repository(script_run):
     proc, out = script_run
     assert proc.returncode == 0, proc.stderr
@@ -65,6 +66,7 @@ def test_script_runs_from_outside_the_repository(script_run):
     assert out.is_dir()
 
 
+@pytest.mark.slow   # several seconds; CI runs it with -m slow
 def test_script_prints_k_near_the_simulated_line(script_run):
     proc, _ = script_run
     m = K_LINE.search(proc.stdout)

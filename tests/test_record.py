@@ -84,6 +84,7 @@ def wait_for_rows(out, n=50, timeout=15.0):
     pytest.fail("the recorder wrote nothing")
 
 
+@pytest.mark.slow   # several seconds; CI runs it with -m slow
 def test_sigint_ends_the_run_cleanly(tmp_path):
     out = tmp_path / "r"
     proc = start_recorder(out)

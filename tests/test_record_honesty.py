@@ -73,6 +73,7 @@ def test_a_full_disk_fails_the_run_and_keeps_every_whole_row(tmp_path, monkeypat
         assert text.endswith("\n") and len(text.splitlines()) == s["rows"] + 1, stream
 
 
+@pytest.mark.slow   # several seconds; CI runs it with -m slow
 def test_a_second_recorder_into_the_same_folder_is_refused(tmp_path):
     out = tmp_path / "r"
     first = threading.Thread(target=record, args=(out,), kwargs={"duration_s": 3.0})

@@ -211,6 +211,7 @@ def test_trials_without_a_line_leave_the_experiment_out_and_say_why(tmp_path):
     assert "trajectory trials need a line" in text and "--line" in text
 
 
+@pytest.mark.slow   # several seconds; CI runs it with -m slow
 def test_identical_inputs_give_identical_bytes(run_cli, tmp_path, monkeypatch):
     monkeypatch.setenv("SOURCE_DATE_EPOCH", "1765584000")
     a, b = tmp_path / "a.pdf", tmp_path / "b.pdf"

@@ -46,6 +46,7 @@ def test_a_second_signal_during_shutdown_does_not_leave_run_json_at_recording(tm
     assert len((out / "imu.csv").read_text().splitlines()) == run["streams"]["imu.csv"]["rows"] + 1
 
 
+@pytest.mark.slow   # several seconds; CI runs it with -m slow
 def test_force_removes_the_previous_runs_streams_and_readers_trust_only_listed_ones(tmp_path):
     out = tmp_path / "r"
     olident.record(out, duration_s=1.5)

@@ -86,6 +86,7 @@ def test_tcp_foreign_and_silent_connections_never_lock_out_the_sensor():
     assert dev.state.rejected_by["replaced_connection"] == 1
 
 
+@pytest.mark.slow   # several seconds; CI runs it with -m slow
 def test_a_forged_stream_into_a_recording_is_counted_in_run_json_not_written(tmp_path):
     import json
 
