@@ -23,12 +23,14 @@ import math
 import threading
 import time
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import can
 import numpy as np
 
 from ..errors import ProfileError, RecordError
 from . import can_joints
+from .recorder import JointsCan, StorageError   # the recorder never imports this module: no cycle
 
 JOINTS = ("theta2", "theta3")
 LEAD_S = 0.1   # from the drive's first command (the start pose, held) to the ramp's start
@@ -117,6 +119,10 @@ class DriveSettings:
             raise ProfileError(f"{source}: [joints.drive] tracking_limit_deg {s.tracking_limit_deg:g} is below twice "
                                f"the feedback's resolution ({res:g}°, feedback = \"{feedback}\"): every step of the "
                                "reading would look like a tracking error")
+        eds = joints.get("eds")
+        if eds is not None and not Path(eds).is_file():
+            raise ProfileError(f"{source}: [joints] eds = {eds!r}: no such file (the drive's EDS, or leave it out "
+                               "for olident's generic CiA-402 objects)")
         if protocol == "canopen":
             from .cia402 import interpolation_period
             if interpolation_period(s.period_s) is None:
@@ -514,19 +520,6 @@ def make_joints(bus, jc: dict, settings: DriveSettings):
     return RmdJoints(bus, jc["motors"], settings, int(jc.get("protocol_version", 4)))
 
 
-def _recorder_joints():
-    from .recorder import JointsCan
-    return JointsCan
-
-
-def _storage_error():
-    from .recorder import StorageError
-    return StorageError
-
-
-StorageError = _storage_error()
-
-
 class _Spool:
     """Rows handed from the commanding thread to the disk by another thread: a slow write or fsync
     must never hold up a command or a stop. The first failure is kept and ends the run (``stop``)."""
@@ -560,7 +553,7 @@ class _Spool:
         self.thread.join(timeout_s)
 
 
-class JointsDrive(_recorder_joints()):
+class JointsDrive(JointsCan):
     """The joints device when olident drives them: it streams the schedule's commands at the command
     rate on the recording's clock and records, per command, the instant it went out, the commanded
     angles and the angles the motors answered with. See the module's docstring for the checks."""
