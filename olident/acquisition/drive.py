@@ -30,7 +30,7 @@ import numpy as np
 
 from ..errors import ProfileError, RecordError
 from . import can_joints
-from .recorder import JointsCan, StorageError   # the recorder never imports this module: no cycle
+from .recorder import JointsCan, StorageError, WriterThread   # the recorder never imports this module
 
 JOINTS = ("theta2", "theta3")
 LEAD_S = 0.1   # from the drive's first command (the start pose, held) to the ramp's start
@@ -520,39 +520,6 @@ def make_joints(bus, jc: dict, settings: DriveSettings):
     return RmdJoints(bus, jc["motors"], settings, int(jc.get("protocol_version", 4)))
 
 
-class _Spool:
-    """Rows handed from the commanding thread to the disk by another thread: a slow write or fsync
-    must never hold up a command or a stop. The first failure is kept and ends the run (``stop``)."""
-
-    def __init__(self, emit, stop: threading.Event):
-        import queue
-        self.emit, self.stop = emit, stop
-        self.q = queue.SimpleQueue()
-        self.error: BaseException | None = None
-        self.thread = threading.Thread(target=self._run, name="joints-writer", daemon=True)
-        self.thread.start()
-
-    def put(self, row) -> None:
-        self.q.put(row)
-
-    def _run(self) -> None:
-        while True:
-            row = self.q.get()
-            if row is None:
-                return
-            if self.error is not None:
-                continue
-            try:
-                self.emit(row)
-            except BaseException as exc:  # noqa: BLE001 - kept, and the run ends on it
-                self.error = exc
-                self.stop.set()
-
-    def close(self, timeout_s: float = 10.0) -> None:
-        self.q.put(None)
-        self.thread.join(timeout_s)
-
-
 class JointsDrive(JointsCan):
     """The joints device when olident drives them: it streams the schedule's commands at the command
     rate on the recording's clock and records, per command, the instant it went out, the commanded
@@ -654,7 +621,7 @@ class JointsDrive(JointsCan):
         self.outcome = {"state": "arming", "protocol": s.protocol}
         cancel = threading.Thread(target=lambda: (stop.wait(), self.joints.cancel.set()), daemon=True)
         cancel.start()                  # a stop while arming ends its waits at once
-        spool = _Spool(emit, stop)
+        spool = WriterThread(emit, "joints.csv", stop.set)   # a slow disk never holds up a command
         self.on_log_error = stop.set     # can.csv failing ends the run at once, as joints.csv failing does
         speeds = {j: s.limits[j].max_speed_dps for j in JOINTS}
         missed = {j: 0 for j in JOINTS}

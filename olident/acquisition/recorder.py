@@ -131,6 +131,41 @@ class StreamWriter:
             self.fd = -1
 
 
+class WriterThread:
+    """Items handed to the disk by their own thread, in order: a slow write or fsync never holds up
+    the thread that produced them (the drive's commands, above all its stop). The first failure is
+    kept in ``error``, the items after it dropped, and ``on_error()`` called (it ends the run)."""
+
+    def __init__(self, write: Callable, name: str, on_error: Callable | None = None):
+        self.write, self.on_error = write, on_error
+        self.q = queue.SimpleQueue()
+        self.error: BaseException | None = None
+        self.thread = threading.Thread(target=self._run, name=name, daemon=True)
+        self.thread.start()
+
+    def put(self, item) -> None:
+        self.q.put(item)
+
+    def _run(self) -> None:
+        while True:
+            item = self.q.get()
+            if item is None:
+                return
+            if self.error is not None:
+                continue
+            try:
+                self.write(item)
+            except BaseException as exc:  # noqa: BLE001 - kept; the run ends on it
+                self.error = exc
+                if self.on_error is not None:
+                    self.on_error()
+
+    def close(self, timeout_s: float = 10.0) -> None:
+        """Write what is queued (at most ``timeout_s``), then end the thread."""
+        self.q.put(None)
+        self.thread.join(timeout_s)
+
+
 @dataclass
 class DeviceState:
     name: str
@@ -357,32 +392,25 @@ class JointsCan(Device):
             self.logger = can.Logger(str(folder / CAN_CSV))
             # can.csv is written by its own thread: neither a send (above all a stop) nor the notifier's
             # handling of replies ever waits for the disk
-            self._log_q = queue.SimpleQueue()
-            self._log_thread = threading.Thread(target=self._log_writer, name=f"{name}-can.csv", daemon=True)
-            self._log_thread.start()
+            self._can_log = WriterThread(self.logger.on_message_received, f"{name}-can.csv", self._log_failed)
             self._wrap_send()
-            self.notifier = can.Notifier(self.bus, [self._log_q.put, *self._listeners()])
+            self.notifier = can.Notifier(self.bus, [self._can_log.put, *self._listeners()])
         except Exception:
             self.bus.shutdown()
             raise
 
-    log_error: OSError | None = None   # the first failure to write can.csv (a full disk): it ends the run
     logger_name = CAN_CSV
-    on_log_error = None                # called on that failure (the drive wakes on it and stops the motors)
+    on_log_error = None                # called when can.csv fails (the drive wakes on it and stops the motors)
 
-    def _log_writer(self) -> None:
-        while True:
-            msg = self._log_q.get()
-            if msg is None:
-                return
-            if self.log_error is not None:
-                continue
-            try:
-                self.logger.on_message_received(msg)
-            except Exception as exc:  # noqa: BLE001 - kept; it ends the run
-                self.log_error = exc if isinstance(exc, OSError) else OSError(5, str(exc))
-                if self.on_log_error is not None:
-                    self.on_log_error()
+    @property
+    def log_error(self) -> OSError | None:
+        """The first failure to write can.csv (a full disk): it ends the run."""
+        exc = self._can_log.error
+        return exc if exc is None or isinstance(exc, OSError) else OSError(5, str(exc))
+
+    def _log_failed(self) -> None:
+        if self.on_log_error is not None:
+            self.on_log_error()
 
     def _wrap_send(self) -> None:
         """can.csv keeps the frames olident sends too: the bus does not hand them back on every interface."""
@@ -390,8 +418,8 @@ class JointsCan(Device):
 
         def send(msg, timeout=None):
             real(msg, timeout)
-            self._log_q.put(can.Message(timestamp=time.time(), arbitration_id=msg.arbitration_id, data=msg.data,
-                                        is_extended_id=msg.is_extended_id, is_rx=False))
+            self._can_log.put(can.Message(timestamp=time.time(), arbitration_id=msg.arbitration_id, data=msg.data,
+                                          is_extended_id=msg.is_extended_id, is_rx=False))
         self.bus.send = send
 
     def _listeners(self) -> list:
@@ -439,8 +467,7 @@ class JointsCan(Device):
 
     def close(self):
         self.notifier.stop()
-        self._log_q.put(None)
-        self._log_thread.join(10.0)
+        self._can_log.close()
         self.logger.stop()
         self.bus.shutdown()
 
