@@ -45,6 +45,14 @@ JOINT_COLUMNS = ("t_s", "theta2_deg", "theta3_deg")
 # when olident drives the joints: t_s is the instant each command went out, beside the measured angles
 JOINT_DRIVE_COLUMNS = ("t_s", "theta2_deg", "theta3_deg", "theta2_cmd_deg", "theta3_cmd_deg")
 PLAN_COLUMNS = ("t_s", "theta2_deg", "theta3_deg")
+
+
+def plan_motion_end(t, theta2, theta3) -> float:
+    """Where a plan stops changing, on its own t_s (plans from `simulate --out` hold the end pose
+    after it); the last sample's time for a plan that never moves."""
+    moving = np.flatnonzero((np.abs(np.diff(theta2)) > 1e-9) | (np.abs(np.diff(theta3)) > 1e-9))
+    return float(t[moving[-1] + 1]) if moving.size else float(t[-1])
+
 DESIRED_COLUMNS = ("t_s", "x_mm", "y_mm")
 # Signals tried, in order, when none is named: the IMU's vertical axis, then the lasers.
 DEFAULT_SIGNALS = ("acc_z_g", "distance_mm")

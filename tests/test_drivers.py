@@ -68,6 +68,13 @@ def test_rmd_vendor_examples_decode_to_documented_values():
     assert can_joints.decode_canopen_position((2048).to_bytes(4, "little", signed=True)) == pytest.approx(180.0)
 
 
+def wait_rows(rows: list, n: int, timeout_s: float = 2.0) -> None:
+    """Until a device thread has emitted ``n`` rows, or the timeout (the assertion after says which)."""
+    deadline = time.monotonic() + timeout_s
+    while len(rows) < n and time.monotonic() < deadline:
+        time.sleep(0.02)
+
+
 def test_rmd_motors_answer_on_the_virtual_bus():
     channel = f"olident-{uuid.uuid4().hex}"
     motors = RmdMotors(channel, {1: 40.0, 2: -30.0})
@@ -160,9 +167,7 @@ def test_recorder_imu_over_tcp_and_a_serial_pty(tmp_path):
     th.start()
     c = socket.create_connection(("127.0.0.1", dev.source.port))
     c.sendall(frame * 5)
-    deadline = time.monotonic() + 2
-    while len(rows) < 5 and time.monotonic() < deadline:
-        time.sleep(0.02)
+    wait_rows(rows, 5)
     stop.set()
     th.join(1)
     c.close()
@@ -177,9 +182,7 @@ def test_recorder_imu_over_tcp_and_a_serial_pty(tmp_path):
     th = threading.Thread(target=dev.loop, args=(stop, lambda t: t, rows.append), daemon=True)
     th.start()
     os.write(m, (wm_pkt := witmotion.encode_packet("acc", (0, 0, 2048, 2500))) + witmotion.encode_packet("angle", (0, 0, 0, 0)))
-    deadline = time.monotonic() + 2
-    while not rows and time.monotonic() < deadline:
-        time.sleep(0.02)
+    wait_rows(rows, 1)
     stop.set()
     th.join(1)
     dev.close()
@@ -230,9 +233,7 @@ def test_a_tcp_frame_is_stamped_when_its_own_bytes_came_not_when_the_next_did():
         c.sendall(f)
         time.sleep(0.15)
     c.close()            # the stream ends: the last frame counts
-    deadline = time.monotonic() + 2
-    while len(rows) < 5 and time.monotonic() < deadline:
-        time.sleep(0.02)
+    wait_rows(rows, 5)
     stop.set()
     th.join(2)
     dev.close()

@@ -236,10 +236,8 @@ class Schedule:
                                   f"[{L.min_deg:g}, {L.max_deg:g}]°; bring it inside by hand (or fix the limits)")
         self.first = first
         self.ramp_s = self._ramp_s(self.start_pose)
-        # the motion ends where the plan stops changing (plans from `simulate --out` hold the end pose)
-        q = np.vstack([np.asarray(self.plan[j], float) for j in JOINTS])
-        moving = np.flatnonzero(np.any(np.abs(np.diff(q, axis=1)) > 1e-9, axis=0))
-        self.motion_s = float(self.plan_t[moving[-1] + 1]) if moving.size else 0.0
+        from ..recording import plan_motion_end
+        self.motion_s = plan_motion_end(self.plan_t, self.plan["theta2"], self.plan["theta3"])
         self.requested_start_s = float(self.plan_start_s)
         self.reschedule(self.ramp_start_s - LEAD_S)
 
@@ -656,7 +654,7 @@ class JointsDrive(JointsCan):
                 delay = t0 + t_k - time.monotonic()
                 if delay > 0 and stop.wait(delay):
                     break
-                if spool.error is not None or getattr(self, "log_error", None) is not None:
+                if spool.error is not None or self.log_error is not None:
                     break
                 if pending is not None:
                     fb = self.joints.take()
@@ -729,7 +727,7 @@ class JointsDrive(JointsCan):
                                  "frames_sent": self.joints.sent})
             spool.close()
             stop.set()   # the cancel watcher's wait ends too
-        log_error = getattr(self, "log_error", None)
+        log_error = self.log_error
         if spool.error is not None:
             raise spool.error
         if log_error is not None:

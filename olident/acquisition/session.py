@@ -53,11 +53,9 @@ class TrajectoryInput:
 
     @property
     def motion_s(self) -> float:
-        """Where the plan stops changing (plans from `simulate --out` hold the end pose after it)."""
-        import numpy as np
-        pt, p2, p3 = self.plan
-        moving = np.flatnonzero((np.abs(np.diff(p2)) > 1e-9) | (np.abs(np.diff(p3)) > 1e-9))
-        return float(pt[moving[-1] + 1]) if moving.size else float(pt[-1])   # t_s counts from the plan's start
+        """Where the plan stops changing, on its t_s (which counts from the plan's start)."""
+        from ..recording import plan_motion_end
+        return plan_motion_end(*self.plan)
 
 
 def read_trajectory(plan, desired_from) -> TrajectoryInput:

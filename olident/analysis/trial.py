@@ -101,8 +101,7 @@ def load_trial(folder: str | Path, pitch_column: str = "pitch_deg") -> Trial:
     ly = _stream(folder, rec.LASER_Y_CSV, "distance_mm", label)
     start = float(exp.get("plan_start_s", 0.0))
     # the planned motion ends where the plan stops changing (plans from `simulate --out` hold after it)
-    moving = np.flatnonzero((np.abs(np.diff(plan2.y)) > 1e-9) | (np.abs(np.diff(plan3.y)) > 1e-9))
-    end = start + float(plan2.t[moving[-1] + 1] if moving.size else plan2.t[-1])
+    end = start + rec.plan_motion_end(plan2.t, plan2.y, plan3.y)
     inside = (ly.t >= start) & (ly.t <= end)
     base = ly.t[inside]
     if base.size < 10:
