@@ -22,7 +22,7 @@ import numpy as np
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 
-from olident.acquisition import witmotion as wm  # noqa: E402
+from olident.protocols import witmotion as wm  # noqa: E402
 
 CHILD = r"""
 import json, resource, sys, time

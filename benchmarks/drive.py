@@ -37,7 +37,7 @@ sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 CHILD = r"""
 import json, resource, sys, time
 import numpy as np
-from olident.acquisition import drive as drv
+from olident.acquisition.joints import drive as drv
 n = int(sys.argv[1])
 lim = {"min_deg": -360, "max_deg": 360, "max_speed_dps": 200, "max_accel_dps2": 1e5}
 jc = {"channel": "x", "motors": {"theta2": 1, "theta3": 2}, "feedback": "multiturn",
@@ -89,9 +89,9 @@ def plan_check_scaling() -> None:
 def drive_once(rate: float, duration: float, abort_at: float | None = None):
     import can
 
-    from olident.acquisition import drive as drv
+    from olident.acquisition.joints import drive as drv
     from olident.acquisition.recorder import Recorder
-    from olident.acquisition.sim.devices import RmdMotors
+    from olident.sim.devices import RmdMotors
 
     ch = f"bench-{uuid.uuid4().hex[:8]}"
     fake = RmdMotors(ch, {1: 0.0, 2: 80.0})

@@ -4,7 +4,7 @@ Run by hand (not by CI):  python benchmarks/fit_accuracy.py [--runs 200] [--work
 (about 5 minutes on 2 cores; finished cells are cached in benchmarks/.cache/, delete it to rerun)
 
 For each method and a plain scipy.optimize.curve_fit baseline, over SNR 0–40 dB at 100 and
-200 Hz, it simulates the paper's free-vibration test (olident.synthetic.free_vibration_imu: m =
+200 Hz, it simulates the paper's free-vibration test (olident.sim.synthetic.free_vibration_imu: m =
 6.6 kg, k = 6468 N/m, c = 12.54 N·s/m, IMU with 1 g offset, int16 quantisation, release shock,
 jitter, lost samples), fits each record and prints, for ωn and ζ:
 
@@ -17,7 +17,7 @@ jitter, lost samples), fits each record and prints, for ωn and ζ:
 
 then the time per fit of a 2,000-sample record (target < 50 ms) beside the baseline in the same run.
 
-With ``--daq`` it runs instead one cell per DAQ condition of olident.synthetic.DAQ_CONDITIONS
+With ``--daq`` it runs instead one cell per DAQ condition of olident.sim.synthetic.DAQ_CONDITIONS
 (rates 100 Hz–10 kHz, ζ 5e-4–0.3, lines 0.5–50 Hz, no lead to 60 s, step/ramp/tap releases,
 hum, drift, 16/24-bit; ``--long`` adds the 10⁶-sample cells), nls with hum and drift handling on
 as the CLI runs, the bound evaluated with the true noise sd on each run's own window (and its
@@ -42,7 +42,7 @@ import numpy as np  # noqa: E402
 from scipy.optimize import curve_fit  # noqa: E402
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
-from olident import synthetic  # noqa: E402
+from olident.sim import synthetic  # noqa: E402
 from olident.identify import IdentificationError, decay, identify  # noqa: E402
 
 TRUTH = synthetic.Truth(6.6, 6468.0, 12.54)

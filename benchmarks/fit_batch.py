@@ -3,7 +3,7 @@
 Run by hand (not by CI):  python benchmarks/fit_batch.py [--records 1000] [--samples 2000] [--log-hours 24]
 (about two minutes on 2 cores).
 
-The records are CSVs of free decays from olident.synthetic.decay (200 Hz, 10 s, fn from 3 to 8 Hz,
+The records are CSVs of free decays from olident.sim.synthetic.decay (200 Hz, 10 s, fn from 3 to 8 Hz,
 ζ from 0.005 to 0.05, 30 dB), written once to a temporary folder. Each run is the full command line
 (`olident fit FOLDER --mass 6.6 --jobs N --table t.csv`) in a fresh process: interpreter start,
 imports, reading, every check, the table. It prints the wall time and records per second for each
@@ -32,12 +32,12 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent))
 
-from olident.recording import write_csv  # noqa: E402
-from olident.synthetic import decay  # noqa: E402
+from olident.io.recording import write_csv  # noqa: E402
+from olident.sim.synthetic import decay  # noqa: E402
 
 BASELINE = r"""
 import glob, sys, time
-import olident.fitting as f
+import olident.identify.fit as f
 from contextlib import nullcontext
 f.one_blas_thread = nullcontext          # BLAS threads as numpy starts them
 paths = sorted(glob.glob(sys.argv[1] + "/*.csv"))[:100]

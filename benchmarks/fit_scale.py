@@ -4,7 +4,7 @@ Run by hand (not by CI):  python benchmarks/fit_scale.py [--sizes 1e3,1e4,1e5,3e
 (about 2 minutes on 2 cores).
 
 Each size runs in a fresh Python process (so its peak resident memory is its own) on a DAQ-like
-record from olident.synthetic.daq_record: a 5 Hz line, ζ = 0.01, a 1 s quiet lead, step release,
+record from olident.sim.synthetic.daq_record: a 5 Hz line, ζ = 0.01, a 1 s quiet lead, step release,
 40 dB, sampled at 5 kHz (10 s at N/10 Hz for the records shorter than 50,000 samples). It
 prints, per size, the full CLI fit (`olident fit FILE --json`, all checks on, reading included),
 the stages on their own (reading the CSV, release and window, the fit without checks, the checks,
@@ -31,8 +31,7 @@ sys.path.insert(0, os.path.join(HERE, ".."))
 
 
 def record(n: int):
-    from olident import synthetic
-
+    from olident.sim import synthetic
     fs = 5000.0 if n >= 50_000 else n / 10.0
     return synthetic.daq_record(fs_hz=fs, duration_s=n / fs, f_hz=5.0, zeta=0.01, lead_s=1.0,
                                 snr_db=40.0, seed=n % 9973)
@@ -70,7 +69,7 @@ def child(n: int, folder: str, repeat: int, what: str) -> dict:
     from scipy.optimize import curve_fit
 
     from olident.identify import identify, spectral, window
-    from olident.recording import read_signal
+    from olident.io.recording import read_signal
 
     out["read_s"], sig = _best(lambda: read_signal(path), repeat)
     t, y = sig.t, sig.y
@@ -110,7 +109,7 @@ def main() -> int:
     if a.child:
         print(json.dumps(child(int(a.child[0]), a.child[1], a.repeat, a.child[2])))
         return 0
-    from olident.recording import write_csv
+    from olident.io.recording import write_csv
 
     sizes = [int(float(s)) for s in a.sizes.split(",")]
     rows = []

@@ -14,7 +14,7 @@ import time
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 
-from olident.acquisition import witmotion as wm  # noqa: E402
+from olident.protocols import witmotion as wm  # noqa: E402
 
 N = 64_000
 

@@ -6,7 +6,7 @@ Run by hand (not by CI):  python benchmarks/read_scale.py [--sizes 1e4,3e4,1e5,3
 For each size N it writes an imu.csv-like file (t_s, device_time_s, acc_z_g, 1 kHz, "%.6f") and
 reads it, each reader in a fresh Python process so that memory figures do not leak between them:
 
-  olident     olident.recording.read_signal(path): sniff, choose columns, parse, validate
+  olident     olident.io.recording.read_signal(path): sniff, choose columns, parse, validate
   pandas      pd.read_csv(path) with its defaults (all columns, type inference) — the baseline
   loadtxt     numpy.loadtxt(path, delimiter=",", skiprows=1, usecols=(0, 2))
 
@@ -36,7 +36,7 @@ CHILD = r"""
 import json, resource, sys, time
 sys.path.insert(0, {root!r})
 import numpy as np, pandas as pd
-from olident.recording import read_signal
+from olident.io.recording import read_signal
 path, reader, repeat = {path!r}, {reader!r}, {repeat}
 
 def read():

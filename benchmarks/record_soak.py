@@ -28,7 +28,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
-from olident.acquisition import witmotion  # noqa: E402
+from olident.protocols import witmotion  # noqa: E402
 
 
 def proc_cpu_s(pid: int) -> float:

@@ -16,18 +16,19 @@ Every result has ``summary()`` (plain data, the JSON the CLI writes), ``report()
 prints), ``plot(ax=None)`` (a matplotlib Figure) and an HTML view for notebooks. Errors about
 inputs derive from ``OlidentError``.
 """
-__version__ = "0.1.0"
+from olident._version import __version__
 
-from .errors import OlidentError  # noqa: E402
-from .recording import Signal, read_signal as read  # noqa: E402
-from .identify.result import FitResult  # noqa: E402
-from .fitting import FitSet, fit, fit_many  # noqa: E402
-from .model.params import Arm, Line  # noqa: E402
-from .simulation import Simulation, simulate  # noqa: E402
-from .analysis.result import Analysis, analyze  # noqa: E402
-from .report.build import Report, report  # noqa: E402
-from .acquisition.session import RecordedRun, record  # noqa: E402
-from . import rigs  # noqa: E402
+from olident.errors import OlidentError  # noqa: E402
+from olident.io.recording import Signal, read_signal as read  # noqa: E402
+from olident.identify.result import FitResult  # noqa: E402
+from olident.identify.fit import fit  # noqa: E402
+from olident.identify.many import FitSet, fit_many  # noqa: E402
+from olident.model.params import Arm, Line  # noqa: E402
+from olident.model.simulate import Simulation, simulate  # noqa: E402
+from olident.analysis.analyze import Analysis, analyze  # noqa: E402
+from olident.report.build import Report, report  # noqa: E402
+from olident.acquisition.record import RecordedRun, record  # noqa: E402
+from olident import rigs  # noqa: E402
 
 __all__ = ["__version__", "read", "fit", "fit_many", "simulate", "analyze", "report", "record",
            "Signal", "FitResult", "FitSet", "Simulation", "Analysis", "Report", "RecordedRun", "Line", "Arm",

@@ -11,10 +11,10 @@ import logging
 import os
 import sys
 
-from . import __version__
-from .commands import COMMANDS
-from .commands.common import flagify
-from .errors import OlidentError, ParameterError
+from olident._version import __version__
+from olident.commands import COMMANDS
+from olident.commands.common import flagify
+from olident.errors import OlidentError, ParameterError
 
 log = logging.getLogger("olident")
 

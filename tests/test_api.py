@@ -7,7 +7,8 @@ import pytest
 from matplotlib.figure import Figure
 
 import olident
-from olident import errors, synthetic
+from olident import errors
+from olident.sim import synthetic
 
 from .conftest import ROOT, SAMPLES
 

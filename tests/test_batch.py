@@ -8,8 +8,7 @@ import numpy as np
 import pytest
 
 import olident
-from olident import batch
-
+from olident.identify import batch
 from .conftest import ROOT, SAMPLES
 
 

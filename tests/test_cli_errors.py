@@ -9,8 +9,7 @@ import numpy as np
 import pytest
 
 import olident
-from olident.acquisition import witmotion as wm
-
+from olident.protocols import witmotion as wm
 from .conftest import ROOT, SAMPLES
 
 

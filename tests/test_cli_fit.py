@@ -4,8 +4,8 @@ import json
 import numpy as np
 import pytest
 
-from olident import synthetic
-from olident.recording import write_csv
+from olident.sim import synthetic
+from olident.io.recording import write_csv
 
 from .conftest import SAMPLES
 

@@ -2,7 +2,7 @@
 quantisation, records that start mid-decay, decays longer than the record, aliases — and a
 check, by counting work rather than timing it, that no stage is quadratic in the record length.
 
-Records come from ``olident.synthetic.daq_record``; each test is seeded. An estimate is held
+Records come from ``olident.sim.synthetic.daq_record``; each test is seeded. An estimate is held
 within 4.5 of its own standard errors (a 1-in-150,000 miss for a Gaussian estimate at the
 bound; the benchmark measures the spread and coverage over hundreds of seeds), and its
 standard error within 25 % of the Cramér–Rao bound (the binned fit loses under 1 %).
@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from olident import synthetic
+from olident.sim import synthetic
 from olident.identify import IdentificationError, identify, spectral
 from olident.identify import pipeline
 
@@ -258,7 +258,7 @@ def test_binned_fits_spread_at_the_full_record_bound():
 
 
 def test_cli_offset_and_hum_switches(run_cli, tmp_path):
-    from olident.recording import write_csv
+    from olident.io.recording import write_csv
     import json
 
     rec = synthetic.daq_record(fs_hz=500, duration_s=30, f_hz=2.0, zeta=0.005, snr_db=30, drift_rel=0.2,

@@ -6,7 +6,7 @@ import threading
 import time
 
 from olident import rigs
-from olident.acquisition import witmotion as wm
+from olident.protocols import witmotion as wm
 from olident.acquisition.discover import discover, draft_profile
 
 ID = "WT5500007991"

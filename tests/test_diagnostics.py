@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from olident import synthetic
+from olident.sim import synthetic
 from olident.identify import aggregate, identify
 
 

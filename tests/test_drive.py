@@ -1,4 +1,4 @@
-"""Driving the joints over CAN (olident/acquisition/drive.py, docs/driving.md).
+"""Driving the joints over CAN (olident/acquisition/joints/drive.py, docs/driving.md).
 
 Every test runs the real driver (JointsDrive inside the Recorder) on python-can's virtual bus
 against fakes that answer with the real bytes and move towards their command at a limited speed:
@@ -19,10 +19,12 @@ import can
 import numpy as np
 import pytest
 
-from olident.acquisition import can_joints, drive as drv
-from olident.acquisition.recorder import Recorder, StreamWriter
-from olident.acquisition.sim.cia402 import FakeDrives
-from olident.acquisition.sim.devices import RmdMotors
+from olident.protocols import rmd as can_joints
+from olident.acquisition import joints as drv
+from olident.acquisition.recorder import Recorder
+from olident.acquisition.storage import StreamWriter
+from olident.sim.cia402 import FakeDrives
+from olident.sim.devices import RmdMotors
 from olident.errors import ProfileError
 
 RATE = 100.0            # commands per second in these tests: T = 10 ms
@@ -146,7 +148,7 @@ def test_settings_need_limits_and_sane_values():
     # 0x60C2 holds the CSP period as an 8-bit value × 10^index s: 300 Hz (3.333… ms) cannot be said
     with pytest.raises(ProfileError, match="0x60C2"):
         drv.DriveSettings.from_profile(profile("x", "canopen", rate_hz=300.0))
-    from olident.acquisition.cia402 import interpolation_period
+    from olident.protocols.cia402 import interpolation_period
     assert interpolation_period(1 / 400) == (25, -4) and interpolation_period(1 / 200) == (5, -3)
 
 
@@ -175,7 +177,7 @@ def test_a_plan_beyond_a_limit_is_refused_with_its_first_offending_sample(breach
 
 def test_refused_plan_sends_no_frame_at_all(bench, tmp_path):
     """Through the library entry point: the plan is checked before the bus is even opened."""
-    from olident.acquisition.session import record
+    from olident.acquisition.record import record
     from olident.errors import RecordError
     bench.fakes()
     prof = tmp_path / "rig.toml"
@@ -400,7 +402,7 @@ def test_sigint_is_ctrl_c_and_stops_every_motor(bench):
 @pytest.mark.slow   # seconds of recording; CI runs it with -m slow
 def test_another_device_lost_while_moving_stops_every_motor(bench, tmp_path):
     """A laser or the IMU lost in the middle of the motion: the trial could not be analysed, so it stops."""
-    from olident.acquisition.recorder import Device
+    from olident.acquisition.devices.base import Device
     bench.fakes()
     when = {}
 
@@ -514,7 +516,7 @@ def test_a_stop_after_the_planned_motion_leaves_the_trial_complete_but_degraded(
 @pytest.mark.slow   # a few seconds of recording; CI runs it with -m slow
 def test_dry_run_of_a_cia402_profile_plays_on_the_simulated_rmd_motors(tmp_path):
     from olident import rigs
-    from olident.acquisition.session import record
+    from olident.acquisition.record import record
     text = rigs.text("bench-2m")[0].replace('interface = "socketcan"', 'interface = "socketcan"\nprotocol = "canopen"')
     text = text.replace("max_accel_dps2 = 6000", "max_accel_dps2 = 20000").replace("max_speed_dps = 30", "max_speed_dps = 60")
     (tmp_path / "cia.toml").write_text(text)
@@ -549,7 +551,7 @@ def _plan_csv(path, t, plan):
 
 def test_a_simulated_profile_pointing_at_another_bus_is_refused(bench, tmp_path):
     from olident import rigs
-    from olident.acquisition.session import record
+    from olident.acquisition.record import record
     from olident.errors import RecordError
     bench.fakes()
     text = rigs.text("sim")[0].replace('channel = "sim"', f'channel = "{bench.channel}"')
@@ -562,7 +564,7 @@ def test_a_simulated_profile_pointing_at_another_bus_is_refused(bench, tmp_path)
 
 
 def test_confirmation_plan_cells_ids_and_threads(bench, tmp_path):
-    from olident.acquisition.session import record
+    from olident.acquisition.record import record
     from olident.errors import RecordError
     bench.fakes()
     prof = _real_profile(tmp_path, bench.channel)
@@ -720,7 +722,7 @@ def test_an_unconfirmed_stop_is_said_and_keeps_that_motors_protection(bench):
 
 @pytest.mark.slow   # two recordings; CI runs it with -m slow
 def test_force_keeps_the_previous_recording_when_refused(bench, tmp_path):
-    from olident.acquisition.session import record
+    from olident.acquisition.record import record
     from olident.errors import RecordError
     bench.fakes()
     prof = _real_profile(tmp_path, bench.channel)

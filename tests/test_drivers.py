@@ -8,9 +8,10 @@ import can
 import numpy as np
 import pytest
 
-from olident.acquisition import can_joints, witmotion
-from olident.acquisition.laser import LaserProfile, LaserSensor, decode_registers, encode_distance
-from olident.acquisition.sim.devices import ModbusLaser, RmdMotors, Wt901WifiSender
+from olident.protocols import rmd as can_joints, witmotion
+from olident.acquisition.devices.laser import LaserSensor
+from olident.protocols.modbus_laser import LaserProfile, decode_registers, encode_distance
+from olident.sim.devices import ModbusLaser, RmdMotors, Wt901WifiSender
 from olident.acquisition.transports import TcpListener, UdpListener
 
 
@@ -157,7 +158,7 @@ def test_recorder_imu_over_tcp_and_a_serial_pty(tmp_path):
     import socket
     import tty
 
-    from olident.acquisition.recorder import ImuStream
+    from olident.acquisition.devices.imu import ImuStream
 
     frame = witmotion.encode_wifi_frame("WT5500000003", (26, 1, 1, 0, 0, 0, 5), (0, 0, 1), (0, 0, 0), (0, 0, 0))
     # TCP: the sensor connects to us and streams
@@ -192,7 +193,7 @@ def test_recorder_imu_over_tcp_and_a_serial_pty(tmp_path):
 
 
 def test_canopen_tpdo_positions_through_the_recorder_device(tmp_path):
-    from olident.acquisition.recorder import JointsCan
+    from olident.acquisition.devices.can_joints import JointsCan
 
     channel = f"olident-{uuid.uuid4().hex}"
     dev = JointsCan("joints", "virtual", channel, {"theta2": 5, "theta3": 6}, 100.0, tmp_path, protocol="canopen")
@@ -218,7 +219,7 @@ def test_a_tcp_frame_is_stamped_when_its_own_bytes_came_not_when_the_next_did():
     # the last frame repeated the time before it, which made olident fit refuse the recording)
     import socket
 
-    from olident.acquisition.recorder import ImuStream
+    from olident.acquisition.devices.imu import ImuStream
     frames = [witmotion.encode_wifi_frame("WT5500000003", (26, 1, 1, 0, 0, i, 5), (0, 0, 1), (0, 0, 0), (0, 0, 0))
               for i in range(5)]
     dev = ImuStream("imu", "tcp", bind="127.0.0.1", port=0, sensor="127.0.0.1")

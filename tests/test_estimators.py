@@ -6,7 +6,7 @@ estimator that is off its bound by more than the tolerance, whose derivation is 
 import numpy as np
 import pytest
 
-from olident import synthetic
+from olident.sim import synthetic
 from olident.identify import IdentificationError, decay, identify
 
 TRUTH = synthetic.Truth(**{"mass_kg": 6.6, "k_N_m": 6468.0, "c_Ns_m": 12.54})

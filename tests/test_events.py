@@ -4,8 +4,8 @@ it; the log read a chunk at a time, with the rows held bounded by the chunk size
 import numpy as np
 import pytest
 
-from olident import events as ev
-from olident.recording import write_csv
+from olident.identify import events as ev
+from olident.io.recording import write_csv
 
 F, ZETA, FS = 2.0, 0.01, 50.0
 WN = 2 * np.pi * F / np.sqrt(1 - ZETA ** 2)

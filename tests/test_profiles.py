@@ -2,7 +2,7 @@
 import pytest
 
 from olident import rigs
-from olident.acquisition.laser import LaserProfile
+from olident.protocols.modbus_laser import LaserProfile
 
 
 @pytest.mark.parametrize("name", ["sim", "bench-2m"])

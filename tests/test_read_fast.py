@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from olident import recording
-from olident.recording import InputError, read_signal
+from olident.io import recording
+from olident.io.recording import InputError, read_signal
 
 N = 200_000
 FIRST = 2   # the line of the first data row under a one-line header

@@ -7,7 +7,7 @@ import pytest
 
 import olident
 from olident.errors import InputError
-from olident.recording import write_csv
+from olident.io.recording import write_csv
 
 T = np.arange(0, 6, 0.005)                    # 200 Hz, 6 s: the paper's bench
 RNG = np.random.default_rng(11)

@@ -10,7 +10,7 @@ import time
 
 import pytest
 
-from olident.recording import read_signal
+from olident.io.recording import read_signal
 
 from .conftest import ROOT
 
@@ -47,7 +47,7 @@ def test_record_refuses_a_non_empty_folder(run_cli, tmp_path):
 
 def test_a_vanished_laser_is_reported_and_the_others_keep_recording(tmp_path):
     from olident import rigs
-    from olident.acquisition.session import build_devices
+    from olident.acquisition.record import build_devices
     from olident.acquisition.recorder import Recorder
 
     cfg = rigs.load(RIG)

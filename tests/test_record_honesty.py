@@ -8,9 +8,9 @@ import threading
 import pytest
 
 from olident import rigs
-from olident.acquisition import recorder as rec_mod
+from olident.acquisition import storage as rec_mod
 from olident.acquisition.recorder import Recorder
-from olident.acquisition.session import build_devices, record
+from olident.acquisition.record import build_devices, record
 from olident.errors import RecordError
 
 from .test_record import start_recorder, wait_for_rows
@@ -154,7 +154,7 @@ def test_host_times_that_repeat_fall_back_to_the_sensors_clock(tmp_path):
     import numpy as np
 
     import olident
-    from olident.recording import IMU_COLUMNS, write_csv
+    from olident.io.recording import IMU_COLUMNS, write_csv
 
     from .conftest import ROOT, SAMPLES
     src = olident.read(str(SAMPLES[0]))

@@ -6,7 +6,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from olident.recording import InputError, read_signal, unit_of
+from olident.errors import InputError
+from olident.io.recording import read_signal
+from olident.io.signal import unit_of
 
 
 def write(tmp_path, text, name="x.csv"):

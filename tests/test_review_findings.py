@@ -9,7 +9,8 @@ import pytest
 
 import olident
 from olident import rigs
-from olident.acquisition.recorder import ImuStream, Recorder
+from olident.acquisition.devices.imu import ImuStream
+from olident.acquisition.recorder import Recorder
 from olident.errors import OlidentError, RecordError
 
 from .conftest import ROOT
@@ -19,7 +20,7 @@ TRIAL = ROOT / "data" / "trajectory" / "original-1"
 
 
 def test_decode_never_replaces_a_fifo_or_device_it_is_pointed_at(run_cli, tmp_path):
-    from olident.acquisition import witmotion as wm
+    from olident.protocols import witmotion as wm
     raw = tmp_path / "cap.bin"
     raw.write_bytes(wm.encode_wifi_frame("WT5500000001", (26, 1, 1, 0, 0, 0, 5), (0, 0, 1), (0, 0, 0), (0, 0, 0)) * 20)
     fifo = tmp_path / "out.fifo"

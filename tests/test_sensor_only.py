@@ -8,8 +8,8 @@ import time
 import numpy as np
 import pytest
 
-from olident.acquisition import witmotion as wm
-from olident.acquisition.recorder import ImuStream
+from olident.protocols import witmotion as wm
+from olident.acquisition.devices.imu import ImuStream
 
 REAL, OTHER = "WT5500000001", "WT5500009999"
 
@@ -92,7 +92,7 @@ def test_a_forged_stream_into_a_recording_is_counted_in_run_json_not_written(tmp
 
     from olident import rigs
     from olident.acquisition.recorder import Recorder
-    from olident.acquisition.session import build_devices
+    from olident.acquisition.record import build_devices
 
     devices, sim = build_devices(rigs.load("sim"), tmp_path)
     port = devices[0].source.port

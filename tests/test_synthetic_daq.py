@@ -1,4 +1,4 @@
-"""The DAQ-record generator (olident.synthetic.daq_record): exact dynamics and each imperfection.
+"""The DAQ-record generator (olident.sim.synthetic.daq_record): exact dynamics and each imperfection.
 
 Every reference here takes a route independent of the generator's closed forms: a ZOH-discretised
 state-space simulation (scipy.signal.cont2discrete + lfilter), Duhamel integrals by quadrature,
@@ -12,7 +12,7 @@ from scipy import signal
 from scipy.integrate import quad
 
 from olident.identify.decay import model
-from olident.synthetic import DAQ_CONDITIONS, DAQ_LONG, daq_record, noise_for_snr
+from olident.sim.synthetic import DAQ_CONDITIONS, DAQ_LONG, daq_record, noise_for_snr
 
 
 def _sdof(truth):

@@ -5,7 +5,9 @@ import json
 import numpy as np
 import pytest
 
-from olident.recording import InputError, read_signal, time_unit_of
+from olident.errors import InputError
+from olident.io.recording import read_signal
+from olident.io.signal import time_unit_of
 
 from .conftest import SAMPLES
 
@@ -154,7 +156,7 @@ def test_edge_values_of_the_options_are_accepted(run_cli):
 
 def test_unitless_fractional_steps_of_one_or_more_are_refused(tmp_path):
     # 0.5, 1.5, 2.5 …: milliseconds with half-sample stamps, not seconds (a 1 s step resolves no line)
-    from olident.recording import InputError, read_signal
+    from olident.io.recording import InputError, read_signal
     p = tmp_path / "half.csv"
     t = np.arange(2000) + 0.5
     p.write_text("time,y\n" + "".join(f"{a},{np.sin(a / 50):.5f}\n" for a in t))
@@ -164,7 +166,7 @@ def test_unitless_fractional_steps_of_one_or_more_are_refused(tmp_path):
 
 
 def test_a_trailing_delimiter_names_no_signal(tmp_path):
-    from olident.recording import read_signal
+    from olident.io.recording import read_signal
     p = tmp_path / "trail.csv"
     p.write_text("t_s,y_mm,\n" + "".join(f"{i / 100},{np.sin(i / 10):.5f},\n" for i in range(500)))
     s = read_signal(p)

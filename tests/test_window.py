@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from olident import synthetic
+from olident.sim import synthetic
 from olident.identify import identify, window
 
 TRUTH = synthetic.Truth(6.6, 6468.0, 12.54)

@@ -8,8 +8,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from olident.acquisition import witmotion as wm
-from olident.recording import read_signal
+from olident.protocols import witmotion as wm
+from olident.io.recording import read_signal
 
 
 def hand_wifi_frame(acc=(2048, -2048, 4096), gyro=(16384, 0, -16384), mag=(1024, 0, 0),

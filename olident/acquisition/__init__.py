@@ -1,4 +1,2 @@
-"""Acquisition: device protocols, transports, the recorder and the simulated rig.
-
-Imports nothing from the analysis side. So far: the WitMotion protocols (``witmotion``).
-"""
+"""Acquisition: the recorder, its devices and storage, driving the joints, decoding raw captures
+and finding devices. Imports nothing from the analysis side."""

@@ -8,11 +8,9 @@ from pathlib import Path
 import numpy as np
 import pyarrow.csv as pa_csv
 
-from ..errors import DecodeError, ParameterError
-from ..recording import IMU_COLUMNS
-from . import witmotion
-
-
+from olident.errors import DecodeError, ParameterError
+from olident.io.recording import IMU_COLUMNS
+from olident.protocols import witmotion
 CHUNK = 1 << 20   # bytes read at a time: memory stays flat whatever the capture's size
 HALF_DAY = 43200.0
 MIN_RATE_HZ, MAX_RATE_HZ = 0.01, 10_000.0   # beyond, a typo: the times would be nonsense
@@ -30,8 +28,8 @@ def _check(raw, fmt, rate_hz) -> Path:
         raise DecodeError(f"{raw}: no such file")
     if raw.is_dir():
         raise DecodeError(f"{raw}: a folder, not a capture file")
-    from ..recording import regular_file
-    from ..errors import InputError
+    from olident.io.recording import regular_file
+    from olident.errors import InputError
     try:
         regular_file(raw, "capture file")
     except InputError as exc:

@@ -13,9 +13,8 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ..errors import ParameterError, ProfileError
-from . import witmotion
-
+from olident.errors import ParameterError, ProfileError
+from olident.protocols import witmotion
 CAN_INTERFACES = ("socketcan", "pcan", "kvaser", "slcan")   # detection of others is slow or needs vendor drivers
 
 
@@ -57,7 +56,7 @@ class Found:
 
     def plot(self, ax=None):
         """Frames per second of each WT901WIFI sender heard (a bar chart). Returns a Figure."""
-        from ..plots import new_figure
+        from olident.common.figures import new_figure
         fig = ax.figure if ax is not None else new_figure((6, 3))
         ax = ax if ax is not None else fig.subplots()
         ax.bar([m["address"] for m in self.imus], [m["rate_hz"] for m in self.imus])
@@ -154,8 +153,8 @@ def draft_profile(found: Found, dest: str | Path, *, overwrite: bool = False) ->
     listening address as ``bind``); USB serial ports become the lasers' ports in order; the first
     CAN interface the joints' channel. Everything else keeps bench-2m's values, to check.
     """
-    from .. import rigs
-    from ..schemas import RIG_PROFILE, validate
+    from olident import rigs
+    from olident.io.schemas import RIG_PROFILE, validate
     dest = Path(dest)
     if dest.exists() and not overwrite:
         raise ProfileError(f"{dest} exists; choose another name or overwrite it")

@@ -1,118 +1,200 @@
-"""One trial against the desired path and against the coupled model (Tables 3 and 4), with an
-error budget: how much of the mean error the joints, the pitch β1, the static sag and the
-vibration of the line each explain."""
+"""``olident.analyze``: trajectory trials against the desired path and the model, as one result."""
 from __future__ import annotations
+
+import html
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Iterable
 
 import numpy as np
 
-from ..model import forcing as forcing_mod
-from ..model import line as line_mod
-from ..model import trajectory
-from ..model.params import Arm, Line
-from . import geometry as gm
-from .metrics import across_trials, error_metrics, improvement
-from .trial import Trial
+from olident import constants as C
+from olident.common.checks import positive
+from olident.errors import ParameterError
+from olident.model.forcing import MODELS as FORCING_MODELS
+from olident.model.params import Line
+
+METRICS = (("max_mm", "max |e| mm"), ("mean_mm", "mean |e| mm"), ("rmse_mm", "RMSE mm"),
+           ("velocity_change_mm_s", "Δv mm/s"))
 
 
-def desired_y(trial: Trial):
-    return np.interp(trial.tau, trial.desired_t, trial.desired_y)
+@dataclass(frozen=True)
+class Analysis:
+    """Trials analysed: what ``analyze`` returns.
 
-
-def model_prediction(trial: Trial, line: Line, forcing: str = "newton", dt: float = 1e-3) -> dict:
-    """The commanded plan through the rigid kinematics plus the line's response y0(t).
-
-    The plan's samples are joined linearly, so every sample is a small velocity step: its impulse
-    is treated exactly (the first-order-hold view of a sampled plan). y0 is the base relative to the
-    unloaded line, as in olident.model.coupled: the static sag −m0·g/k plus the motion about it
-    (newton), or the paper's step response.
+    Attributes
+    ----------
+    line : Line
+        The line the model predictions were made with.
+    line_source : str
+        Where it came from (``paper``, ``fit``, a path, ``arguments``).
+    forcing : str
+        The model's forcing (``newton`` or ``paper``).
+    trials : list of dict
+        Per trial: its error metrics, the model's, the base motion, the error budget and the
+        alignment counts; ``series`` holds the aligned time series (mm, deg).
+    strategies, improvement : dict
+        Per strategy, the metrics over its trials (mean ± sd), and each strategy's improvement
+        over the original, measured and modelled (Tables 3 and 4).
     """
-    geo = trial.geometry
-    m = trial.masses
-    arm = Arm(m0=m.get("m0_kg", Arm.m0), m2=m.get("m2_kg", Arm.m2), m3=m.get("m3_kg", Arm.m3), l2=geo.l2, l3=geo.l3)
-    plan = trajectory.Plan("commanded", trajectory.JointPath(trajectory.linear_path(trial.plan_t, trial.plan_th2)),
-                           trajectory.JointPath(trajectory.linear_path(trial.plan_t, trial.plan_th3)),
-                           float(trial.plan_t[-1]))
-    grid = np.arange(0.0, plan.duration + 1.0, dt)
-    f, impulses = forcing_mod.force(forcing, plan, arm, grid)
-    y0 = forcing_mod.base_equilibrium(forcing, arm, line.k) + line_mod.response(grid, f, line, impulses=impulses)
-    tau = trial.tau
-    th2, th3 = plan.theta2(tau), plan.theta3(tau)
-    _, ey_rigid = gm.forearm_end(geo, 0.0, th2, th3)
-    y0_t = np.interp(tau, grid, y0)
-    return {"y_end": ey_rigid + y0_t, "y0": y0_t, "y_plan": ey_rigid, "forcing": forcing}
+    line: Line
+    line_source: str
+    forcing: str
+    trials: list
+    strategies: dict
+    improvement: dict
+
+    def summary(self) -> dict:
+        """The ``olident.analyze/1`` document ``olident analyze --json`` prints (no series)."""
+        from olident._version import __version__
+        from olident.common.jsonsafe import plain
+        from olident.io.schemas import ANALYZE
+        return plain({"schema": ANALYZE, "olident_version": __version__,
+                      "line": {"k": self.line.k, "c": self.line.c, "mass": self.line.mass,
+                               "source": self.line_source},
+                      "forcing": self.forcing,
+                      "trials": [{k: v for k, v in r.items() if k != "series"} for r in self.trials],
+                      "strategies": self.strategies, "improvement": self.improvement})
+
+    def report(self) -> str:
+        """Tables 3 and 4 and the error budget, as ``olident analyze`` prints them."""
+        return format_tables(self.summary())
+
+    def plot(self, ax=None):
+        """End trajectories (measured, model, desired); on a new figure also the base motion.
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+        """
+        from olident.common.figures import new_figure
+        fig = ax.figure if ax is not None else new_figure((9, 7))
+        axes = [ax] if ax is not None else fig.subplots(2, 1, sharex=True)
+        for i, r in enumerate(self.trials):
+            name = Path(r["recording"]).name
+            name = name if len(name) <= 40 else name[:19] + "…" + name[-19:]   # a legend cannot wrap
+            s = r["series"]
+            axes[0].plot(s["tau_s"], s["y_measured_mm"], color=f"C{i}", lw=1, label=f"{name} measured")
+            axes[0].plot(s["tau_s"], s["y_model_mm"], color=f"C{i}", lw=1, ls="--")
+            if len(axes) > 1:
+                axes[1].plot(s["tau_s"], s["base_measured_mm"], color=f"C{i}", lw=1, label=name)
+                axes[1].plot(s["tau_s"], s["base_model_mm"], color=f"C{i}", lw=1, ls="--")
+        if self.trials:
+            s0 = self.trials[0]["series"]
+            axes[0].plot(s0["tau_s"], s0["y_desired_mm"], "k:", lw=1.5, label="desired")
+        axes[0].set_ylabel("end Y [mm]")
+        axes[0].set_title("end trajectories: measured (solid), model (dashed), desired (dotted)", fontsize=10)
+        axes[0].legend(fontsize=7)
+        if len(axes) > 1:
+            axes[1].set_ylabel("base motion [mm]")
+            axes[1].set_title("base motion: measured (rebuilt − laser, solid) vs the model's y0 (dashed)", fontsize=10)
+        axes[-1].set_xlabel("time since the plan started [s]")
+        return fig
+
+    def write(self, out: str | Path) -> Path:
+        """The aligned series of each trial (CSV) and the trajectories figure, into folder ``out``."""
+        from olident.common.figures import save
+        from olident.io.recording import write_csv
+        from olident.errors import AnalysisError
+        from olident.io.recording import output_folder
+        out = output_folder(out, AnalysisError)
+        for r in self.trials:
+            write_csv(out / f"{Path(r['recording']).name}.csv", r["series"])
+        save(self.plot(), out / "trajectories.png")
+        return out
+
+    def _repr_html_(self) -> str:
+        head = "".join(f"<th>{html.escape(h)}</th>" for _, h in METRICS)
+        rows = "".join(f"<tr><td>{html.escape(Path(t['recording']).name)}</td><td>{html.escape(t['strategy'])}</td>"
+                       + "".join(f"<td>{t['error'][k]:.2f}</td>" for k, _ in METRICS) + "</tr>" for t in self.trials)
+        return f"<table><tr><th>trial</th><th>strategy</th>{head}</tr>{rows}</table>"
 
 
-def analyze_trial(trial: Trial, line: Line, forcing: str = "newton") -> dict:
-    geo = trial.geometry
-    b1, t2, t3 = trial.beta1, trial.theta2, trial.theta3
-    _, ey = gm.measured_end(geo, b1, t2, t3, trial.x2, trial.y2)
-    yd = desired_y(trial)
-    e = ey - yd
-    _, yb = gm.base_motion(geo, b1, t2, t3, trial.x2, trial.y2)
-    model = model_prediction(trial, line, forcing)
-    e_model = model["y_end"] - yd
-    # error budget: e = (joints) + (pitch) + (static sag) + (vibration), exactly
-    _, ey_joints = gm.forearm_end(geo, 0.0, t2, t3)
-    _, ey_pitched = gm.forearm_end(geo, b1, t2, t3)
-    parts = {"joints": ey_joints - yd, "pitch": ey_pitched - ey_joints, "static_sag": np.full_like(e, yb.mean()),
-             "vibration": yb - yb.mean()}
-    resid = e - sum(parts.values())
-    budget = {k: 1e3 * float(np.mean(np.abs(v))) for k, v in parts.items()}
-    budget["closure_mm"] = 1e3 * float(np.max(np.abs(resid)))  # the four parts add up to e
-    # what the model leaves out: it moves the joints exactly as planned and keeps the arm level
-    omits = {"tracking": 1e3 * float(np.mean(np.abs(ey_joints - model["y_plan"]))), "pitch": budget["pitch"]}
-    return {
-        "recording": trial.recording, "strategy": trial.strategy,
-        "error": error_metrics(trial.t, e),
-        "tracking": tracking(trial),
-        "model_error": {**error_metrics(trial.t, e_model), "forcing": forcing},
-        "base_motion": {"measured_mean_mm": 1e3 * float(yb.mean()), "measured_p2p_mm": 1e3 * float(np.ptp(yb)),
-                        "model_mean_mm": 1e3 * float(model["y0"].mean()), "model_p2p_mm": 1e3 * float(np.ptp(model["y0"])),
-                        "rms_difference_mm": 1e3 * float(np.sqrt(np.mean((yb - model["y0"]) ** 2)))},
-        "budget_mean_abs_mm": budget,
-        "model_omits_mm": omits,
-        "alignment": trial.alignment,
-        "series": {"t_s": trial.t, "tau_s": trial.tau, "y_measured_mm": 1e3 * ey, "y_desired_mm": 1e3 * yd,
-                   "y_model_mm": 1e3 * model["y_end"], "base_measured_mm": 1e3 * yb, "base_model_mm": 1e3 * model["y0"],
-                   "beta1_deg": np.degrees(b1), "theta2_deg": np.degrees(t2), "theta3_deg": np.degrees(t3)},
-    }
+def analyze(recordings: Iterable, *, line=None, k_N_m: float | None = None, c_Ns_m: float | None = None,
+            mass_kg: float | None = None, forcing: str = "newton") -> Analysis:
+    """Rebuild the end position of trajectory trials and compare it with the desired path and the model.
+
+    Parameters
+    ----------
+    recordings : iterable of path
+        Trajectory Recording folders (from ``olident record --experiment trajectory``).
+    line : Line, FitResult, FitSet, dict or path, optional
+        The line for the model's prediction (as for ``simulate``); default the paper's.
+    k_N_m, c_Ns_m, mass_kg : float, optional
+        Override the line's stiffness [N/m], damping [N·s/m] and mass [kg].
+    forcing : {"newton", "paper"}
+        The model's force on the line.
+
+    Returns
+    -------
+    Analysis
+
+    Raises
+    ------
+    AnalysisError
+        A trial cannot be read or aligned (the message names it).
+    """
+    from olident.model.simulate import line_of
+    from olident.analysis.tables import analyze_trial, summarize
+    from olident.analysis.trial import load_trial
+
+    if forcing not in FORCING_MODELS:
+        raise ParameterError(f"forcing must be one of {', '.join(FORCING_MODELS)}, not {forcing!r}")
+    recordings = [Path(recordings)] if isinstance(recordings, (str, Path)) else [Path(r) for r in recordings]
+    if not recordings:
+        raise ParameterError("recordings: give at least one trajectory Recording")
+    chosen = {"k": C.PAPER_K_N_M, "c": C.PAPER_C_NS_M, "mass": C.PAPER_MASS_KG, "source": "paper"}
+    from_line = line_of(line)
+    if from_line:
+        chosen = from_line
+    for name, key, v in (("k_N_m", "k", k_N_m), ("c_Ns_m", "c", c_Ns_m), ("mass_kg", "mass", mass_kg)):
+        if v is not None:
+            chosen[key] = float(positive(name, v))
+            chosen["source"] = "arguments"
+    L = Line(chosen["k"], chosen["c"], chosen["mass"])
+    results = [analyze_trial(load_trial(rec), L, forcing) for rec in recordings]
+    strategies, improvements = summarize(results)
+    return Analysis(L, str(chosen["source"]), forcing, results, strategies, improvements)
 
 
-def tracking(trial: Trial) -> dict | None:
-    """Servo error per joint (measured − the command in force, °) and what it moves the end by (mm),
-    beside the end error: the part of the error budget that is the motors', not the line's. None
-    when olident did not drive the joints (joints.csv has no commanded angles)."""
-    c = trial.commanded
-    if c is None:
-        return None
-    out = {}
-    for j, m, cmd in (("theta2", c["th2"], c["cmd2"]), ("theta3", c["th3"], c["cmd3"])):
-        err = m - cmd
-        out[j] = {"max_abs_deg": float(np.max(np.abs(err))), "rms_deg": float(np.sqrt(np.mean(err ** 2))),
-                  "mean_deg": float(np.mean(err))}
-    geo = trial.geometry
-    _, y_meas = gm.forearm_end(geo, 0.0, np.radians(c["th2"]), np.radians(c["th3"]))
-    _, y_cmd = gm.forearm_end(geo, 0.0, np.radians(c["cmd2"]), np.radians(c["cmd3"]))
-    d = 1e3 * (y_meas - y_cmd)
-    out["end_mm"] = {"mean_abs": float(np.mean(np.abs(d))), "max_abs": float(np.max(np.abs(d)))}
-    out["samples"] = int(c["t"].size)
-    return out
+def _pm(s):
+    return f"{s['mean']:.2f}" + (f" ± {s['sd']:.2f}" if s["n"] > 1 and s["sd"] is not None and np.isfinite(s["sd"]) else "")
 
 
-def summarize(results: list[dict]) -> tuple[dict, dict]:
-    """Per strategy: the metrics over its repeated trials (mean ± sd), measured and modelled; and
-    each strategy's improvement over the original, as the paper quotes it."""
-    by: dict[str, list[dict]] = {}
-    for r in results:
-        by.setdefault(r["strategy"], []).append(r)
-    strategies = {s: {"error": across_trials([r["error"] for r in rs]),
-                      "model_error": across_trials([{k: v for k, v in r["model_error"].items() if k != "forcing"}
-                                                    for r in rs]),
-                      "trials": len(rs)} for s, rs in by.items()}
-    improvements = {}
-    if "original" in strategies:
-        improvements = {s: {src: improvement(strategies["original"][src]["mean_mm"]["mean"],
-                                             strategies[s][src]["mean_mm"]["mean"])
-                            for src in ("error", "model_error")}
-                        for s in strategies if s != "original"}
-    return strategies, improvements
+def format_tables(doc) -> str:
+    """Tables 3 and 4 of an ``olident.analyze/1`` document."""
+    lines = ["Table 3 — measured end error against the desired path (Y, over the planned motion)", ""]
+    head = f"{'trial':<28}{'strategy':<10}" + "".join(f"{h:>14}" for _, h in METRICS)
+    lines.append(head)
+    for t in doc["trials"]:
+        lines.append(f"{Path(t['recording']).name:<28}{t['strategy']:<10}"
+                     + "".join(f"{t['error'][k]:>14.2f}" for k, _ in METRICS))
+    lines += ["", f"{'strategy (mean ± sd)':<38}" + "".join(f"{h:>14}" for _, h in METRICS)]
+    for s, v in doc["strategies"].items():
+        lines.append(f"{s + ' (' + str(v['trials']) + ')':<38}" + "".join(f"{_pm(v['error'][k]):>14}" for k, _ in METRICS))
+    driven = [t for t in doc["trials"] if t.get("tracking")]
+    if driven:
+        lines += ["", "Joint tracking (measured − commanded, over the planned motion) beside the end error", "",
+                  f"{'trial':<28}{'end mean |e| mm':>16}{'θ2 max °':>10}{'θ2 rms °':>10}{'θ3 max °':>10}"
+                  f"{'θ3 rms °':>10}{'servo at end mm':>17}"]
+        for t in driven:
+            tr = t["tracking"]
+            lines.append(f"{Path(t['recording']).name:<28}{t['error']['mean_mm']:>16.2f}"
+                         f"{tr['theta2']['max_abs_deg']:>10.3f}{tr['theta2']['rms_deg']:>10.3f}"
+                         f"{tr['theta3']['max_abs_deg']:>10.3f}{tr['theta3']['rms_deg']:>10.3f}"
+                         f"{tr['end_mm']['mean_abs']:>17.2f}")
+    lines += ["", f"Table 4 — model ({doc['forcing']} forcing, k = {doc['line']['k']:.0f} N/m) vs experiment, mean |e| "
+              "and RMSE in mm", "", f"{'strategy':<12}{'model mean':>12}{'exp. mean':>12}{'model RMSE':>12}{'exp. RMSE':>12}"]
+    for s, v in doc["strategies"].items():
+        lines.append(f"{s:<12}{v['model_error']['mean_mm']['mean']:>12.2f}{v['error']['mean_mm']['mean']:>12.2f}"
+                     f"{v['model_error']['rmse_mm']['mean']:>12.2f}{v['error']['rmse_mm']['mean']:>12.2f}")
+    if doc["improvement"]:
+        lines.append("")
+        for s, v in doc["improvement"].items():
+            e, m = v["error"], v["model_error"]
+            lines.append(f"{s}: mean error {e['ratio']:.2f}× smaller than the original ({e['reduction_pct']:.2f} % "
+                         f"reduction); the model predicts {m['ratio']:.2f}× ({m['reduction_pct']:.2f} %)")
+    lines.append("\nbudget (mean |part|, mm): " + "; ".join(
+        f"{Path(t['recording']).name}: " + ", ".join(f"{k} {v:.2f}" for k, v in t["budget_mean_abs_mm"].items()
+                                                    if k != "closure_mm") for t in doc["trials"]))
+    return "\n".join(lines)

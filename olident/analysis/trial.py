@@ -11,10 +11,11 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import recording as rec
-from ..recording import InputError, read_run_json, read_signal
-from ..errors import AnalysisError
-from .geometry import Geometry
+from olident.io import recording as rec
+from olident.io.recording import InputError, read_run_json, read_signal
+from olident.errors import AnalysisError
+from olident.analysis.geometry import Geometry
+from olident.model.trajectory import plan_motion_end
 
 GAP_FACTOR = 3.0
 MIN_COVERAGE = 0.9   # share of the planned motion the aligned samples must span
@@ -101,7 +102,7 @@ def load_trial(folder: str | Path, pitch_column: str = "pitch_deg") -> Trial:
     ly = _stream(folder, rec.LASER_Y_CSV, "distance_mm", label)
     start = float(exp.get("plan_start_s", 0.0))
     # the planned motion ends where the plan stops changing (plans from `simulate --out` hold after it)
-    end = start + rec.plan_motion_end(plan2.t, plan2.y, plan3.y)
+    end = start + plan_motion_end(plan2.t, plan2.y, plan3.y)
     inside = (ly.t >= start) & (ly.t <= end)
     base = ly.t[inside]
     if base.size < 10:

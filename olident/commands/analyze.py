@@ -6,11 +6,11 @@ import json
 import sys
 from pathlib import Path
 
-from .common import describe
+from olident.commands.common import describe
 
-from .. import constants as C
-from ..model.forcing import MODELS as FORCING_MODELS
-from ..schemas import ANALYZE as SCHEMA
+from olident import constants as C
+from olident.model.forcing import MODELS as FORCING_MODELS
+from olident.io.schemas import ANALYZE as SCHEMA
 
 EXAMPLES = """\
 examples:
@@ -37,7 +37,7 @@ def add_parser(sub) -> None:
 
 
 def cmd_analyze(args) -> int:
-    from ..analysis.result import analyze
+    from olident.analysis.analyze import analyze
 
     result = analyze(args.recordings, line=args.line, k_N_m=args.k, c_Ns_m=args.c, mass_kg=args.mass,
                      forcing=args.forcing)

@@ -5,10 +5,9 @@ import argparse
 import sys
 from pathlib import Path
 
-from .common import describe
+from olident.commands.common import describe
 
-from ..acquisition import witmotion
-
+from olident.protocols import witmotion
 EXAMPLES = """\
 examples:
   nc -u -l 1399 > capture.bin        # record the WT901WIFI's UDP stream, then:
@@ -31,7 +30,7 @@ def add_parser(sub) -> None:
 
 
 def cmd_decode(args) -> int:
-    from ..acquisition.decode import decode_to_csv
+    from olident.acquisition.decode import decode_to_csv
 
     n = decode_to_csv(args.raw, args.format, args.out, args.rate)
     print(f"olident decode: {n['samples']} samples from {n['bytes']} bytes "

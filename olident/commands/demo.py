@@ -6,7 +6,7 @@ import json
 import sys
 from pathlib import Path
 
-from .common import describe
+from olident.commands.common import describe
 
 EXAMPLES = """\
 examples:
@@ -30,7 +30,7 @@ def add_parser(sub) -> None:
 
 
 def cmd_demo(args) -> int:
-    from ..report.demo import demo
+    from olident.report.demo import demo
 
     rep = demo(args.out, args.work, args.rig, progress=lambda msg: print(f"olident demo {msg}", file=sys.stderr))
     (args.work / "sections.json").write_text(json.dumps(rep.summary()))

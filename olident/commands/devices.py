@@ -6,7 +6,7 @@ import json
 import sys
 from pathlib import Path
 
-from .common import describe
+from olident.commands.common import describe
 
 EXAMPLES = """\
 examples:
@@ -34,7 +34,7 @@ def add_parser(sub) -> None:
 
 
 def cmd_devices(args) -> int:
-    from ..acquisition.discover import discover, draft_profile
+    from olident.acquisition.discover import discover, draft_profile
 
     if args.listen and 0 < args.listen <= 60:
         print(f"olident devices: listening {args.listen:g} s on UDP {args.bind}:{args.port} …", file=sys.stderr)

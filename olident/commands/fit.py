@@ -7,11 +7,11 @@ import logging
 import sys
 from pathlib import Path
 
-from ..identify.methods import METHODS
-from ..errors import OlidentError
-from ..readers import FORMATS
-from ..schemas import FIT as FIT_SCHEMA
-from .common import describe, flagify
+from olident.identify.methods import METHODS
+from olident.errors import OlidentError
+from olident.io.formats import FORMATS
+from olident.io.schemas import FIT as FIT_SCHEMA
+from olident.commands.common import describe, flagify
 
 log = logging.getLogger("olident")
 
@@ -94,10 +94,10 @@ def add_parser(sub) -> None:
 def cmd_fit(args) -> int:
     import os
 
-    from .. import batch
-    from ..errors import ParameterError
-    from ..fitting import fit_many
-    from ..plots import save
+    from olident.identify import batch
+    from olident.errors import ParameterError
+    from olident.identify.many import fit_many
+    from olident.common.figures import save
 
     inputs = batch.expand_inputs(args.inputs)
     # by default workers only pay off beyond a handful of records: starting them costs about a second
@@ -140,7 +140,7 @@ def cmd_fit(args) -> int:
     if args.json:
         docs = fs.documents()
         if grouped is not None:
-            from ..identify.result import plain
+            from olident.common.jsonsafe import plain
             docs.append(plain({"schema": FIT_SCHEMA, "kind": "groups", **grouped}))
         print(json.dumps(docs[0] if len(inputs) == 1 and grouped is None else docs, indent=2, ensure_ascii=False))
     elif fs.runs:
@@ -154,9 +154,9 @@ def cmd_fit(args) -> int:
 
 
 def _events(args, inputs, jobs) -> int:
-    from .. import events
-    from ..errors import ParameterError
-    from ..plots import save
+    from olident.identify import events
+    from olident.errors import ParameterError
+    from olident.common.figures import save
     if args.group_by:
         raise ParameterError("--group-by groups records; with --events each log's events are one table")
     docs, failed = [], 0
@@ -179,7 +179,7 @@ def _events(args, inputs, jobs) -> int:
             save(events.events_figure(d), out)
             print(f"olident fit: plot written to {out}", file=sys.stderr)
     if args.json:
-        from ..identify.result import plain
+        from olident.common.jsonsafe import plain
         print(json.dumps([plain({"schema": FIT_SCHEMA, "kind": "events", **d}) for d in docs], indent=2,
                          ensure_ascii=False))
     else:

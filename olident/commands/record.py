@@ -5,10 +5,10 @@ import argparse
 import sys
 from pathlib import Path
 
-from .common import describe
+from olident.commands.common import describe
 
-from .. import rigs
-from ..acquisition.session import EXPERIMENTS
+from olident import rigs
+from olident.acquisition.record import EXPERIMENTS
 
 EXAMPLES = """\
 examples:
@@ -89,16 +89,16 @@ def _told(summary: str) -> bool:
 
 
 def cmd_record(args) -> int:
-    from ..acquisition.session import record
-    from ..errors import ParameterError
+    from olident.acquisition.record import record
+    from olident.errors import ParameterError
 
     if (args.drive or args.dry_run) and args.experiment != "trajectory":
         raise ParameterError("--drive and --dry-run move the joints along a plan: add --experiment trajectory --plan PLAN.csv")
     if args.yes and not args.drive:
         raise ParameterError("--yes only confirms --drive")
     confirm = None
-    from .. import rigs
-    from ..acquisition.session import fakes_only
+    from olident import rigs
+    from olident.acquisition.record import fakes_only
     cfg = rigs.load(args.rig)
     simulated = bool(cfg.get("rig", {}).get("simulated")) and fakes_only(cfg)   # nothing real to move: no question
     if args.drive and not args.dry_run and not simulated:

@@ -5,7 +5,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from .common import describe
+from olident.commands.common import describe
 
 EXAMPLES = """\
 examples:
@@ -40,7 +40,7 @@ def add_parser(sub) -> None:
 
 
 def cmd_report(args) -> int:
-    from ..report.build import report
+    from olident.report.build import report
 
     rep = report(args.inputs, args.out, mass_kg=args.mass, mass_sd_kg=args.mass_sd, sag_m=args.sag, line=args.line,
                  rig=args.rig, paper=args.paper, title=args.title)

@@ -5,7 +5,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from .common import describe
+from olident.commands.common import describe
 
 EXAMPLES = """\
 examples:
@@ -29,7 +29,7 @@ def add_parser(sub) -> None:
 
 
 def cmd_rigs(args) -> int:
-    from .. import rigs
+    from olident import rigs
 
     if args.copy:
         name, dest = args.copy
@@ -39,7 +39,7 @@ def cmd_rigs(args) -> int:
         return 0
     if args.show:
         if not rigs.is_name(args.show):
-            from ..errors import ProfileError
+            from olident.errors import ProfileError
             raise ProfileError(f"{args.show!r}: --show takes the name of a bundled profile ({', '.join(rigs.names())})")
         print(rigs.text(args.show)[0], end="")
         return 0

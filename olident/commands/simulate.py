@@ -6,13 +6,13 @@ import json
 import sys
 from pathlib import Path
 
-from .common import describe
+from olident.commands.common import describe
 
-from .. import constants as C
-from ..model.coupled import STRATEGIES
-from ..model.forcing import MODELS as FORCING_MODELS
-from ..schemas import SIMULATE as SCHEMA
-from ..simulation import CONFIG_KEYS, SPAN10_SAG_M, SPANS_M
+from olident import constants as C
+from olident.model.coupled import STRATEGIES
+from olident.model.forcing import MODELS as FORCING_MODELS
+from olident.io.schemas import SIMULATE as SCHEMA
+from olident.model.simulate import CONFIG_KEYS, SPAN10_SAG_M, SPANS_M
 
 EXAMPLES = """\
 examples:
@@ -53,7 +53,7 @@ def add_parser(sub) -> None:
 
 
 def cmd_simulate(args) -> int:
-    from ..simulation import simulate
+    from olident.model.simulate import simulate
 
     def progress(i, n, name):
         if sys.stderr.isatty():

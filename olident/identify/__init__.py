@@ -1,9 +1,16 @@
-"""Free-vibration identification: window, estimators, Cramér–Rao bound, result type.
+"""Free-vibration identification: ``fit`` (one record, ``fit.py``), ``fit_many`` (``many.py``), records
+in worker processes or on a cluster (``batch.py``), decays in long logs (``events.py``); below them
+the array-level ``identify`` (``pipeline.py``) with its window, estimators, Cramér–Rao bound and the
+``FitResult`` (``result.py``).
 
-Pure functions on numpy arrays; no file or device I/O lives here.
+Everything below ``fit.py`` works on numpy arrays and opens no file; ``fit``, ``batch`` and
+``events`` read records through ``olident.io``.
 """
-from .aggregate import aggregate
-from .pipeline import IdentificationError, identify
-from .result import FitResult, Param, Window
+from olident.identify.aggregate import aggregate
+from olident.identify.pipeline import IdentificationError, identify
+from olident.identify.result import FitResult, Param, Window
+from olident.identify.fit import fit
+from olident.identify.many import FitSet, fit_many
 
-__all__ = ["identify", "aggregate", "IdentificationError", "FitResult", "Param", "Window"]
+__all__ = ["fit", "fit_many", "identify", "aggregate", "IdentificationError", "FitResult", "FitSet", "Param",
+           "Window"]

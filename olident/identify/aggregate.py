@@ -4,7 +4,8 @@ from __future__ import annotations
 import numpy as np
 from scipy.special import stdtrit  # Student-t quantile; scipy.stats costs half a second to import
 
-from .result import FitResult, plain
+from olident.common.jsonsafe import plain
+from olident.identify.result import FitResult
 
 
 def aggregate(results: list[FitResult], mass_kg: float | None = None, mass_sd_kg: float = 0.0) -> dict:

@@ -12,7 +12,7 @@ from scipy import fft as sp_fft
 from scipy import signal as sps
 from scipy.integrate import solve_ivp
 
-from . import decay, nls, spectral
+from olident.identify import decay, nls, spectral
 
 METHODS = ("nls", "logdec", "hilbert", "ode")
 

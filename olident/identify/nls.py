@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.optimize import least_squares
 
-from . import decay, spectral
+from olident.identify import decay, spectral
 
 MAX_PENCIL = 600         # samples given to the matrix pencil (its SVD is cubic in this)
 CONTINUATION_CYCLES = 40  # first stretch of a long window, then ×4 per step

@@ -6,10 +6,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import binning, decay, methods, nls, spectral, window
-from ..constants import G
-from ..errors import IdentificationError
-from .result import UNITS, FitResult, Param, Window
+from olident.identify import binning, decay, methods, nls, spectral, window
+from olident.constants import G
+from olident.errors import IdentificationError
+from olident.identify.result import UNITS, FitResult, Param, Window
 
 log = logging.getLogger(__name__)
 MIN_CYCLES = 3.0          # a record must hold this many cycles after the release

@@ -1,49 +1,15 @@
 """Result types of the identification, with JSON-safe plain-data views (``to_dict``)."""
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from olident.common.jsonsafe import json_number as _num, plain
+
 UNITS = {"omega_n": "rad/s", "omega_d": "rad/s", "f_n": "Hz", "zeta": "1", "alpha": "1/s",
          "k": "N/m", "c": "N*s/m", "omega_n_2": "rad/s", "f_n_2": "Hz", "zeta_2": "1",
          "K1": "1/s", "K2": "1/s^2"}
-
-
-def _num(x):
-    """JSON-safe float: NaN and infinities become None."""
-    if x is None:
-        return None
-    x = float(x)
-    return x if math.isfinite(x) else None
-
-
-def format_pm(value: float | None, err: float | None = None) -> str:
-    """``value ± err`` with two significant digits of the error (— when unknown)."""
-    if value is None or not math.isfinite(value):
-        return "—"
-    if err is None or not math.isfinite(err) or err <= 0:
-        return f"{value:.6g}"
-    d = max(0, 1 - int(math.floor(math.log10(err))))
-    return f"{value:.{d}f} ± {err:.{d}f}"
-
-
-def plain(obj):
-    """Recursively turn numpy scalars/arrays and tuples into JSON-safe Python values."""
-    if isinstance(obj, dict):
-        return {k: plain(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [plain(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return [plain(v) for v in obj.tolist()]
-    if isinstance(obj, (bool, np.bool_)):
-        return bool(obj)
-    if isinstance(obj, (int, np.integer)):
-        return int(obj)
-    if isinstance(obj, (float, np.floating)):
-        return _num(obj)
-    return obj
 
 
 @dataclass(frozen=True)
@@ -132,8 +98,8 @@ class FitResult:
 
     def summary(self) -> dict:
         """The result as plain data: the ``olident.fit/1`` document ``olident fit --json`` prints."""
-        from .. import __version__
-        from ..schemas import FIT
+        from olident._version import __version__
+        from olident.io.schemas import FIT
         doc = {"schema": FIT, "kind": "run", "olident_version": __version__, "input": self.input,
                "signal": self.signal, "time_column": self.time_column, "time_unit": self.time_unit,
                "mass_kg": _num(self.mass_kg), "mass_sd_kg": _num(self.mass_sd_kg) if self.mass_kg is not None else None}
@@ -142,7 +108,7 @@ class FitResult:
 
     def report(self) -> str:
         """The text ``olident fit`` prints for one run."""
-        from .text import format_single
+        from olident.identify.text import format_single
         return format_single(self)
 
     def plot(self, ax=None, title: str | None = None):
@@ -152,11 +118,11 @@ class FitResult:
         -------
         matplotlib.figure.Figure
         """
-        from ..plots import fit_figure
+        from olident.identify.plots import fit_figure
         return fit_figure(self, title, ax)
 
     def _repr_html_(self) -> str:
-        from .text import html_table
+        from olident.identify.text import html_table
         return html_table(self)
 
     def to_dict(self) -> dict:

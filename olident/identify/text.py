@@ -5,7 +5,6 @@ import html
 import math
 from pathlib import Path
 
-from .result import format_pm as _fmt
 
 SYMBOLS = {"omega_n": "ωn", "omega_d": "ωd", "f_n": "fn", "zeta": "ζ", "alpha": "α", "k": "k", "c": "c",
            "omega_n_2": "ωn₂", "f_n_2": "fn₂", "zeta_2": "ζ₂"}
@@ -27,7 +26,7 @@ def format_single(res) -> str:
              f"  {'quantity':<10}{'value ± stderr':>26}{'CRLB':>12}  unit"]
     for name, p in res.params.items():
         bound = res.crlb.get(name)
-        shown = _fmt(p.value, p.stderr) if p.determined else "not determined"
+        shown = format_pm(p.value, p.stderr) if p.determined else "not determined"
         lines.append(f"  {SYMBOLS.get(name, name):<10}{shown:>26}{_sig(bound):>12}  {p.unit}")
     if res.stiffness:
         s = res.stiffness
@@ -69,7 +68,7 @@ def format_runs(results, agg) -> str:
     lines = [head]
     for i, r in enumerate(results):
         row = f"{_name(r, i):<{width}}"
-        row += "".join(f"{_fmt(r.params[n].value, r.params[n].stderr):>22}" for n in names)
+        row += "".join(f"{format_pm(r.params[n].value, r.params[n].stderr):>22}" for n in names)
         row += f"{r.snr_db:>10.1f}{f'{r.window.start_s:.2f}–{r.window.end_s:.2f}':>15}"
         lines.append(row)
         for w_ in r.warnings:
@@ -77,7 +76,7 @@ def format_runs(results, agg) -> str:
     if agg:
         p = agg
         lines.append("-" * len(head))
-        lines.append(f"{'mean':<{width}}" + "".join(f"{_fmt(p[n]['value'], p[n]['stderr']):>22}" for n in names))
+        lines.append(f"{'mean':<{width}}" + "".join(f"{format_pm(p[n]['value'], p[n]['stderr']):>22}" for n in names))
         lines.append(f"{'sd':<{width}}" + "".join(f"{_sig(p[n]['sd'], 3):>22}" for n in names))
         lines.append(f"{'95 % CI':<{width}}" + "".join(
             f"{_sig(p[n]['ci95'][0], 5) + ' … ' + _sig(p[n]['ci95'][1], 5):>22}" for n in names))
@@ -90,7 +89,7 @@ def html_table(res) -> str:
     """A compact HTML table of one run, for notebooks."""
     rows = []
     for name, p in res.params.items():
-        shown = _fmt(p.value, p.stderr) if p.determined else "not determined"
+        shown = format_pm(p.value, p.stderr) if p.determined else "not determined"
         rows.append(f"<tr><td>{html.escape(SYMBOLS.get(name, name))}</td><td>{html.escape(shown)}</td>"
                     f"<td>{html.escape(_sig(res.crlb.get(name)))}</td><td>{html.escape(p.unit)}</td></tr>")
     w = res.window
@@ -98,3 +97,13 @@ def html_table(res) -> str:
            f"{len(res.warnings)} warning(s)")
     return (f"<table><caption>{cap}</caption><tr><th>quantity</th><th>value ± stderr</th><th>CRLB</th>"
             f"<th>unit</th></tr>{''.join(rows)}</table>")
+
+
+def format_pm(value: float | None, err: float | None = None) -> str:
+    """``value ± err`` with two significant digits of the error (— when unknown)."""
+    if value is None or not math.isfinite(value):
+        return "—"
+    if err is None or not math.isfinite(err) or err <= 0:
+        return f"{value:.6g}"
+    d = max(0, 1 - int(math.floor(math.log10(err))))
+    return f"{value:.{d}f} ± {err:.{d}f}"

@@ -16,7 +16,7 @@ from scipy import fft as sp_fft
 from scipy import signal as sps
 from scipy.ndimage import median_filter, uniform_filter1d
 
-from . import spectral
+from olident.identify import spectral
 
 
 @dataclass(frozen=True)

@@ -6,8 +6,8 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from . import forcing, kinematics, line as line_mod, trajectory
-from .params import Arm, Line
+from olident.model import forcing, kinematics, line as line_mod, trajectory
+from olident.model.params import Arm, Line
 
 STRATEGIES = ("original", "adjust1", "adjust2", "zv", "zvd", "period")
 

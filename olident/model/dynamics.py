@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .params import Arm
+from olident.model.params import Arm
 
 
 def torques(arm: Arm, th2, th3, dth2, dth3, ddth2, ddth3):

@@ -10,9 +10,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import dynamics
-from .params import Arm
-from .trajectory import Plan
+from olident.model import dynamics
+from olident.model.params import Arm
+from olident.model.trajectory import Plan
 
 MODELS = ("paper", "newton")
 

@@ -13,7 +13,7 @@ import numpy as np
 from scipy.linalg import expm
 from scipy.signal import lfilter
 
-from .params import Line
+from olident.model.params import Line
 
 
 def free(t, line: Line, y0: float, v0: float):

@@ -116,3 +116,10 @@ def shaped(plan: Plan, impulses, name: str) -> Plan:
     terms3 = tuple((w * a, d + t) for a, t in impulses for w, d in plan.theta3.terms)
     return Plan(name, JointPath(plan.theta2.path, terms2), JointPath(plan.theta3.path, terms3),
                 plan.duration + max(t for _, t in impulses), {"shaper": [list(i) for i in impulses]})
+
+
+def plan_motion_end(t, theta2, theta3) -> float:
+    """Where a plan stops changing, on its own t_s (plans from `simulate --out` hold the end pose
+    after it); the last sample's time for a plan that never moves."""
+    moving = np.flatnonzero((np.abs(np.diff(theta2)) > 1e-9) | (np.abs(np.diff(theta3)) > 1e-9))
+    return float(t[moving[-1] + 1]) if moving.size else float(t[-1])

@@ -6,7 +6,7 @@ import shutil
 import time
 from pathlib import Path
 
-from ..errors import ReportError
+from olident.errors import ReportError
 
 MARKER = ".olident-demo"   # the work folder is emptied on a rerun only when the demo made it
 
@@ -46,11 +46,11 @@ def demo(out: str | Path = "reports/demo.pdf", work: str | Path = "reports/demo-
     """
     import numpy as np
 
-    from .. import rigs
-    from ..acquisition.session import record
-    from ..model import coupled
-    from ..recording import write_csv
-    from .build import report
+    from olident import rigs
+    from olident.acquisition.record import record
+    from olident.model import coupled
+    from olident.io.recording import write_csv
+    from olident.report.build import report
 
     if not rigs.load(rig).get("rig", {}).get("simulated"):
         raise ReportError(f"rig {rig}: the demo runs on a simulated rig only ([rig] simulated = true)")

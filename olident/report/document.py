@@ -367,7 +367,7 @@ def source_date() -> str | None:
     if not epoch:
         return None
     if not epoch.isdigit():
-        from ..errors import ParameterError
+        from olident.errors import ParameterError
         raise ParameterError(f"SOURCE_DATE_EPOCH must be whole seconds since 1970-01-01 UTC, not {epoch!r}")
     from datetime import datetime, timezone
     return datetime.fromtimestamp(int(epoch), tz=timezone.utc).strftime("%Y-%m-%d %H:%M UTC")

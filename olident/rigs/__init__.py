@@ -16,7 +16,7 @@ from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 
-from ..errors import ProfileError
+from olident.errors import ProfileError
 
 DEFAULT = "sim"
 MAX_BYTES = 1 << 20   # a profile is a few kB; refuse to parse anything huge (a device file, a log)
@@ -83,7 +83,7 @@ def load(spec: str | Path = DEFAULT) -> dict:
     ProfileError
         The profile does not exist, cannot be read or is not valid TOML.
     """
-    from ..schemas import RIG_PROFILE, validate
+    from olident.io.schemas import RIG_PROFILE, validate
     body, source = text(spec)
     try:
         cfg = tomllib.loads(body)

@@ -11,8 +11,8 @@ import time
 import can
 import canopen
 
-from ..cia402 import CW_ENABLE, CW_QUICK_STOP, CW_SHUTDOWN, CW_SWITCH_ON, object_dictionary
-from .devices import Servo, ServoBank
+from olident.protocols.cia402 import CW_ENABLE, CW_QUICK_STOP, CW_SHUTDOWN, CW_SWITCH_ON, object_dictionary
+from olident.sim.devices import Servo, ServoBank
 
 STATUS = {"switch on disabled": 0x0040, "ready": 0x0021, "switched on": 0x0023, "enabled": 0x0027,
           "quick stop": 0x0007}

@@ -12,10 +12,10 @@ import uuid
 
 import numpy as np
 
-from ... import constants as C
-from ...synthetic import G, Truth, sdof_free
-from ..laser import LaserProfile
-from .devices import ModbusLaser, RmdMotors, Wt901WifiSender
+from olident import constants as C
+from olident.sim.synthetic import G, Truth, sdof_free
+from olident.protocols.modbus_laser import LaserProfile
+from olident.sim.devices import ModbusLaser, RmdMotors, Wt901WifiSender
 
 
 class ArmOnLine:

@@ -14,11 +14,11 @@ from pathlib import Path
 
 import numpy as np
 
-from . import constants as C
-from .checks import is_number as _number, positive as _positive
-from .errors import ParameterError, SimulationError
-from .model import coupled, forcing as forcing_mod, kinematics, span as span_mod
-from .model.params import Arm, Line
+from olident import constants as C
+from olident.common.checks import is_number as _number, positive as _positive
+from olident.errors import ParameterError, SimulationError
+from olident.model import coupled, forcing as forcing_mod, kinematics, span as span_mod
+from olident.model.params import Arm, Line
 
 NODE_S = {2: 4.3, 10: 3.5}   # the paper's node times for strategy 2, s (its §4.1, §4.2)
 SPAN10_SAG_M = 0.02          # placeholder mid-span sag of the 10 m line: the paper gives none; more
@@ -72,7 +72,7 @@ def load_config(path: str | Path) -> dict:
 
 def line_of(line) -> dict | None:
     """k, c, mass from a Line, a fit (FitResult / FitSet), a fit document or its path."""
-    from .schemas import line_from_fit
+    from olident.io.schemas import line_from_fit
     if line is None:
         return None
     if isinstance(line, Line):
@@ -169,8 +169,8 @@ class Simulation:
 
     def summary(self) -> dict:
         """The ``olident.simulate/1`` document ``olident simulate --json`` prints."""
-        from . import __version__
-        from .schemas import SIMULATE
+        from olident._version import __version__
+        from olident.io.schemas import SIMULATE
         setup, ln = self.setup, self.setup.line
         return {"schema": SIMULATE, "olident_version": __version__, "forcing": setup.forcing,
                 "line": {"k": ln.k, "c": ln.c, "mass": ln.mass, "omega_n": ln.omega_n, "zeta": ln.zeta,
@@ -201,7 +201,7 @@ class Simulation:
         -------
         matplotlib.figure.Figure
         """
-        from .plots import new_figure
+        from olident.common.figures import new_figure
         if quantity not in FIGURES:
             raise ParameterError(f"quantity must be one of {', '.join(FIGURES)}, not {quantity!r}")
         title, fn, ylabel, with_desired = FIGURES[quantity]
@@ -224,10 +224,10 @@ class Simulation:
 
     def write(self, out: str | Path) -> Path:
         """A CSV plan per strategy (200 Hz, for a motor controller) and the figures, into folder ``out``."""
-        from .plots import new_figure, save
-        from .recording import write_csv
-        from .errors import SimulationError
-        from .recording import output_folder
+        from olident.common.figures import new_figure, save
+        from olident.io.recording import write_csv
+        from olident.errors import SimulationError
+        from olident.io.recording import output_folder
         out = output_folder(out, SimulationError)
         setup = self.setup
         for name, r in self.runs.items():

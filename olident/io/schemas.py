@@ -14,7 +14,7 @@ import json
 import math
 from pathlib import Path
 
-from .errors import InputError
+from olident.errors import InputError
 
 FIT = "olident.fit/1"
 SIMULATE = "olident.simulate/1"
@@ -95,7 +95,7 @@ def _table(props: dict, required: tuple = ()) -> dict:
 GEOMETRY = _table({**{k: _POS for k in ("l1_m", "l2_m", "l3_m", "l4_m", "L1_m", "L2_m")},
                    "theta4_deg": _NUM, "theta4p_deg": _NUM})
 MASSES = _table({k: _POS for k in ("m0_kg", "m2_kg", "m3_kg")})
-# driving the joints (olident/acquisition/drive.py): every bound is a physical sanity limit, the
+# driving the joints (olident/acquisition/joints/drive.py): every bound is a physical sanity limit, the
 # profile's own values are the safety limits
 _DEG = {"type": "number", "minimum": -36000, "maximum": 36000}
 JOINT_LIMIT = _table({"min_deg": _DEG, "max_deg": _DEG,

@@ -16,8 +16,8 @@ from typing import Callable
 
 import can
 
-from .. import can_joints, witmotion
-from ..laser import LaserProfile, encode_distance
+from olident.protocols import rmd as can_joints, witmotion
+from olident.protocols.modbus_laser import LaserProfile, encode_distance
 
 
 class PtyLink:

@@ -1,6 +1,6 @@
 """Fitting many records at once: worker processes on this machine, or a Dask cluster.
 
-Both run ``fitting._fit_one`` per record, the same function the one-process path runs, so a
+Both run ``fitting.fit_one`` per record, the same function the one-process path runs, so a
 record's result does not depend on where it was fitted. Results are put back in input order.
 """
 from __future__ import annotations
@@ -9,7 +9,7 @@ import os
 
 import re
 
-from .errors import ParameterError
+from olident.errors import ParameterError
 
 
 def default_jobs() -> int:
@@ -26,11 +26,11 @@ def in_processes(jobs: int, sources, labels, options, progress) -> list:
     dispatched ahead, so memory stays bounded by the workers."""
     from joblib import Parallel, delayed
 
-    from .fitting import _fit_one
+    from olident.identify.fit import fit_one
     out: list = []
     run = Parallel(n_jobs=jobs, backend="loky", return_as="generator", pre_dispatch="2*n_jobs", batch_size=1)
     try:
-        for i, result in enumerate(run(delayed(_fit_one)(s, lab, options) for s, lab in zip(sources, labels))):
+        for i, result in enumerate(run(delayed(fit_one)(s, lab, options) for s, lab in zip(sources, labels))):
             out.append(result)
             if progress is not None:
                 progress(i + 1, len(sources), sources[i])
@@ -46,7 +46,7 @@ def on_cluster(address: str, sources, labels, options, progress) -> list:
         from distributed import Client, as_completed
     except ImportError:
         raise ParameterError("scheduler: Dask is not installed; pip install 'olident[cluster]'") from None
-    from .fitting import _fit_one
+    from olident.identify.fit import fit_one
     if not isinstance(address, str) or not address.strip():
         raise ParameterError(f"scheduler must be a scheduler address such as tcp://host:8786, not {address!r}")
     try:
@@ -55,7 +55,7 @@ def on_cluster(address: str, sources, labels, options, progress) -> list:
         raise ParameterError(f"scheduler {address}: cannot connect ({exc})") from None
     try:
         # pure=False: two identical records are still two tasks, each reported in its place
-        futures = [client.submit(_fit_one, src, label, options, pure=False) for src, label in zip(sources, labels)]
+        futures = [client.submit(fit_one, src, label, options, pure=False) for src, label in zip(sources, labels)]
         index = {f.key: i for i, f in enumerate(futures)}
         out: list = [None] * len(sources)
         done = 0
@@ -81,8 +81,8 @@ def expand_inputs(items) -> list[str]:
     import glob
     from pathlib import Path
 
-    from .errors import InputError
-    from .readers import FORMATS
+    from olident.errors import InputError
+    from olident.io.formats import FORMATS
     suffixes = {e for exts in FORMATS.values() for e in exts}
     out: list[str] = []
     for item in items:
@@ -141,7 +141,7 @@ def write_table(rows: list[dict], path) -> None:
 
     import pandas as pd
 
-    from .errors import ParameterError
+    from olident.errors import ParameterError
     path = Path(path)
     ext = path.suffix.lower()
     if ext not in (".csv", ".parquet"):
@@ -173,7 +173,7 @@ def group_key(run_input: str, key: str):
         m = re.search(key, Path(run_input).name)
         value = None if m is None else (m.group(1) if m.groups() else m.group(0))
     else:
-        from .recording import read_run_json
+        from olident.io.recording import read_run_json
         p = Path(run_input)
         folder = p if p.is_dir() else None
         if folder is None:
@@ -228,7 +228,7 @@ def groups(fs, key: str) -> dict:
     trend of k and ζ (and ωn) against it: a straight line through every run, slope ± standard error."""
     import numpy as np
 
-    from .identify import aggregate
+    from olident.identify import aggregate
     check_group_key(key)
     by: dict = {}
     ungrouped = []
@@ -292,7 +292,7 @@ def groups_figure(doc: dict):
     """k and ζ of each group (mean, 95 % interval) against a numeric key, with the trend lines."""
     import numpy as np
 
-    from .plots import new_figure
+    from olident.common.figures import new_figure
     fig = new_figure((7, 6))
     axes = fig.subplots(2, 1, sharex=True)
     xs = np.array([g["value"] for g in doc["groups"]], float)

@@ -23,7 +23,8 @@ from typing import Callable
 
 import numpy as np
 
-from .errors import InputError
+from olident.errors import InputError
+from olident.io.signal import choose_columns, regular_file, validated_signal
 
 FORMATS = {"csv": (".csv", ".txt", ".tsv", ".dat"), "lvm": (".lvm",), "tdms": (".tdms",), "mat": (".mat",),
            "hdf5": (".h5", ".hdf5", ".hdf", ".he5"), "parquet": (".parquet", ".pq"),
@@ -39,7 +40,7 @@ def format_of(path: Path, fmt: str | None = None) -> str:
     """The format of ``path``: ``fmt`` when given, else from the extension (CSV for unknown ones)."""
     if fmt is not None:
         if fmt not in FORMATS:
-            from .errors import ParameterError
+            from olident.errors import ParameterError
             raise ParameterError(f"format must be one of {', '.join(FORMATS)}, not {fmt!r}")
         return fmt
     ext = path.suffix.lower()
@@ -79,15 +80,14 @@ class Channels:
 
 def read(path: Path, fmt: str, time: str | None, signal: str | None, time_unit: str | None):
     """The Signal of ``signal`` in a file of format ``fmt`` (not CSV)."""
-    from .recording import _choose, _validate, regular_file
     regular_file(path, f"{fmt} file")
     label = str(path)
     if fmt in ("parquet", "feather"):
         table = _arrow(path, fmt, label)
         cols = list(table.column_names)
-        tcol, ycol = _choose(cols, label, time, signal)
+        tcol, ycol = choose_columns(cols, label, time, signal)
         t, y = (_as_float(table.column(c).to_numpy(zero_copy_only=False), label, c) for c in (tcol, ycol))
-        return _validate(label, 2, t, y, tcol, ycol, [], None, time_unit)
+        return validated_signal(label, 2, t, y, tcol, ycol, [], None, time_unit)
     ch = {"lvm": _lvm, "tdms": _tdms, "mat": _mat, "hdf5": _hdf5, "wav": _wav}[fmt](path, label)
     ycol = ch.pick(signal)
     y = _as_float(ch.get(ycol), label, ycol)
@@ -109,7 +109,7 @@ def read(path: Path, fmt: str, time: str | None, signal: str | None, time_unit: 
             time_unit = time_unit or "s"
     if t.shape != y.shape:
         raise InputError(f"{label}: time {tcol!r} has {t.size} samples and {ycol!r} {y.size}: they must match")
-    return _validate(label, 1, t, y, tcol, ycol, list(ch.warnings), None, time_unit)
+    return validated_signal(label, 1, t, y, tcol, ycol, list(ch.warnings), None, time_unit)
 
 
 def _regular(ch: Channels, name: str, n: int, label: str) -> np.ndarray | None:

@@ -16,13 +16,15 @@ import csv
 import logging
 import os
 import re
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
-from .errors import InputError
+from olident.errors import InputError
+from olident.io.signal import (DEFAULT_SIGNALS, TIME_UNIT_CHOICES, Signal, choose_columns, regular_file,
+                               time_unit_alias, validated_signal)
 
 log = logging.getLogger(__name__)
 
@@ -47,16 +49,7 @@ JOINT_DRIVE_COLUMNS = ("t_s", "theta2_deg", "theta3_deg", "theta2_cmd_deg", "the
 PLAN_COLUMNS = ("t_s", "theta2_deg", "theta3_deg")
 
 
-def plan_motion_end(t, theta2, theta3) -> float:
-    """Where a plan stops changing, on its own t_s (plans from `simulate --out` hold the end pose
-    after it); the last sample's time for a plan that never moves."""
-    moving = np.flatnonzero((np.abs(np.diff(theta2)) > 1e-9) | (np.abs(np.diff(theta3)) > 1e-9))
-    return float(t[moving[-1] + 1]) if moving.size else float(t[-1])
-
 DESIRED_COLUMNS = ("t_s", "x_mm", "y_mm")
-# Signals tried, in order, when none is named: the IMU's vertical axis, then the lasers.
-DEFAULT_SIGNALS = ("acc_z_g", "distance_mm")
-MAX_MISSING_FRACTION = 0.02   # more empty/NaN rows than this is refused, not silently dropped
 DELIMITERS = (",", "\t", ";")
 MISSING = {"", "nan", "na", "n/a", "null", "none"}
 # The fast reader's spelling of MISSING (pandas matches na_values exactly); other cases fall back.
@@ -64,118 +57,6 @@ NA_VALUES = sorted({v for m in MISSING for v in (m, m.upper(), m.capitalize(), m
 HEAD_BYTES = 64 * 1024   # the delimiter, preamble and header are sniffed from the file's head only
 HEAD_LINES = 200
 SCAN_BLOCK = 1 << 22     # bytes per block when checking every row's field count
-UNIT_SUFFIXES = {"g": "g", "mm": "mm", "m": "m", "s": "s", "deg": "deg", "dps": "deg/s", "v": "V",
-                 "mv": "mV", "c": "degC", "n": "N", "hz": "Hz"}
-
-
-
-
-@dataclass(frozen=True)
-class Signal:
-    """One time series picked from an input, with what is known about the test: what ``olident.read`` returns.
-
-    Attributes
-    ----------
-    source : str
-        The file (or ``folder/stream.csv``) it was read from.
-    t : numpy.ndarray
-        Times [s], strictly increasing, whatever unit the file used.
-    y : numpy.ndarray
-        Samples, in ``unit``.
-    time_column, signal_column, unit, time_unit : str
-        The columns read, the samples' unit (from the header) and the time column's unit.
-    meta : dict
-        From a Recording's run.json: ``mass_kg``, ``sag_m``, ``status``.
-    warnings : tuple of str
-        What the reader had to do (skipped a preamble, dropped empty cells …).
-    """
-    source: str
-    t: np.ndarray
-    y: np.ndarray
-    time_column: str
-    signal_column: str
-    unit: str
-    meta: dict = field(default_factory=dict)   # mass_kg, sag_m, status… from run.json
-    warnings: tuple[str, ...] = ()
-    time_unit: str = "s"    # the unit the time column was written in; ``t`` is always in seconds
-
-    def summary(self) -> dict:
-        """Where the signal came from and what it holds, as plain data (no samples)."""
-        n = int(self.t.size)
-        return {"source": self.source, "time_column": self.time_column, "signal": self.signal_column,
-                "unit": self.unit, "time_unit": self.time_unit, "n_samples": n,
-                "start_s": float(self.t[0]) if n else None, "end_s": float(self.t[-1]) if n else None,
-                "median_rate_hz": float(1 / np.median(np.diff(self.t))) if n > 1 else None,
-                "meta": dict(self.meta), "warnings": list(self.warnings)}
-
-    def report(self) -> str:
-        """A few lines saying what was read."""
-        d = self.summary()
-        lines = [f"{d['source']}: {d['signal']} [{d['unit'] or '?'}] against {d['time_column']} "
-                 f"(read as {d['time_unit']}), {d['n_samples']} samples"]
-        if d["n_samples"] > 1:
-            lines.append(f"  {d['start_s']:.6g} … {d['end_s']:.6g} s, median rate {d['median_rate_hz']:.6g} Hz")
-        lines += [f"  ! {w}" for w in self.warnings]
-        return "\n".join(lines)
-
-    def plot(self, ax=None):
-        """The signal against time. Returns a matplotlib Figure."""
-        from .plots import signal_figure
-        return signal_figure(self, ax)
-
-    def _repr_html_(self) -> str:
-        import html
-        return "<pre>" + html.escape(self.report()) + "</pre>"
-
-
-def unit_of(column: str) -> str:
-    """Unit from a snake_case suffix (``distance_mm`` → mm) or a parenthesised one (``Voltage ( V )``)."""
-    m = re.search(r"\(\s*([^()]+?)\s*\)\s*$", column)
-    if m:
-        return m.group(1)
-    suffix = column.rsplit("_", 1)[-1].lower() if "_" in column else ""
-    return UNIT_SUFFIXES.get(suffix, "")
-
-
-# Time units: the canonical name, what it is in seconds, and the spellings a header may use.
-TIME_UNITS = {"s": 1.0, "ms": 1e-3, "us": 1e-6, "ns": 1e-9, "min": 60.0, "h": 3600.0}
-TIME_UNIT_CHOICES = ("s", "ms", "us", "µs", "ns", "min", "h")
-_TIME_ALIASES = {
-    **dict.fromkeys(("s", "sec", "secs", "second", "seconds"), "s"),
-    **dict.fromkeys(("ms", "msec", "msecs", "millisecond", "milliseconds"), "ms"),
-    **dict.fromkeys(("us", "µs", "μs", "usec", "usecs", "microsecond", "microseconds"), "us"),
-    **dict.fromkeys(("ns", "nsec", "nsecs", "nanosecond", "nanoseconds"), "ns"),
-    **dict.fromkeys(("min", "mins", "minute", "minutes"), "min"),
-    **dict.fromkeys(("h", "hr", "hrs", "hour", "hours"), "h"),
-}
-
-
-def time_unit_alias(name: str) -> str | None:
-    """The canonical time unit (s, ms, us, ns, min, h) for a spelling of one, else None."""
-    return _TIME_ALIASES.get(name.strip().lower())
-
-
-def time_unit_of(column: str) -> str | None:
-    """Time unit a column header names: ``t_ms``, ``time_ns``, ``Time ( s )``, ``time [us]``, ``t[µs]``.
-
-    None when the header names none (``time``, ``t``, ``0``) or one that is no time unit (``t_foo``).
-    """
-    m = re.search(r"\(\s*([^()]+?)\s*\)\s*$", column) or re.search(r"\[\s*([^\[\]]+?)\s*\]\s*$", column)
-    if m:
-        return time_unit_alias(m.group(1))
-    if "_" in column:
-        return time_unit_alias(column.rsplit("_", 1)[-1])
-    return None
-
-
-_PER_SECOND = {"ms": 1e3, "us": 1e6, "ns": 1e9}
-
-
-def to_seconds(t: np.ndarray, unit: str) -> np.ndarray:
-    """Times in ``unit`` (canonical) to seconds; dividing by 10³ⁿ keeps 1 ms exactly 0.001 s."""
-    if unit == "s":
-        return t
-    return t / _PER_SECOND[unit] if unit in _PER_SECOND else t * TIME_UNITS[unit]
 
 
 def read_signal(path: str | Path, time: str | None = None, signal: str | None = None,
@@ -186,7 +67,7 @@ def read_signal(path: str | Path, time: str | None = None, signal: str | None = 
     ----------
     path : str or Path
         A Recording folder, a CSV/TSV/semicolon file with a header row, or a LabVIEW ``.lvm``, NI
-        ``.tdms``, MATLAB ``.mat``, HDF5 (``.h5``), Parquet, Feather or WAV file (``olident.readers``).
+        ``.tdms``, MATLAB ``.mat``, HDF5 (``.h5``), Parquet, Feather or WAV file (``olident.io.formats``).
     time, signal : str, optional
         Column names or 0-based indices; in a Recording ``signal`` may be ``STREAM:COLUMN``
         (``laser_x:distance_mm``); in a TDMS file ``GROUP/CHANNEL``, in HDF5 ``/path/to/dataset``.
@@ -196,7 +77,7 @@ def read_signal(path: str | Path, time: str | None = None, signal: str | None = 
         The time column's unit (s, ms, us, µs, ns, min, h), overriding the one its header names
         (``t_ms``, ``Time (s)``, ``time [us]``). Times are returned in seconds.
     fmt : str, optional
-        The file's format (``olident.readers.FORMATS``), overriding its extension.
+        The file's format (``olident.io.formats.FORMATS``), overriding its extension.
 
     Returns
     -------
@@ -208,7 +89,7 @@ def read_signal(path: str | Path, time: str | None = None, signal: str | None = 
         The file cannot be read as a signal; the message names the file, line and column.
     """
     if not isinstance(path, (str, os.PathLike)):
-        from .errors import ParameterError
+        from olident.errors import ParameterError
         raise ParameterError(f"path must be a file or folder path, not {type(path).__name__}")
     p = Path(path)
     if skip_rows is not None and skip_rows < 0:
@@ -219,7 +100,7 @@ def read_signal(path: str | Path, time: str | None = None, signal: str | None = 
         raise InputError(f"{path}: no such file or folder")
     if p.is_dir():
         return _read_recording(p, str(path), time, signal, time_unit)
-    from . import readers
+    from olident.io import formats as readers
     kind = readers.format_of(p, fmt)
     if kind != "csv":
         return readers.read(p, kind, time, signal, time_unit)
@@ -230,22 +111,6 @@ def read_signal(path: str | Path, time: str | None = None, signal: str | None = 
 # -- Recording folders ---------------------------------------------------------------------
 
 MAX_RUN_JSON_BYTES = 16 << 20
-
-
-def regular_file(p: Path, what: str = "file") -> Path:
-    """``p`` if it is a regular file; a FIFO, a device or a folder is refused (reading one could hang
-    or never end)."""
-    import stat
-    try:
-        mode = os.stat(p).st_mode
-    except FileNotFoundError:
-        raise InputError(f"{p}: no such {what}") from None
-    except OSError as exc:
-        raise InputError(f"{p}: cannot read ({exc.strerror})") from None
-    if not stat.S_ISREG(mode):
-        kind = "a folder" if stat.S_ISDIR(mode) else "not a regular file (a FIFO, a device or a socket)"
-        raise InputError(f"{p}: {kind}; give a {what}")
-    return p
 
 
 def inside(folder: Path, name: str, what: str = "file") -> Path:
@@ -264,7 +129,7 @@ def inside(folder: Path, name: str, what: str = "file") -> Path:
 def read_run_json(folder: Path) -> dict:
     """A Recording's run.json, validated: an object whose fields readers use have the right types and
     ranges (finite, positive lengths and masses, plain file names inside the folder)."""
-    from .schemas import RUN, load_json, validate
+    from olident.io.schemas import RUN, load_json, validate
     f = folder / RUN_JSON
     if not f.exists() and not f.is_symlink():
         return {}
@@ -563,20 +428,6 @@ def _read_fast(table: Table, ti: int, yi: int) -> tuple[np.ndarray, np.ndarray] 
     return np.array(frame.iloc[:, ti].to_numpy(float)), np.array(frame.iloc[:, yi].to_numpy(float))
 
 
-def _column(columns, key: str | None, label: str) -> str:
-    cols = list(columns)
-    if key in cols:
-        return key
-    if key is not None and re.fullmatch(r"\d+", key):
-        i = int(key)
-        if i < len(cols):
-            return cols[i]
-        raise InputError(f"{label}: column index {i} out of range; the columns are "
-                         + ", ".join(f"{j}: {c!r}" for j, c in enumerate(cols)))
-    raise InputError(f"{label}: no column {key!r}; the columns are "
-                     + ", ".join(f"{j}: {c!r}" for j, c in enumerate(cols)))
-
-
 def _numeric(frame: pd.DataFrame, col: str, label: str, first_line: int) -> np.ndarray:
     raw = frame[col].astype(str).str.strip()
     missing = raw.str.lower().isin(MISSING)
@@ -590,85 +441,15 @@ def _numeric(frame: pd.DataFrame, col: str, label: str, first_line: int) -> np.n
     return vals.to_numpy(float)
 
 
-def _choose(columns, label, time, signal) -> tuple[str, str]:
-    cols = list(columns)
-    if len(cols) < 2:
-        raise InputError(f"{label}: only one column ({cols[0]!r}); a time and a signal column are needed")
-    tcol = _column(cols, time, label) if time is not None else ("t_s" if "t_s" in cols else cols[0])
-    if signal is not None:
-        ycol = _column(cols, signal, label)
-    else:
-        # a header cell left empty (a trailing delimiter, "t_s,y,") names no signal
-        others = [c for c in cols if c != tcol and not re.fullmatch(r"(Unnamed: \d+)?", str(c).strip())]
-        pref = [c for c in DEFAULT_SIGNALS if c in others]
-        if pref:
-            ycol = pref[0]
-        elif len(others) == 1:
-            ycol = others[0]
-        else:
-            raise InputError(f"{label}: several signal columns and none named; choose one with signal= "
-                             "from " + ", ".join(f"{j}: {c!r}" for j, c in enumerate(cols) if c != tcol))
-    if ycol == tcol:
-        raise InputError(f"{label}: the time and the signal are the same column {tcol!r}")
-    return tcol, ycol
-
-
 def _signal(table: Table, label, time, signal, warnings, meta=None, time_unit=None) -> Signal:
-    tcol, ycol = _choose(table.columns, label, time, signal)
+    tcol, ycol = choose_columns(table.columns, label, time, signal)
     fast = _read_fast(table, table.columns.index(tcol), table.columns.index(ycol))
     if fast is None:   # the slow reader: every cell as text, errors with line and column
         frame = _read_strings(table)
         t, y = _numeric(frame, tcol, label, table.first_line), _numeric(frame, ycol, label, table.first_line)
     else:
         t, y = fast
-    return _validate(label, table.first_line, t, y, tcol, ycol, warnings, meta, time_unit)
-
-
-def _validate(label, first_line, t, y, tcol, ycol, warnings, meta, time_unit) -> Signal:
-    if t.size == 0:
-        raise InputError(f"{label}: no data rows")
-    named = time_unit_of(tcol)
-    unit = time_unit_alias(time_unit) if time_unit is not None else (named or "s")
-    if time_unit is not None and named is not None and named != unit:
-        warnings.append(f"{label}: column {tcol!r} names {named}, read as {unit} as asked (time_unit)")
-    t = to_seconds(t, unit)
-    gone = ~(np.isfinite(t) & np.isfinite(y))
-    if gone.any():
-        idx = np.flatnonzero(gone)
-        where = ", ".join(str(first_line + i) for i in idx[:5]) + (" …" if idx.size > 5 else "")
-        if idx.size > max(MAX_MISSING_FRACTION * t.size, 1):
-            raise InputError(f"{label}: {idx.size} of {t.size} rows have empty, NaN or infinite cells in {tcol!r} or "
-                             f"{ycol!r} (lines {where}); more than {MAX_MISSING_FRACTION:.0%} is not a "
-                             "few lost samples: fix the file")
-        warnings.append(f"{label}: dropped {idx.size} row(s) with empty, NaN or infinite cells "
-                        f"(line{'s' if idx.size > 1 else ''} {where})")
-        keep = ~gone
-        t, y = t[keep], y[keep]
-        lines = first_line + np.flatnonzero(keep)
-    else:
-        lines = first_line + np.arange(t.size)
-    dt = np.diff(t)
-    if np.any(dt <= 0):
-        dup = np.flatnonzero(dt == 0)
-        back = np.flatnonzero(dt < 0)
-        parts = []
-        if dup.size:
-            i = dup[0]
-            parts.append(f"{dup.size} duplicated time stamp(s), first at line {lines[i + 1]} "
-                         f"(t = {t[i + 1]:g} s repeats line {lines[i]})")
-        if back.size:
-            i = back[0]
-            parts.append(f"time goes backwards {back.size} time(s), first at line {lines[i + 1]} "
-                         f"(t = {t[i + 1]:g} s after {t[i]:g} s)")
-        raise InputError(f"{label}: column {tcol!r} must increase strictly: " + "; ".join(parts))
-    if time_unit is None and named is None and dt.size and np.median(dt) >= 1:
-        # a second or more per sample resolves no line above 0.5 Hz: a counter or milliseconds?
-        kind = "whole numbers" if np.all(t == np.round(t)) else "values"
-        raise InputError(f"{label}: time column {tcol!r} names no unit and holds {kind} stepping by "
-                         f"{np.median(dt):g}: a sample counter or milliseconds rather than seconds? Give "
-                         f"the unit with time_unit ({', '.join(TIME_UNITS)}), or name it in the header "
-                         f"(t_ms, 'time [us]', 'Time (s)')")
-    return Signal(label, t, y, tcol, ycol, unit_of(ycol), dict(meta or {}), tuple(warnings), unit)
+    return validated_signal(label, table.first_line, t, y, tcol, ycol, warnings, meta, time_unit)
 
 
 def output_folder(out: str | Path, error: type[Exception] = InputError) -> Path:

@@ -9,10 +9,13 @@ from __future__ import annotations
 
 import logging
 import time
-from dataclasses import dataclass
 
 import minimalmodbus
 import serial
+
+from olident.acquisition.devices.base import Device
+from olident.io.recording import LASER_COLUMNS
+from olident.protocols.modbus_laser import LaserProfile, decode_registers
 
 try:  # a pty or tty that vanished fails in termios calls, not as a SerialException
     from termios import error as _TermiosError
@@ -21,48 +24,6 @@ except ImportError:  # not POSIX
         pass
 
 log = logging.getLogger(__name__)
-
-
-@dataclass(frozen=True)
-class LaserProfile:
-    port: str
-    slave: int = 1
-    baudrate: int = 9600
-    function: int = 3            # 3 holding or 4 input registers
-    register: int = 0x0000
-    count: int = 2               # 1 (int16) or 2 (int32) registers
-    signed: bool = True
-    high_word_first: bool = True
-    scale_mm: float = 0.01       # mm per count
-    sentinel: int | None = 0x7FFFFFFF   # raw value meaning "out of range"
-    timeout_s: float = 0.05
-    rate_hz: float = 100.0
-
-
-def decode_registers(regs: list[int], p: LaserProfile) -> float | None:
-    """Distance in mm from the raw registers, or None for the out-of-range sentinel."""
-    if p.count == 1:
-        raw = regs[0]
-        bits = 16
-    else:
-        hi, lo = (regs[0], regs[1]) if p.high_word_first else (regs[1], regs[0])
-        raw = (hi << 16) | lo
-        bits = 32
-    if p.sentinel is not None and raw == (p.sentinel & ((1 << bits) - 1)):
-        return None
-    if p.signed and raw >= 1 << (bits - 1):
-        raw -= 1 << bits
-    return raw * p.scale_mm
-
-
-def encode_distance(mm: float | None, p: LaserProfile) -> list[int]:
-    """Registers a sensor would hold for ``mm`` (None: the sentinel); for the simulated sensor."""
-    bits = 16 * p.count
-    raw = (p.sentinel if mm is None else int(round(mm / p.scale_mm))) & ((1 << bits) - 1)
-    if p.count == 1:
-        return [raw]
-    hi, lo = raw >> 16, raw & 0xFFFF
-    return [hi, lo] if p.high_word_first else [lo, hi]
 
 
 class LaserSensor:
@@ -98,3 +59,39 @@ class LaserSensor:
 
     def close(self) -> None:
         self.port.close()
+
+
+class LaserPoll(Device):
+    columns = LASER_COLUMNS
+
+    def __init__(self, name, profile: LaserProfile):
+        super().__init__(name)
+        self.stream = f"{name}.csv"
+        self.profile = profile
+        self.expected_hz = float(profile.rate_hz)
+        self.sensor = LaserSensor(profile)
+
+    def loop(self, stop, clock, emit):
+        period = 1.0 / self.profile.rate_hz
+        nxt = time.monotonic()
+        while not stop.is_set():
+            got = self.sensor.read()  # OSError when the port vanishes: the recorder reports it
+            if got is not None:
+                t_req, t_resp, mm = got
+                emit((clock(t_resp), mm))
+                lat = 1e3 * (t_resp - t_req)
+                self.state.stats["latency_ms_max"] = max(self.state.stats.get("latency_ms_max", 0.0), lat)
+                n = self.state.stats["reads"] = self.state.stats.get("reads", 0) + 1
+                m = self.state.stats.get("latency_ms_mean", 0.0)
+                self.state.stats["latency_ms_mean"] = m + (lat - m) / n
+                self.state.last = "out of range" if mm is None else f"{mm:.2f} mm"
+            self.state.rejected = self.sensor.rejected
+            nxt += period
+            delay = nxt - time.monotonic()
+            if delay > 0:
+                stop.wait(delay)
+            else:
+                nxt = time.monotonic()
+
+    def close(self):
+        self.sensor.close()

@@ -5,7 +5,7 @@ import math
 
 import numpy as np
 
-from .errors import ParameterError
+from olident.errors import ParameterError
 
 
 def is_number(v) -> bool:

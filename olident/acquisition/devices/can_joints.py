@@ -1,0 +1,111 @@
+"""Joint angles over CAN as a recorder device: the motors polled at the profile's rate (MyActuator RMD) or their TPDOs heard (CiA-402), every frame logged to can.csv by python-can's CSV writer."""
+from __future__ import annotations
+import threading
+import time
+from pathlib import Path
+import can
+from olident.protocols import rmd as can_joints
+from olident.io.recording import (CAN_CSV, JOINT_COLUMNS, JOINTS_CSV)
+from olident.acquisition.devices.base import Device
+from olident.acquisition.storage import StorageError, WriterThread
+
+
+class JointsCan(Device):
+    stream, columns = JOINTS_CSV, JOINT_COLUMNS
+
+    def __init__(self, name, interface, channel, motors: dict[str, int], rate_hz: float, folder: Path,
+                 version: int = 4, command: int = can_joints.CMD_MULTITURN, protocol: str = "rmd",
+                 counts_per_rev: int = 4096):
+        super().__init__(name)
+        self.protocol = protocol        # "rmd": polled; "canopen": the drives send TPDOs by themselves
+        self.counts_per_rev = counts_per_rev
+        self.command = command  # 0x92 (0.01°, the default) or 0x9C (whole degrees, with current and speed)
+        self.bus = can.Bus(interface=interface, channel=channel)
+        self.motors = motors
+        self.rate = rate_hz
+        self.expected_hz = float(rate_hz)
+        self.version = version
+        self.latest: dict[int, float] = {}
+        self._lock = threading.Lock()
+        try:
+            self.logger = can.Logger(str(folder / CAN_CSV))
+            # can.csv is written by its own thread: neither a send (above all a stop) nor the notifier's
+            # handling of replies ever waits for the disk
+            self._can_log = WriterThread(self.logger.on_message_received, f"{name}-can.csv", self._log_failed)
+            self._wrap_send()
+            self.notifier = can.Notifier(self.bus, [self._can_log.put, *self._listeners()])
+        except Exception:
+            self.bus.shutdown()
+            raise
+
+    logger_name = CAN_CSV
+    on_log_error = None                # called when can.csv fails (the drive wakes on it and stops the motors)
+
+    @property
+    def log_error(self) -> OSError | None:
+        """The first failure to write can.csv (a full disk): it ends the run."""
+        exc = self._can_log.error
+        return exc if exc is None or isinstance(exc, OSError) else OSError(5, str(exc))
+
+    def _log_failed(self) -> None:
+        if self.on_log_error is not None:
+            self.on_log_error()
+
+    def _wrap_send(self) -> None:
+        """can.csv keeps the frames olident sends too: the bus does not hand them back on every interface."""
+        real = self.bus.send
+
+        def send(msg, timeout=None):
+            real(msg, timeout)
+            self._can_log.put(can.Message(timestamp=time.time(), arbitration_id=msg.arbitration_id, data=msg.data,
+                                          is_extended_id=msg.is_extended_id, is_rx=False))
+        self.bus.send = send
+
+    def _listeners(self) -> list:
+        return [self._on_frame]
+
+    def _on_frame(self, msg):
+        if self.protocol == "canopen":  # TPDO1 of node n: COB-ID 0x180 + n, 0x6064 at offset 0
+            node = msg.arbitration_id - 0x180
+            if node in self.motors.values() and len(msg.data) >= 4:
+                with self._lock:
+                    self.latest[node] = (msg.timestamp, can_joints.decode_canopen_position(
+                        bytes(msg.data), 0, self.counts_per_rev))
+            return
+        r = can_joints.decode_reply(msg.arbitration_id, bytes(msg.data), self.version)
+        if isinstance(r, can_joints.RmdStatus):
+            mid, angle = r.motor_id, r.angle_deg
+        elif isinstance(r, tuple):  # 0x92: multi-turn angle, 0.01°
+            mid, angle = r
+        else:
+            return
+        with self._lock:
+            self.latest[mid] = (msg.timestamp, angle)
+
+    def loop(self, stop, clock, emit):
+        ids = [self.motors["theta2"], self.motors["theta3"]]
+        period = 1.0 / self.rate
+        nxt = time.monotonic()
+        while not stop.is_set():
+            t_req = time.monotonic()
+            if self.protocol == "rmd":
+                for mid in ids:
+                    arb, data = can_joints.request(mid, self.command)
+                    self.bus.send(can.Message(arbitration_id=arb, data=data, is_extended_id=False))
+            nxt += period  # on a deadline, so the poll rate does not sag by the loop's own time
+            stop.wait(max(nxt - time.monotonic(), 0.0005))
+            with self._lock:
+                vals = [self.latest.pop(mid, None) for mid in ids]
+            if self.log_error is not None:
+                raise StorageError(self.log_error.errno or 5, f"{CAN_CSV}: {self.log_error.strerror or self.log_error}")
+            if all(v is not None for v in vals):
+                emit((clock(t_req + period / 2), vals[0][1], vals[1][1]))
+                self.state.last = f"θ2 {vals[0][1]:.1f}° θ3 {vals[1][1]:.1f}°"
+            else:
+                self.state.rejected += 1
+
+    def close(self):
+        self.notifier.stop()
+        self._can_log.close()
+        self.logger.stop()
+        self.bus.shutdown()

@@ -1,0 +1,29 @@
+"""Plain, JSON-safe data from results: numpy scalars and arrays become numbers and lists, non-finite numbers become null (every JSON olident writes says so)."""
+from __future__ import annotations
+import math
+import numpy as np
+
+
+def json_number(x):
+    """JSON-safe float: NaN and infinities become None."""
+    if x is None:
+        return None
+    x = float(x)
+    return x if math.isfinite(x) else None
+
+
+def plain(obj):
+    """Recursively turn numpy scalars/arrays and tuples into JSON-safe Python values."""
+    if isinstance(obj, dict):
+        return {k: plain(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [plain(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return [plain(v) for v in obj.tolist()]
+    if isinstance(obj, (bool, np.bool_)):
+        return bool(obj)
+    if isinstance(obj, (int, np.integer)):
+        return int(obj)
+    if isinstance(obj, (float, np.floating)):
+        return json_number(obj)
+    return obj
