@@ -11,6 +11,8 @@ import pyarrow.csv as pa_csv
 from olident.errors import DecodeError, ParameterError
 from olident.io.recording import IMU_COLUMNS
 from olident.protocols import witmotion
+from olident.errors import InputError
+from olident.io.recording import regular_file
 CHUNK = 1 << 20   # bytes read at a time: memory stays flat whatever the capture's size
 HALF_DAY = 43200.0
 MIN_RATE_HZ, MAX_RATE_HZ = 0.01, 10_000.0   # beyond, a typo: the times would be nonsense
@@ -28,8 +30,6 @@ def _check(raw, fmt, rate_hz) -> Path:
         raise DecodeError(f"{raw}: no such file")
     if raw.is_dir():
         raise DecodeError(f"{raw}: a folder, not a capture file")
-    from olident.io.recording import regular_file
-    from olident.errors import InputError
     try:
         regular_file(raw, "capture file")
     except InputError as exc:

@@ -15,6 +15,9 @@ from pathlib import Path
 
 from olident.errors import ParameterError, ProfileError
 from olident.protocols import witmotion
+from olident import rigs
+from olident.common.figures import new_figure
+from olident.io.schemas import RIG_PROFILE, validate
 CAN_INTERFACES = ("socketcan", "pcan", "kvaser", "slcan")   # detection of others is slow or needs vendor drivers
 
 
@@ -56,7 +59,6 @@ class Found:
 
     def plot(self, ax=None):
         """Frames per second of each WT901WIFI sender heard (a bar chart). Returns a Figure."""
-        from olident.common.figures import new_figure
         fig = ax.figure if ax is not None else new_figure((6, 3))
         ax = ax if ax is not None else fig.subplots()
         ax.bar([m["address"] for m in self.imus], [m["rate_hz"] for m in self.imus])
@@ -153,8 +155,6 @@ def draft_profile(found: Found, dest: str | Path, *, overwrite: bool = False) ->
     listening address as ``bind``); USB serial ports become the lasers' ports in order; the first
     CAN interface the joints' channel. Everything else keeps bench-2m's values, to check.
     """
-    from olident import rigs
-    from olident.io.schemas import RIG_PROFILE, validate
     dest = Path(dest)
     if dest.exists() and not overwrite:
         raise ProfileError(f"{dest} exists; choose another name or overwrite it")

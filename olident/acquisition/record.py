@@ -20,6 +20,23 @@ import numpy as np
 from olident import constants as C
 from olident.common.checks import positive
 from olident.errors import InputError, ParameterError, RecordError
+from olident import rigs
+from olident.acquisition.devices.can_joints import JointsCan
+from olident.acquisition.devices.imu import ImuStream
+from olident.acquisition.devices.laser import LaserPoll
+from olident.acquisition.joints.drive import JointsDrive
+from olident.acquisition.joints.plan import DriveSettings, check_plan
+from olident.acquisition.joints.schedule import Schedule
+from olident.acquisition.recorder import Recorder
+from olident.acquisition.storage import StorageError
+from olident.io.recording import CAN_CSV
+from olident.io.recording import DESIRED_COLUMNS, DESIRED_CSV, PLAN_COLUMNS, PLAN_CSV, write_csv
+from olident.io.recording import RUN_JSON
+from olident.io.recording import STREAMS
+from olident.io.recording import read_signal
+from olident.model.trajectory import plan_motion_end
+from olident.protocols.modbus_laser import LaserProfile
+from olident.sim.rig import SimRig
 
 EXPERIMENTS = ("free-vibration", "trajectory")
 
@@ -27,7 +44,6 @@ EXPERIMENTS = ("free-vibration", "trajectory")
 def read_plan(path: Path):
     """A plan's (t_s, θ2°, θ3°): every cell present, both columns on the same rows. A plan is what the
     motors will be told, so an empty, NaN or infinite cell is refused, never dropped."""
-    from olident.io.recording import read_signal
     path = Path(path)
     if path.is_dir():
         raise RecordError(f"plan: {path} is a folder; give the plan's CSV file (a Recording's plan is its plan.csv)")
@@ -54,7 +70,6 @@ class TrajectoryInput:
     @property
     def motion_s(self) -> float:
         """Where the plan stops changing, on its t_s (which counts from the plan's start)."""
-        from olident.model.trajectory import plan_motion_end
         return plan_motion_end(*self.plan)
 
 
@@ -73,7 +88,6 @@ def trajectory_files(out: Path, cfg: dict, traj: TrajectoryInput, strategy, plan
     ``stage`` until the run starts); returns run.json's experiment."""
     import numpy as np
 
-    from olident.io.recording import DESIRED_COLUMNS, DESIRED_CSV, PLAN_COLUMNS, PLAN_CSV, write_csv
 
     t, th2, th3 = traj.plan
     dt_, d2, d3 = traj.desired
@@ -94,7 +108,6 @@ def trajectory_files(out: Path, cfg: dict, traj: TrajectoryInput, strategy, plan
 def dry_run_profile(cfg: dict) -> dict:
     """The simulated rig with this profile's joints limits, drive settings, motor IDs, geometry and
     masses: what ``--dry-run`` plays the plan on."""
-    from olident import rigs
     sim = rigs.load("sim")
     jc = cfg.get("joints") or {}
     joints = {**sim["joints"], **{k: jc[k] for k in ("drive", "limits", "motors") if k in jc}}
@@ -109,10 +122,6 @@ def build_devices(cfg: dict, folder: Path, drive=None, trajectory: bool = False,
     ``drive``: DriveSettings when olident drives the joints (the joints device is then a JointsDrive).
     ``trajectory``: the simulated rig's arm and line follow its fake motors; ``start_deg`` is their pose.
     """
-    from olident.protocols.modbus_laser import LaserProfile
-    from olident.acquisition.devices.imu import ImuStream
-    from olident.acquisition.devices.can_joints import JointsCan
-    from olident.acquisition.devices.laser import LaserPoll
 
     sim = None
     devices = []
@@ -150,7 +159,6 @@ def build_devices(cfg: dict, folder: Path, drive=None, trajectory: bool = False,
         if transport != "udp" and cfg.get("rig", {}).get("simulated"):
             raise RecordError("the simulated WT901WIFI sends UDP: set [imu] transport = \"udp\"")
     if cfg.get("rig", {}).get("simulated"):
-        from olident.sim.rig import SimRig
         sim = SimRig(cfg, imu_port=devices[0].source.port if imu else 9, trajectory=trajectory, start_deg=start_deg)
     for axis in ("laser_x", "laser_y"):
         lc = cfg.get(axis)
@@ -167,7 +175,6 @@ def build_devices(cfg: dict, folder: Path, drive=None, trajectory: bool = False,
         channel = sim.can_channel if sim and jc.get("channel") == "sim" else jc["channel"]
         try:
             if drive is not None:
-                from olident.acquisition.joints.drive import JointsDrive
                 devices.append(JointsDrive("joints", jc.get("interface", "socketcan"), channel, jc, drive, folder))
             else:
                 devices.append(JointsCan("joints", jc.get("interface", "socketcan"), channel, dict(jc["motors"]),
@@ -232,7 +239,6 @@ class RecordedRun:
         -------
         matplotlib.figure.Figure
         """
-        from olident.io.recording import read_signal
         return read_signal(self.folder, signal=signal).plot(ax)
 
     def _repr_html_(self) -> str:
@@ -287,7 +293,6 @@ def record(out: str | Path, *, rig: str | Path = "sim", experiment: str = "free-
     -------
     RecordedRun
     """
-    from olident import rigs
 
     if experiment not in EXPERIMENTS:
         raise ParameterError(f"experiment must be one of {', '.join(EXPERIMENTS)}, not {experiment!r}")
@@ -353,14 +358,12 @@ class Staging:
         return p
 
     def set_can_log_aside(self) -> None:
-        from olident.io.recording import CAN_CSV
         f = self.out / CAN_CSV
         if f.is_file():
             self.aside = self.out / (CAN_CSV + ".previous")
             os.replace(f, self.aside)
 
     def commit(self) -> None:
-        from olident.io.recording import RUN_JSON, STREAMS
         if self.force:           # a previous run's streams must not pass for this run's
             for name in (*STREAMS, RUN_JSON):
                 f = self.out / name
@@ -374,7 +377,6 @@ class Staging:
         self.recording = True
 
     def undo(self) -> None:
-        from olident.io.recording import CAN_CSV
         for part, _ in self.parts:
             try:
                 part.unlink()
@@ -406,8 +408,6 @@ def _lock(out: Path) -> int:
 
 def _record(out, cfg, experiment, duration_s, plan, desired_from, strategy, plan_start_s, load_kg, sag_m, about,
             drive=False, confirm=None, dry_run=False, stage=None):
-    from olident.acquisition.recorder import Recorder
-    from olident.acquisition.storage import StorageError
 
     masses = cfg.get("rig", {}).get("masses", {})
     traj = settings = start_deg = None
@@ -417,7 +417,6 @@ def _record(out, cfg, experiment, duration_s, plan, desired_from, strategy, plan
             raise RecordError(f"duration_s {duration_s:g} s ends before the planned motion does ({plan_start_s:g} s "
                               f"+ {traj.motion_s:g} s): record at least {plan_start_s + traj.motion_s:g} s")
         if drive or dry_run or cfg.get("rig", {}).get("simulated"):
-            from olident.acquisition.joints.plan import DriveSettings, check_plan
             settings = DriveSettings.from_profile(cfg.get("joints"), cfg["_source"])
             pt, p2, p3 = traj.plan
             check_plan(pt, {"theta2": p2, "theta3": p3}, settings, f"{traj.plan_path.name}")   # nothing is open yet
@@ -477,7 +476,6 @@ def _record(out, cfg, experiment, duration_s, plan, desired_from, strategy, plan
     finally:
         if sim:
             sim.stop()
-    from olident.io.recording import RUN_JSON
     run_json = out / RUN_JSON
     doc = json.loads(run_json.read_text())
     changed = False
@@ -499,7 +497,6 @@ def _record(out, cfg, experiment, duration_s, plan, desired_from, strategy, plan
 
 def _schedule(devices, traj, settings, plan_start_s, duration_s):
     """Read the start pose (read requests only) and plan the ramp; refuse what does not fit."""
-    from olident.acquisition.joints.schedule import Schedule
     jd = next(d for d in devices if getattr(d, "drives", False))
     pose = jd.read_pose()
     pt, p2, p3 = traj.plan

@@ -35,6 +35,7 @@ from olident.io.recording import (RUN_JSON)
 from olident.io.schemas import RECORDING as SCHEMA
 from olident.acquisition.devices.base import Device
 from olident.acquisition.storage import StorageError, StreamWriter, utc_now
+from olident.acquisition.status import StatusBoard
 
 log = logging.getLogger(__name__)
 GAP_PERIODS = 5         # a step between rows of more than 5 sample periods counts as a gap
@@ -167,7 +168,6 @@ class Recorder:
         if threading.current_thread() is threading.main_thread():
             for sig in (signal.SIGTERM, signal.SIGHUP):
                 old[sig] = signal.signal(sig, on_signal)
-        from olident.acquisition.status import StatusBoard
         tty = sys.stderr.isatty() if status_line is None else status_line
         board = StatusBoard(bool(tty))
         status, reason = None, None

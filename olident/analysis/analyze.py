@@ -13,6 +13,17 @@ from olident.common.checks import positive
 from olident.errors import ParameterError
 from olident.model.forcing import MODELS as FORCING_MODELS
 from olident.model.params import Line
+from olident._version import __version__
+from olident.analysis.tables import analyze_trial, summarize
+from olident.analysis.trial import load_trial
+from olident.common.figures import new_figure
+from olident.common.figures import save
+from olident.common.jsonsafe import plain
+from olident.errors import AnalysisError
+from olident.io.recording import output_folder
+from olident.io.recording import write_csv
+from olident.io.schemas import ANALYZE
+from olident.model.simulate import line_of
 
 METRICS = (("max_mm", "max |e| mm"), ("mean_mm", "mean |e| mm"), ("rmse_mm", "RMSE mm"),
            ("velocity_change_mm_s", "Δv mm/s"))
@@ -46,9 +57,6 @@ class Analysis:
 
     def summary(self) -> dict:
         """The ``olident.analyze/1`` document ``olident analyze --json`` prints (no series)."""
-        from olident._version import __version__
-        from olident.common.jsonsafe import plain
-        from olident.io.schemas import ANALYZE
         return plain({"schema": ANALYZE, "olident_version": __version__,
                       "line": {"k": self.line.k, "c": self.line.c, "mass": self.line.mass,
                                "source": self.line_source},
@@ -67,7 +75,6 @@ class Analysis:
         -------
         matplotlib.figure.Figure
         """
-        from olident.common.figures import new_figure
         fig = ax.figure if ax is not None else new_figure((9, 7))
         axes = [ax] if ax is not None else fig.subplots(2, 1, sharex=True)
         for i, r in enumerate(self.trials):
@@ -93,10 +100,6 @@ class Analysis:
 
     def write(self, out: str | Path) -> Path:
         """The aligned series of each trial (CSV) and the trajectories figure, into folder ``out``."""
-        from olident.common.figures import save
-        from olident.io.recording import write_csv
-        from olident.errors import AnalysisError
-        from olident.io.recording import output_folder
         out = output_folder(out, AnalysisError)
         for r in self.trials:
             write_csv(out / f"{Path(r['recording']).name}.csv", r["series"])
@@ -134,9 +137,6 @@ def analyze(recordings: Iterable, *, line=None, k_N_m: float | None = None, c_Ns
     AnalysisError
         A trial cannot be read or aligned (the message names it).
     """
-    from olident.model.simulate import line_of
-    from olident.analysis.tables import analyze_trial, summarize
-    from olident.analysis.trial import load_trial
 
     if forcing not in FORCING_MODELS:
         raise ParameterError(f"forcing must be one of {', '.join(FORCING_MODELS)}, not {forcing!r}")

@@ -11,6 +11,7 @@ from olident.commands.common import describe
 from olident import constants as C
 from olident.model.forcing import MODELS as FORCING_MODELS
 from olident.io.schemas import ANALYZE as SCHEMA
+from olident.analysis.analyze import analyze
 
 EXAMPLES = """\
 examples:
@@ -37,7 +38,6 @@ def add_parser(sub) -> None:
 
 
 def cmd_analyze(args) -> int:
-    from olident.analysis.analyze import analyze
 
     result = analyze(args.recordings, line=args.line, k_N_m=args.k, c_Ns_m=args.c, mass_kg=args.mass,
                      forcing=args.forcing)

@@ -8,6 +8,7 @@ from pathlib import Path
 from olident.commands.common import describe
 
 from olident.protocols import witmotion
+from olident.acquisition.decode import decode_to_csv
 EXAMPLES = """\
 examples:
   nc -u -l 1399 > capture.bin        # record the WT901WIFI's UDP stream, then:
@@ -30,7 +31,6 @@ def add_parser(sub) -> None:
 
 
 def cmd_decode(args) -> int:
-    from olident.acquisition.decode import decode_to_csv
 
     n = decode_to_csv(args.raw, args.format, args.out, args.rate)
     print(f"olident decode: {n['samples']} samples from {n['bytes']} bytes "

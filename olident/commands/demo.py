@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 
 from olident.commands.common import describe
+from olident.report.demo import demo
 
 EXAMPLES = """\
 examples:
@@ -30,7 +31,6 @@ def add_parser(sub) -> None:
 
 
 def cmd_demo(args) -> int:
-    from olident.report.demo import demo
 
     rep = demo(args.out, args.work, args.rig, progress=lambda msg: print(f"olident demo {msg}", file=sys.stderr))
     (args.work / "sections.json").write_text(json.dumps(rep.summary()))

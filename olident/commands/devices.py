@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 
 from olident.commands.common import describe
+from olident.acquisition.discover import discover, draft_profile
 
 EXAMPLES = """\
 examples:
@@ -34,7 +35,6 @@ def add_parser(sub) -> None:
 
 
 def cmd_devices(args) -> int:
-    from olident.acquisition.discover import discover, draft_profile
 
     if args.listen and 0 < args.listen <= 60:
         print(f"olident devices: listening {args.listen:g} s on UDP {args.bind}:{args.port} …", file=sys.stderr)

@@ -12,6 +12,12 @@ from olident.errors import OlidentError
 from olident.io.formats import FORMATS
 from olident.io.schemas import FIT as FIT_SCHEMA
 from olident.commands.common import describe, flagify
+from olident.common.figures import save
+from olident.common.jsonsafe import plain
+from olident.errors import ParameterError
+from olident.identify import batch
+from olident.identify import events
+from olident.identify.many import fit_many
 
 log = logging.getLogger("olident")
 
@@ -94,10 +100,6 @@ def add_parser(sub) -> None:
 def cmd_fit(args) -> int:
     import os
 
-    from olident.identify import batch
-    from olident.errors import ParameterError
-    from olident.identify.many import fit_many
-    from olident.common.figures import save
 
     inputs = batch.expand_inputs(args.inputs)
     # by default workers only pay off beyond a handful of records: starting them costs about a second
@@ -140,7 +142,6 @@ def cmd_fit(args) -> int:
     if args.json:
         docs = fs.documents()
         if grouped is not None:
-            from olident.common.jsonsafe import plain
             docs.append(plain({"schema": FIT_SCHEMA, "kind": "groups", **grouped}))
         print(json.dumps(docs[0] if len(inputs) == 1 and grouped is None else docs, indent=2, ensure_ascii=False))
     elif fs.runs:
@@ -154,9 +155,6 @@ def cmd_fit(args) -> int:
 
 
 def _events(args, inputs, jobs) -> int:
-    from olident.identify import events
-    from olident.errors import ParameterError
-    from olident.common.figures import save
     if args.group_by:
         raise ParameterError("--group-by groups records; with --events each log's events are one table")
     docs, failed = [], 0
@@ -179,7 +177,6 @@ def _events(args, inputs, jobs) -> int:
             save(events.events_figure(d), out)
             print(f"olident fit: plot written to {out}", file=sys.stderr)
     if args.json:
-        from olident.common.jsonsafe import plain
         print(json.dumps([plain({"schema": FIT_SCHEMA, "kind": "events", **d}) for d in docs], indent=2,
                          ensure_ascii=False))
     else:

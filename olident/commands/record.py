@@ -9,6 +9,9 @@ from olident.commands.common import describe
 
 from olident import rigs
 from olident.acquisition.record import EXPERIMENTS
+from olident.acquisition.record import fakes_only
+from olident.acquisition.record import record
+from olident.errors import ParameterError
 
 EXAMPLES = """\
 examples:
@@ -89,16 +92,12 @@ def _told(summary: str) -> bool:
 
 
 def cmd_record(args) -> int:
-    from olident.acquisition.record import record
-    from olident.errors import ParameterError
 
     if (args.drive or args.dry_run) and args.experiment != "trajectory":
         raise ParameterError("--drive and --dry-run move the joints along a plan: add --experiment trajectory --plan PLAN.csv")
     if args.yes and not args.drive:
         raise ParameterError("--yes only confirms --drive")
     confirm = None
-    from olident import rigs
-    from olident.acquisition.record import fakes_only
     cfg = rigs.load(args.rig)
     simulated = bool(cfg.get("rig", {}).get("simulated")) and fakes_only(cfg)   # nothing real to move: no question
     if args.drive and not args.dry_run and not simulated:

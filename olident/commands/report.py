@@ -6,6 +6,7 @@ import sys
 from pathlib import Path
 
 from olident.commands.common import describe
+from olident.report.build import report
 
 EXAMPLES = """\
 examples:
@@ -40,7 +41,6 @@ def add_parser(sub) -> None:
 
 
 def cmd_report(args) -> int:
-    from olident.report.build import report
 
     rep = report(args.inputs, args.out, mass_kg=args.mass, mass_sd_kg=args.mass_sd, sag_m=args.sag, line=args.line,
                  rig=args.rig, paper=args.paper, title=args.title)

@@ -6,6 +6,8 @@ import sys
 from pathlib import Path
 
 from olident.commands.common import describe
+from olident import rigs
+from olident.errors import ProfileError
 
 EXAMPLES = """\
 examples:
@@ -29,7 +31,6 @@ def add_parser(sub) -> None:
 
 
 def cmd_rigs(args) -> int:
-    from olident import rigs
 
     if args.copy:
         name, dest = args.copy
@@ -39,7 +40,6 @@ def cmd_rigs(args) -> int:
         return 0
     if args.show:
         if not rigs.is_name(args.show):
-            from olident.errors import ProfileError
             raise ProfileError(f"{args.show!r}: --show takes the name of a bundled profile ({', '.join(rigs.names())})")
         print(rigs.text(args.show)[0], end="")
         return 0

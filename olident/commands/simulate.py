@@ -13,6 +13,7 @@ from olident.model.coupled import STRATEGIES
 from olident.model.forcing import MODELS as FORCING_MODELS
 from olident.io.schemas import SIMULATE as SCHEMA
 from olident.model.simulate import CONFIG_KEYS, SPAN10_SAG_M, SPANS_M
+from olident.model.simulate import simulate
 
 EXAMPLES = """\
 examples:
@@ -53,7 +54,6 @@ def add_parser(sub) -> None:
 
 
 def cmd_simulate(args) -> int:
-    from olident.model.simulate import simulate
 
     def progress(i, n, name):
         if sys.stderr.isatty():

@@ -11,6 +11,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
+from olident.errors import ParameterError
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
@@ -33,7 +34,6 @@ def thin(*arrays, max_points: int = MAX_POINTS):
 
 def save(fig: "Figure", path: str | Path, dpi: int = 110) -> Path:
     """Write ``fig`` to ``path`` (format from the extension), creating the folder."""
-    from olident.errors import ParameterError
     p = Path(path)
     kinds = fig.canvas.get_supported_filetypes()
     if p.is_dir():

@@ -10,6 +10,12 @@ import os
 import re
 
 from olident.errors import ParameterError
+from olident.common.figures import new_figure
+from olident.errors import InputError
+from olident.identify import aggregate
+from olident.identify.fit import fit_one
+from olident.io.formats import FORMATS
+from olident.io.recording import read_run_json
 
 
 def default_jobs() -> int:
@@ -26,7 +32,6 @@ def in_processes(jobs: int, sources, labels, options, progress) -> list:
     dispatched ahead, so memory stays bounded by the workers."""
     from joblib import Parallel, delayed
 
-    from olident.identify.fit import fit_one
     out: list = []
     run = Parallel(n_jobs=jobs, backend="loky", return_as="generator", pre_dispatch="2*n_jobs", batch_size=1)
     try:
@@ -46,7 +51,6 @@ def on_cluster(address: str, sources, labels, options, progress) -> list:
         from distributed import Client, as_completed
     except ImportError:
         raise ParameterError("scheduler: Dask is not installed; pip install 'olident[cluster]'") from None
-    from olident.identify.fit import fit_one
     if not isinstance(address, str) or not address.strip():
         raise ParameterError(f"scheduler must be a scheduler address such as tcp://host:8786, not {address!r}")
     try:
@@ -81,8 +85,6 @@ def expand_inputs(items) -> list[str]:
     import glob
     from pathlib import Path
 
-    from olident.errors import InputError
-    from olident.io.formats import FORMATS
     suffixes = {e for exts in FORMATS.values() for e in exts}
     out: list[str] = []
     for item in items:
@@ -141,7 +143,6 @@ def write_table(rows: list[dict], path) -> None:
 
     import pandas as pd
 
-    from olident.errors import ParameterError
     path = Path(path)
     ext = path.suffix.lower()
     if ext not in (".csv", ".parquet"):
@@ -173,7 +174,6 @@ def group_key(run_input: str, key: str):
         m = re.search(key, Path(run_input).name)
         value = None if m is None else (m.group(1) if m.groups() else m.group(0))
     else:
-        from olident.io.recording import read_run_json
         p = Path(run_input)
         folder = p if p.is_dir() else None
         if folder is None:
@@ -228,7 +228,6 @@ def groups(fs, key: str) -> dict:
     trend of k and ζ (and ωn) against it: a straight line through every run, slope ± standard error."""
     import numpy as np
 
-    from olident.identify import aggregate
     check_group_key(key)
     by: dict = {}
     ungrouped = []
@@ -292,7 +291,6 @@ def groups_figure(doc: dict):
     """k and ζ of each group (mean, 95 % interval) against a numeric key, with the trend lines."""
     import numpy as np
 
-    from olident.common.figures import new_figure
     fig = new_figure((7, 6))
     axes = fig.subplots(2, 1, sharex=True)
     xs = np.array([g["value"] for g in doc["groups"]], float)

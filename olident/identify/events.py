@@ -22,6 +22,12 @@ from pathlib import Path
 import numpy as np
 
 from olident.errors import InputError, ParameterError
+from olident.common.figures import new_figure
+from olident.identify.many import fit_many
+from olident.io.formats import format_of
+from olident.io.recording import open_table
+from olident.io.recording import read_signal
+from olident.io.signal import choose_columns as _choose, time_unit_alias, time_unit_of, to_seconds
 
 CHUNK_ROWS = 1_000_000      # rows read at a time from a text log
 MAX_EVENT_S = 600.0         # a decay longer than this is cut (and said to be)
@@ -192,16 +198,12 @@ def find_events(t: np.ndarray, y: np.ndarray, *, period_s: float | None = None, 
 
 def _chunks(path: Path, time, signal, time_unit, fmt):
     """(t, y) a chunk at a time: text logs by CHUNK_ROWS rows; other formats read whole."""
-    from olident.io.formats import format_of
-    from olident.io.recording import read_signal
     if path.is_dir() or format_of(path, fmt) != "csv":
         sig = read_signal(path, time=time, signal=signal, time_unit=time_unit, fmt=fmt)
         yield sig.t, sig.y, sig
         return
     import pandas as pd
 
-    from olident.io.recording import open_table
-    from olident.io.signal import choose_columns as _choose, time_unit_alias, time_unit_of, to_seconds
     table = open_table(path)
     tcol, ycol = _choose(table.columns, str(path), time, signal)
     unit = time_unit_alias(time_unit) if time_unit else (time_unit_of(tcol) or "s")
@@ -323,7 +325,6 @@ def fit_events(path, *, time=None, signal=None, time_unit=None, fmt=None, jobs: 
     ``options`` go to ``fitting.fit`` for every event (``mass_kg``, ``method`` …). Returns
     ``{"input", "events": [row, …] (EVENT_COLUMNS), "scan": {...}, "trend": {...}}``.
     """
-    from olident.identify.many import fit_many
     found = scan(path, time=time, signal=signal, time_unit=time_unit, fmt=fmt, on_ratio=on_ratio,
                  off_ratio=off_ratio, rise_ratio=rise_ratio)
     evs = found["events"]
@@ -375,7 +376,6 @@ def amplitude_trend(rows: list[dict]) -> dict:
 
 def events_figure(doc: dict):
     """ζ and ωn of each event against its initial amplitude (complete events filled, truncated open)."""
-    from olident.common.figures import new_figure
     fig = new_figure((7, 6))
     axes = fig.subplots(2, 1, sharex=True)
     for ax, q, label in ((axes[0], "zeta", "ζ [1]"), (axes[1], "omega_n", "ωn [rad/s]")):

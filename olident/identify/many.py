@@ -8,6 +8,14 @@ from olident.errors import ParameterError
 from olident.identify.aggregate import aggregate
 from olident.identify.result import FitResult
 from olident.identify.fit import check_options, fit_one
+from olident._version import __version__
+from olident.identify.batch import in_processes
+from olident.identify.batch import on_cluster
+from olident.identify.plots import amplitude_figure
+from olident.identify.text import format_pm
+from olident.identify.text import format_runs, format_single
+from olident.io.formats import format_of
+from olident.io.schemas import FIT
 
 
 @dataclass(frozen=True)
@@ -36,7 +44,6 @@ class FitSet:
     def documents(self) -> list[dict]:
         """Every input's ``olident.fit/1`` document (a run, or an error) in input order, then the
         aggregate: what ``olident fit --json`` prints for several inputs."""
-        from olident.io.schemas import FIT
         order = self.order or tuple(("run", i) for i in range(len(self.runs))) + \
             tuple(("error", i) for i in range(len(self.errors)))
         docs = [self.runs[i].summary() if kind == "run" else
@@ -52,15 +59,12 @@ class FitSet:
                 "errors": [{"input": i, "error": e} for i, e in self.errors]}
 
     def _aggregate_doc(self) -> dict:
-        from olident._version import __version__
-        from olident.io.schemas import FIT
         return {"schema": FIT, "kind": "aggregate", "olident_version": __version__,
                 "inputs": [r.input for r in self.runs], "n_runs": len(self.runs), "mass_kg": self.mass_kg,
                 "params": self.aggregate}
 
     def report(self, errors: bool = True) -> str:
         """The table ``olident fit`` prints for several runs (with ``errors``, the refused inputs after it)."""
-        from olident.identify.text import format_runs, format_single
         if len(self.runs) == 1 and not self.errors:
             return format_single(self.runs[0])
         text = format_runs(self.runs, self.aggregate) if self.runs else "no run could be fitted"
@@ -75,11 +79,9 @@ class FitSet:
         -------
         matplotlib.figure.Figure
         """
-        from olident.identify.plots import amplitude_figure
         return amplitude_figure(self.runs, ax)
 
     def _repr_html_(self) -> str:
-        from olident.identify.text import format_pm
         names = [n for n in ("f_n", "omega_n", "zeta", "k", "c") if self.runs and all(n in r.params for r in self.runs)]
         head = "".join(f"<th>{n} [{html.escape(self.runs[0].params[n].unit)}]</th>" for n in names)
         rows = "".join(
@@ -126,7 +128,6 @@ def fit_many(sources: Iterable, *, progress=None, jobs: int = 1, scheduler: str 
     check_options(**{k: v for k, v in options.items() if k in
                      ("mass_kg", "mass_sd_kg", "sag_m", "method", "modes", "start_s", "end_s", "offset", "skip_rows")})
     if options.get("fmt") is not None:   # a wrong format is the caller's error, not each record's
-        from olident.io.formats import format_of
         format_of(Path("."), options["fmt"])
     if isinstance(jobs, bool) or not isinstance(jobs, int) or not 1 <= jobs <= 1024:
         raise ParameterError(f"jobs must be a whole number of worker processes from 1 to 1024, not {jobs!r}")
@@ -134,10 +135,8 @@ def fit_many(sources: Iterable, *, progress=None, jobs: int = 1, scheduler: str 
     if progress is not None:
         progress(0, len(sources), None)
     if scheduler is not None:
-        from olident.identify.batch import on_cluster
         outcomes = on_cluster(scheduler, sources, labels_, options, progress)
     elif jobs > 1 and len(sources) > 1:
-        from olident.identify.batch import in_processes
         outcomes = in_processes(min(jobs, len(sources)), sources, labels_, options, progress)
     else:
         outcomes = []

@@ -9,6 +9,7 @@ if TYPE_CHECKING:
     from matplotlib.axes import Axes
     from matplotlib.figure import Figure
 import numpy as np
+from olident.identify.text import format_pm
 
 
 def fit_figure(result, title: str | None = None, ax: "Axes | None" = None) -> "Figure":
@@ -16,7 +17,6 @@ def fit_figure(result, title: str | None = None, ax: "Axes | None" = None) -> "F
 
     With ``ax`` only the first panel (signal, fit, window, release) is drawn, into that axes.
     """
-    from olident.identify.text import format_pm
 
     w = result.window
     in_win = (result.t >= w.start_s) & (result.t <= w.end_s)

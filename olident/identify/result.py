@@ -6,6 +6,11 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from olident.common.jsonsafe import json_number as _num, plain
+from olident._version import __version__
+from olident.identify.plots import fit_figure
+from olident.identify.text import format_single
+from olident.identify.text import html_table
+from olident.io.schemas import FIT
 
 UNITS = {"omega_n": "rad/s", "omega_d": "rad/s", "f_n": "Hz", "zeta": "1", "alpha": "1/s",
          "k": "N/m", "c": "N*s/m", "omega_n_2": "rad/s", "f_n_2": "Hz", "zeta_2": "1",
@@ -98,8 +103,6 @@ class FitResult:
 
     def summary(self) -> dict:
         """The result as plain data: the ``olident.fit/1`` document ``olident fit --json`` prints."""
-        from olident._version import __version__
-        from olident.io.schemas import FIT
         doc = {"schema": FIT, "kind": "run", "olident_version": __version__, "input": self.input,
                "signal": self.signal, "time_column": self.time_column, "time_unit": self.time_unit,
                "mass_kg": _num(self.mass_kg), "mass_sd_kg": _num(self.mass_sd_kg) if self.mass_kg is not None else None}
@@ -108,7 +111,6 @@ class FitResult:
 
     def report(self) -> str:
         """The text ``olident fit`` prints for one run."""
-        from olident.identify.text import format_single
         return format_single(self)
 
     def plot(self, ax=None, title: str | None = None):
@@ -118,11 +120,9 @@ class FitResult:
         -------
         matplotlib.figure.Figure
         """
-        from olident.identify.plots import fit_figure
         return fit_figure(self, title, ax)
 
     def _repr_html_(self) -> str:
-        from olident.identify.text import html_table
         return html_table(self)
 
     def to_dict(self) -> dict:

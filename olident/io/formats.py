@@ -25,6 +25,7 @@ import numpy as np
 
 from olident.errors import InputError
 from olident.io.signal import choose_columns, regular_file, validated_signal
+from olident.errors import ParameterError
 
 FORMATS = {"csv": (".csv", ".txt", ".tsv", ".dat"), "lvm": (".lvm",), "tdms": (".tdms",), "mat": (".mat",),
            "hdf5": (".h5", ".hdf5", ".hdf", ".he5"), "parquet": (".parquet", ".pq"),
@@ -40,7 +41,6 @@ def format_of(path: Path, fmt: str | None = None) -> str:
     """The format of ``path``: ``fmt`` when given, else from the extension (CSV for unknown ones)."""
     if fmt is not None:
         if fmt not in FORMATS:
-            from olident.errors import ParameterError
             raise ParameterError(f"format must be one of {', '.join(FORMATS)}, not {fmt!r}")
         return fmt
     ext = path.suffix.lower()

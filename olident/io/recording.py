@@ -25,6 +25,9 @@ import pandas as pd
 from olident.errors import InputError
 from olident.io.signal import (DEFAULT_SIGNALS, TIME_UNIT_CHOICES, Signal, choose_columns, regular_file,
                                time_unit_alias, validated_signal)
+from olident.errors import ParameterError
+from olident.io import formats as readers
+from olident.io.schemas import RUN, load_json, validate
 
 log = logging.getLogger(__name__)
 
@@ -89,7 +92,6 @@ def read_signal(path: str | Path, time: str | None = None, signal: str | None = 
         The file cannot be read as a signal; the message names the file, line and column.
     """
     if not isinstance(path, (str, os.PathLike)):
-        from olident.errors import ParameterError
         raise ParameterError(f"path must be a file or folder path, not {type(path).__name__}")
     p = Path(path)
     if skip_rows is not None and skip_rows < 0:
@@ -100,7 +102,6 @@ def read_signal(path: str | Path, time: str | None = None, signal: str | None = 
         raise InputError(f"{path}: no such file or folder")
     if p.is_dir():
         return _read_recording(p, str(path), time, signal, time_unit)
-    from olident.io import formats as readers
     kind = readers.format_of(p, fmt)
     if kind != "csv":
         return readers.read(p, kind, time, signal, time_unit)
@@ -129,7 +130,6 @@ def inside(folder: Path, name: str, what: str = "file") -> Path:
 def read_run_json(folder: Path) -> dict:
     """A Recording's run.json, validated: an object whose fields readers use have the right types and
     ranges (finite, positive lengths and masses, plain file names inside the folder)."""
-    from olident.io.schemas import RUN, load_json, validate
     f = folder / RUN_JSON
     if not f.exists() and not f.is_symlink():
         return {}

@@ -6,6 +6,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 import numpy as np
 from olident.errors import InputError
+from olident.common.figures import signal_figure
 
 
 # Signals tried, in order, when none is named: the IMU's vertical axis, then the lasers.
@@ -69,7 +70,6 @@ class Signal:
 
     def plot(self, ax=None):
         """The signal against time. Returns a matplotlib Figure."""
-        from olident.common.figures import signal_figure
         return signal_figure(self, ax)
 
     def _repr_html_(self) -> str:

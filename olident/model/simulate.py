@@ -19,6 +19,13 @@ from olident.common.checks import is_number as _number, positive as _positive
 from olident.errors import ParameterError, SimulationError
 from olident.model import coupled, forcing as forcing_mod, kinematics, span as span_mod
 from olident.model.params import Arm, Line
+from olident._version import __version__
+from olident.common.figures import new_figure
+from olident.common.figures import save
+from olident.io.recording import output_folder
+from olident.io.recording import write_csv
+from olident.io.schemas import SIMULATE
+from olident.io.schemas import line_from_fit
 
 NODE_S = {2: 4.3, 10: 3.5}   # the paper's node times for strategy 2, s (its §4.1, §4.2)
 SPAN10_SAG_M = 0.02          # placeholder mid-span sag of the 10 m line: the paper gives none; more
@@ -72,7 +79,6 @@ def load_config(path: str | Path) -> dict:
 
 def line_of(line) -> dict | None:
     """k, c, mass from a Line, a fit (FitResult / FitSet), a fit document or its path."""
-    from olident.io.schemas import line_from_fit
     if line is None:
         return None
     if isinstance(line, Line):
@@ -169,8 +175,6 @@ class Simulation:
 
     def summary(self) -> dict:
         """The ``olident.simulate/1`` document ``olident simulate --json`` prints."""
-        from olident._version import __version__
-        from olident.io.schemas import SIMULATE
         setup, ln = self.setup, self.setup.line
         return {"schema": SIMULATE, "olident_version": __version__, "forcing": setup.forcing,
                 "line": {"k": ln.k, "c": ln.c, "mass": ln.mass, "omega_n": ln.omega_n, "zeta": ln.zeta,
@@ -201,7 +205,6 @@ class Simulation:
         -------
         matplotlib.figure.Figure
         """
-        from olident.common.figures import new_figure
         if quantity not in FIGURES:
             raise ParameterError(f"quantity must be one of {', '.join(FIGURES)}, not {quantity!r}")
         title, fn, ylabel, with_desired = FIGURES[quantity]
@@ -224,10 +227,6 @@ class Simulation:
 
     def write(self, out: str | Path) -> Path:
         """A CSV plan per strategy (200 Hz, for a motor controller) and the figures, into folder ``out``."""
-        from olident.common.figures import new_figure, save
-        from olident.io.recording import write_csv
-        from olident.errors import SimulationError
-        from olident.io.recording import output_folder
         out = output_folder(out, SimulationError)
         setup = self.setup
         for name, r in self.runs.items():

@@ -20,6 +20,10 @@ from olident._version import __version__
 from olident.errors import ParameterError, ReportError
 from olident.report.document import PAPERS, Writer, decimals_for, kind_of_warning, number, source_date
 from olident.report.inputs import Gathered, gather
+from olident.identify.plots import fit_figure
+from olident.model import coupled
+from olident.model.simulate import Simulation
+from olident.report.document import drawable
 
 METRIC_COLUMNS = (("max_mm", "max |e|"), ("mean_mm", "mean |e|"), ("rmse_mm", "RMSE"))
 PARAMS = (("omega_n", "ωn", "rad/s", 3), ("f_n", "fn", "Hz", 4), ("zeta", "ζ", "1", 5), ("k", "k", "N/m", 1),
@@ -253,7 +257,6 @@ def _identification(w: Writer, g: Gathered) -> None:
         w.table(["warning", "runs"], [[text, ", ".join(_name(r) for r in runs)] for text, runs in groups.values()],
                 "The fits' warnings, each kind once (the text of its first run; the numbers may differ between runs).",
                 widths=[4, 1.6])
-    from olident.identify.plots import fit_figure
     for res in g.fit_results[:2]:
         fig = fit_figure(res, short(_name(res.input)))
         fig.set_size_inches(8.27, 9)
@@ -310,7 +313,6 @@ def _model(w: Writer, g: Gathered) -> None:
                 widths=[1.3, 1, 1, 1, 1, 1, 1], numeric=[False] + [True] * 6)
     if g.simulation_runs:
         from matplotlib.figure import Figure
-        from olident.model import coupled
         models = list(g.simulation_runs)
         fig = Figure(figsize=(8.27, 3.4 * len(models)), layout="constrained")
         ax = fig.subplots(len(models), 1, squeeze=False)
@@ -514,11 +516,9 @@ class Report:
         -------
         matplotlib.figure.Figure
         """
-        from olident.model.simulate import Simulation
         runs = (self.data.simulation_runs if self.data is not None else {}).get("newton")
         if not runs:
             raise ReportError("the report has no model section (its line or arm was absent: see the provenance table)")
-        from olident.model import coupled
         setup = coupled.Setup(arm=self.data.arm, line=self.data.line, forcing="newton")
         keep = {n: runs[n] for n in ("original", "adjust1", "adjust2") if n in runs}
         return Simulation(setup, keep, {"source": "report"}).plot(ax)
@@ -570,7 +570,6 @@ def report(inputs, out: str | Path = "report.pdf", *, mass_kg: float | None = No
         raise ParameterError(f"paper must be one of {', '.join(PAPERS)}, not {paper!r}")
     if not isinstance(title, str) or not title.strip() or len(title) > 120 or not title.isprintable():
         raise ParameterError("title must be one line of printable text, at most 120 characters")
-    from olident.report.document import drawable
     bad = drawable(title)
     if bad is not None:
         raise ParameterError(f"title: the report's font (DejaVu Sans) has no glyph for {bad!r} (U+{ord(bad):04X}); "

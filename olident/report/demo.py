@@ -7,6 +7,11 @@ import time
 from pathlib import Path
 
 from olident.errors import ReportError
+from olident import rigs
+from olident.acquisition.record import record
+from olident.io.recording import write_csv
+from olident.model import coupled
+from olident.report.build import report
 
 MARKER = ".olident-demo"   # the work folder is emptied on a rerun only when the demo made it
 
@@ -46,11 +51,6 @@ def demo(out: str | Path = "reports/demo.pdf", work: str | Path = "reports/demo-
     """
     import numpy as np
 
-    from olident import rigs
-    from olident.acquisition.record import record
-    from olident.model import coupled
-    from olident.io.recording import write_csv
-    from olident.report.build import report
 
     if not rigs.load(rig).get("rig", {}).get("simulated"):
         raise ReportError(f"rig {rig}: the demo runs on a simulated rig only ([rig] simulated = true)")

@@ -23,6 +23,7 @@ from reportlab.pdfgen import canvas as rl_canvas
 from reportlab.platypus import (BaseDocTemplate, CondPageBreak, Flowable, Frame, KeepTogether, PageBreak,
                                 PageTemplate, Paragraph, Spacer, Table, TableStyle)
 from reportlab.platypus.tableofcontents import TableOfContents
+from olident.errors import ParameterError
 
 PAPERS = {"a4": A4, "letter": letter}
 MARGIN = 15 * mm            # nothing is drawn closer to the paper's edge than this
@@ -367,7 +368,6 @@ def source_date() -> str | None:
     if not epoch:
         return None
     if not epoch.isdigit():
-        from olident.errors import ParameterError
         raise ParameterError(f"SOURCE_DATE_EPOCH must be whole seconds since 1970-01-01 UTC, not {epoch!r}")
     from datetime import datetime, timezone
     return datetime.fromtimestamp(int(epoch), tz=timezone.utc).strftime("%Y-%m-%d %H:%M UTC")

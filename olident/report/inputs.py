@@ -14,12 +14,21 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from olident.errors import OlidentError, ParameterError, ReportError
+from olident import rigs
+from olident.analysis.analyze import analyze
+from olident.identify import aggregate
+from olident.identify.fit import fit
+from olident.io.formats import FORMATS
+from olident.io.recording import InputError, read_run_json, regular_file
+from olident.model import coupled, kinematics
+from olident.model.params import Arm
+from olident.model.params import Line
+from olident.model.simulate import line_of
 
 FORCING_MODELS = ("newton", "paper")   # the analysis predicts with newton; the paper's model beside it
 
 
 def _record_suffixes() -> tuple[str, ...]:
-    from olident.io.formats import FORMATS
     return tuple(e for exts in FORMATS.values() for e in exts)
 
 
@@ -90,9 +99,6 @@ def _check_options(mass_kg, mass_sd_kg, sag_m):
 def gather(inputs: list[Path], *, mass_kg: float | None = None, mass_sd_kg: float | None = None,
            sag_m: float | None = None, line=None, rig=None) -> Gathered:
     """Classify the inputs, compute the missing stages, and say where each input number came from."""
-    from olident.identify.fit import fit
-    from olident.identify import aggregate
-    from olident.io.recording import InputError, read_run_json, regular_file
 
     _check_options(mass_kg, mass_sd_kg, sag_m)
     g = Gathered()
@@ -239,8 +245,6 @@ def _identification(g, masses_seen, mass_kg, mass_sd_kg, sag_m, aggregate):
 
 
 def _line(g, line):
-    from olident.model.params import Line
-    from olident.model.simulate import line_of
     if line is not None:
         try:
             chosen = line_of(line)
@@ -270,10 +274,8 @@ def _line(g, line):
 
 def _arm(g, rig):
     """The arm the model section simulates: from --rig, else from the Recordings' run.json."""
-    from olident.model.params import Arm
     geo = masses = None
     if rig is not None:
-        from olident import rigs
         try:
             cfg = rigs.load(rig)
         except OlidentError as exc:
@@ -312,7 +314,6 @@ def _arm(g, rig):
 
 
 def _model(g, sim_docs):
-    from olident.model import coupled, kinematics
     for forcing, doc in sim_docs.items():
         if forcing not in FORCING_MODELS:
             continue
@@ -365,7 +366,6 @@ def _stage_line(g, what: str, ln: dict, info: dict) -> None:
 
 
 def _experiment(g, trials, analysis_doc):
-    from olident.analysis.analyze import analyze
     if analysis_doc is not None:
         g.analysis = analysis_doc
         _stage_line(g, "the analyze document", analysis_doc.get("line") or {}, {})

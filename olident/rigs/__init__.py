@@ -17,6 +17,7 @@ from importlib import resources
 from pathlib import Path
 
 from olident.errors import ProfileError
+from olident.io.schemas import RIG_PROFILE, validate
 
 DEFAULT = "sim"
 MAX_BYTES = 1 << 20   # a profile is a few kB; refuse to parse anything huge (a device file, a log)
@@ -83,7 +84,6 @@ def load(spec: str | Path = DEFAULT) -> dict:
     ProfileError
         The profile does not exist, cannot be read or is not valid TOML.
     """
-    from olident.io.schemas import RIG_PROFILE, validate
     body, source = text(spec)
     try:
         cfg = tomllib.loads(body)

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from olident.constants import G, PAPER_C_NS_M, PAPER_K_N_M, PAPER_MASS_KG
+from olident.io.recording import write_csv
 
 PAPER = {"mass_kg": PAPER_MASS_KG, "k_N_m": PAPER_K_N_M, "c_Ns_m": PAPER_C_NS_M}
 INT16_G = 16.0 / 32768.0  # WT901 acceleration LSB in g
@@ -468,7 +469,6 @@ def main(argv: list[str] | None = None) -> int:
     """Regenerate ``data/free-vibration/run{1..5}.csv``: ``python -m olident.sim.synthetic [FOLDER]``."""
     import sys
 
-    from olident.io.recording import write_csv
 
     folder = (argv if argv is not None else sys.argv[1:]) or ["data/free-vibration"]
     for i, run in enumerate(sample_runs(), 1):

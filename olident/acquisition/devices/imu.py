@@ -9,6 +9,7 @@ from olident.protocols import witmotion
 from olident.io.recording import (IMU_COLUMNS, IMU_CSV, imu_stream_of)
 from olident.acquisition.transports import UdpListener
 from olident.acquisition.devices.base import Device
+from olident.acquisition.transports import TcpListener
 
 
 class ImuStream(Device):
@@ -39,7 +40,6 @@ class ImuStream(Device):
             self.source = UdpListener(bind, port, sensor)
             self._read = self.source.recv
         elif transport == "tcp":
-            from olident.acquisition.transports import TcpListener
             self.source = TcpListener(bind, port, sensor)
             self._read = self.source.recv
         elif transport == "serial":

@@ -31,12 +31,13 @@ from olident.acquisition.storage import StorageError, WriterThread   # the recor
 from olident.acquisition.joints.plan import DriveSettings, JOINTS, MotorsLost
 from olident.acquisition.joints.rmd import RmdJoints
 from olident.acquisition.joints.schedule import Schedule, jitter_stats
+from olident.acquisition.joints.cia402 import Cia402Joints
+from olident.io.recording import JOINT_DRIVE_COLUMNS
 
 
 def make_joints(bus, jc: dict, settings: DriveSettings):
     """The protocol object for a profile's ``[joints]``: RMD frames or CiA-402 through canopen."""
     if settings.protocol == "canopen":
-        from olident.acquisition.joints.cia402 import Cia402Joints
         return Cia402Joints(bus, jc["motors"], settings, int(jc.get("counts_per_rev", 4096)), jc.get("eds"))
     return RmdJoints(bus, jc["motors"], settings, int(jc.get("protocol_version", 4)))
 
@@ -49,7 +50,6 @@ class JointsDrive(JointsCan):
     drives = True
 
     def __init__(self, name, interface, channel, jc: dict, settings: DriveSettings, folder):
-        from olident.io.recording import JOINT_DRIVE_COLUMNS
         self.columns = JOINT_DRIVE_COLUMNS
         self.s = settings
         self.jc = jc

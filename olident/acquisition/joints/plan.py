@@ -5,6 +5,7 @@ from dataclasses import dataclass
 from pathlib import Path
 import numpy as np
 from olident.errors import ProfileError, RecordError
+from olident.protocols.cia402 import interpolation_period
 
 
 JOINTS = ("theta2", "theta3")
@@ -100,7 +101,6 @@ class DriveSettings:
             raise ProfileError(f"{source}: [joints] eds = {eds!r}: no such file (the drive's EDS, or leave it out "
                                "for olident's generic CiA-402 objects)")
         if protocol == "canopen":
-            from olident.protocols.cia402 import interpolation_period
             if interpolation_period(s.period_s) is None:
                 raise ProfileError(f"{source}: [joints.drive] rate_hz {s.rate_hz:g} gives a period of "
                                    f"{1e3 * s.period_s:.4g} ms that 0x60C2 (an 8-bit value × 10^index s) cannot hold "

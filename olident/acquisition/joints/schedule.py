@@ -4,6 +4,7 @@ import math
 from dataclasses import dataclass, field
 import numpy as np
 from olident.acquisition.joints.plan import DriveSettings, JOINTS, PlanRefused, command_profile
+from olident.model.trajectory import plan_motion_end
 
 
 LEAD_S = 0.1   # from the drive's first command (the start pose, held) to the ramp's start
@@ -36,7 +37,6 @@ class Schedule:
                                   f"[{L.min_deg:g}, {L.max_deg:g}]°; bring it inside by hand (or fix the limits)")
         self.first = first
         self.ramp_s = self._ramp_s(self.start_pose)
-        from olident.model.trajectory import plan_motion_end
         self.motion_s = plan_motion_end(self.plan_t, self.plan["theta2"], self.plan["theta3"])
         self.requested_start_s = float(self.plan_start_s)
         self.reschedule(self.ramp_start_s - LEAD_S)
