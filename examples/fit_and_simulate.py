@@ -105,7 +105,7 @@ def main(argv=None) -> int:
     if not fs.runs:
         print("fit_and_simulate: no record could be fitted", file=sys.stderr)
         return 1
-    print(fs.report())
+    print(fs.fit_report())
     ln = line_of(fs)
     print(f"\nidentified line: k = {pm(*ln['k'])} N/m, c = {pm(*ln['c'])} N·s/m, zeta = {pm(*ln['zeta'])}, "
           f"omega_n = {pm(*ln['omega_n'])} rad/s (from {len(fs.runs)} run(s), m = {args.mass:g} kg)")

@@ -21,6 +21,7 @@ import pytest
 
 from olident.protocols import rmd as can_joints
 from olident.acquisition import joints as drv
+from olident.acquisition.devices.base import Device, DriveControl
 from olident.acquisition.recorder import Recorder
 from olident.acquisition.storage import StreamWriter
 from olident.sim.cia402 import FakeDrives
@@ -112,6 +113,18 @@ def bench(tmp_path):
         except Exception:  # noqa: BLE001
             pass
 
+
+
+def test_the_drive_is_the_recorders_drive_control(bench):
+    """The recorder finds the driving device by the DriveControl protocol: the drive is one, a plain device not."""
+    bench.fakes()
+    dev = bench.device(profile(bench.channel))
+    try:
+        assert isinstance(dev, DriveControl) and not isinstance(Device("laser_x"), DriveControl)
+        assert dev.needed_until() == 0.0 and not dev.moving and not dev.interrupted and dev.abort_reason is None
+        assert dev.outcome == {"state": "not started"}
+    finally:
+        dev.close()
 
 def is_rmd(cmd, mid=None):
     return lambda f: (f[1] == can_joints.REQUEST_BASE + mid if mid else can_joints.REQUEST_BASE < f[1] <= 0x160) \

@@ -158,7 +158,7 @@ def test_recorder_imu_over_tcp_and_a_serial_pty(tmp_path):
     import socket
     import tty
 
-    from olident.acquisition.devices.imu import ImuStream
+    from olident.acquisition.devices.imu import ImuStream, SerialPort
 
     frame = witmotion.encode_wifi_frame("WT5500000003", (26, 1, 1, 0, 0, 0, 5), (0, 0, 1), (0, 0, 0), (0, 0, 0))
     # TCP: the sensor connects to us and streams
@@ -178,7 +178,7 @@ def test_recorder_imu_over_tcp_and_a_serial_pty(tmp_path):
     m, s = pty.openpty()
     tty.setraw(m)
     tty.setraw(s)
-    dev = ImuStream("imu", "serial", fmt="wt901", device=os.ttyname(s), baudrate=115200)
+    dev = ImuStream("imu", "serial", fmt="wt901", serial=SerialPort(os.ttyname(s), 115200))
     rows, stop = [], threading.Event()
     th = threading.Thread(target=dev.loop, args=(stop, lambda t: t, rows.append), daemon=True)
     th.start()

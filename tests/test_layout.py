@@ -239,7 +239,7 @@ def tree_entries() -> set[str]:
     out = set()
     for f in PKG.rglob("*.py"):
         rel = f.relative_to(ROOT)
-        if f.name == "__init__.py":
+        if f.name == "__init__.py" and f.parent != PKG:   # the root is its __init__.py's row
             out.add(rel.parent.as_posix() + "/")
         elif f.parent == PKG:
             out.add(rel.as_posix())
@@ -254,6 +254,22 @@ def test_the_architecture_page_names_every_package_and_module_there_is():
     assert missing == [] and gone == []
 
 
+def test_each_package_row_names_its_modules():
+    # a module added to a package shows up on the page too (the command line's modules are its
+    # sub-commands, one each: the row says so once)
+    unnamed = []
+    for key, holds in layout_rows().items():
+        for path in re.findall(r"`([^`]+)`", key):
+            folder = ROOT / path
+            if not path.startswith("olident/") or not path.endswith("/") or path == "olident/commands/" \
+                    or not (folder / "__init__.py").exists():
+                continue
+            for f in sorted(folder.glob("*.py")):
+                if f.name != "__init__.py" and f"`{f.name}`" not in holds:
+                    unnamed.append(f.relative_to(ROOT).as_posix())
+    assert unnamed == []
+
+
 def test_the_import_contracts_cover_every_package():
     cfg = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["importlinter"]
     layers = next(c for c in cfg["contracts"] if c["type"] == "layers")
@@ -263,3 +279,10 @@ def test_the_import_contracts_cover_every_package():
           {p.stem for p in PKG.glob("*.py") if p.stem != "__init__"}
     assert top == named
     assert {c["type"] for c in cfg["contracts"]} >= {"layers", "independence"}
+
+
+def test_lint_imports_keeps_every_contract(monkeypatch):
+    # the same check CI runs as `lint-imports`, here so a plain pytest run sees a broken layer too
+    from importlinter.cli import lint_imports
+    monkeypatch.chdir(ROOT)
+    assert lint_imports(config_filename=str(ROOT / "pyproject.toml"), no_cache=True) == 0

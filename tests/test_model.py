@@ -5,6 +5,7 @@ from scipy.integrate import solve_ivp
 
 from olident.model import coupled, dynamics, forcing, kinematics, line as line_mod, trajectory
 from olident.model.params import Arm, Line
+from olident.model.simulate import SetupRequest, make_setup
 
 ARM, LINE = Arm(), Line()
 
@@ -233,3 +234,14 @@ def test_span_deflection_formulas_agree_with_each_other():
     # self-weight alone: 5·q·L⁴/(384·EI) at mid-span
     q = 3.0
     assert span.deflection(L / 2, L / 2, L, EI, 0.0, q) == pytest.approx(5 * q * L ** 4 / (384 * EI), rel=1e-12)
+
+
+def test_make_setup_takes_a_request_or_its_fields():
+    req = SetupRequest(forcing="newton", k_N_m=5000.0, duration_s=4.0)
+    a, info_a = make_setup(req)
+    b, info_b = make_setup(forcing="newton", k_N_m=5000.0, duration_s=4.0)
+    assert a == b and info_a == info_b == {"source": "arguments", "span_m": 2}
+    c, _ = make_setup(req, span_m=10)   # keywords override the request's fields
+    assert c.span_m == 10.0 and c.line.k != 5000.0
+    with pytest.raises(TypeError, match="k_n_m"):
+        make_setup(k_n_m=5000.0)

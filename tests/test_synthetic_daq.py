@@ -6,13 +6,15 @@ finite differences, or projections of the residual. All records are seeded.
 """
 from __future__ import annotations
 
+from dataclasses import asdict
+
 import numpy as np
 import pytest
 from scipy import signal
 from scipy.integrate import quad
 
 from olident.identify.decay import model
-from olident.sim.synthetic import DAQ_CONDITIONS, DAQ_LONG, daq_record, noise_for_snr
+from olident.sim.synthetic import DAQ_CONDITIONS, DAQ_LONG, DaqConditions, daq_record, noise_for_snr
 
 
 def _sdof(truth):
@@ -246,7 +248,7 @@ def test_every_condition_generates_a_sensible_record(name):
 
 
 def test_conditions_cover_the_range():
-    recs = {name: {**daq_record.__kwdefaults__, **kw} for name, kw in DAQ_CONDITIONS.items()}
+    recs = {name: {**asdict(DaqConditions()), **kw} for name, kw in DAQ_CONDITIONS.items()}
     vals = lambda key: {r[key] for r in recs.values()}  # noqa: E731
     assert 20 <= len(recs) <= 32
     assert {100.0, 200.0, 500.0, 2000.0, 10000.0} <= vals("fs_hz")
@@ -270,3 +272,14 @@ def test_a_million_samples():
                      hum_harmonics=(1.0, 0.5, 0.3), drift_rel=0.2, bits=24, jitter_s=1e-6)
     assert rec.t.size == 1_000_000
     assert np.all(np.isfinite(rec.y)) and np.all(np.diff(rec.t) > 0)
+
+
+def test_conditions_as_one_value_or_keywords():
+    cond = DaqConditions(fs_hz=200.0, duration_s=5.0, zeta=0.01, release="ramp")
+    a, b = daq_record(cond, seed=3), daq_record(fs_hz=200.0, duration_s=5.0, zeta=0.01, release="ramp", seed=3)
+    assert np.array_equal(a.y, b.y) and a.conditions == b.conditions
+    assert a.conditions == {**asdict(cond), "seed": 3} and list(a.conditions)[-1] == "seed"
+    c = daq_record(cond, snr_db=None)   # keywords override the conditions' fields
+    assert c.noise_sd == 0.0 and c.conditions["release"] == "ramp"
+    with pytest.raises(TypeError, match="fs"):
+        daq_record(fs=100.0)

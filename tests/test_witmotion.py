@@ -397,3 +397,13 @@ def test_decode_keeps_the_capture_bounds_the_rate_and_says_why_the_clock_fails(r
         assert code == 2 and "--rate must be a sample rate from 0.01 to 10000 Hz" in err
     code, _, err = run_cli("decode", "--format", "wt901wifi", raw, "--out", tmp_path / "o.csv", "--rate", 200)
     assert code == 0 and (tmp_path / "o.csv").stat().st_mode & 0o044   # readable by the lab, not 0600
+
+
+def test_wifi_frame_status_as_one_value_or_its_fields():
+    args = ("WT5500001234", (23, 7, 28, 12, 59, 59, 1), (1, -1, 2), (1000, 0, -1000), (90, -45, 0))
+    st = wm.WifiStatus(temp_c=25.12, mag_uT=(100, 0, 0), battery_V=3.95, rssi=-40, version=7)
+    assert wm.encode_wifi_frame(*args, st) == hand_wifi_frame()
+    assert wm.encode_wifi_frame(*args, 25.12, (100, 0, 0), battery_V=3.95, version=7) == hand_wifi_frame()
+    assert wm.encode_wifi_frame(*args) == wm.encode_wifi_frame(*args, wm.WifiStatus())
+    with pytest.raises(TypeError, match="tempc"):
+        wm.encode_wifi_frame(*args, tempc=20.0)

@@ -8,11 +8,10 @@ from pathlib import Path
 import numpy as np
 import pyarrow.csv as pa_csv
 
-from olident.errors import DecodeError, ParameterError
-from olident.io.recording import IMU_COLUMNS
+from olident.errors import DecodeError, InputError, ParameterError
+from olident.io.recording import IMU_COLUMNS, regular_file
 from olident.protocols import witmotion
-from olident.errors import InputError
-from olident.io.recording import regular_file
+
 CHUNK = 1 << 20   # bytes read at a time: memory stays flat whatever the capture's size
 HALF_DAY = 43200.0
 MIN_RATE_HZ, MAX_RATE_HZ = 0.01, 10_000.0   # beyond, a typo: the times would be nonsense

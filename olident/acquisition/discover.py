@@ -13,11 +13,12 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from olident.errors import ParameterError, ProfileError
-from olident.protocols import witmotion
 from olident import rigs
 from olident.common.figures import new_figure
+from olident.errors import ParameterError, ProfileError
 from olident.io.schemas import RIG_PROFILE, validate
+from olident.protocols import witmotion
+
 CAN_INTERFACES = ("socketcan", "pcan", "kvaser", "slcan")   # detection of others is slow or needs vendor drivers
 
 

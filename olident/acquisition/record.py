@@ -11,29 +11,35 @@ import json
 import math
 import os
 import threading
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import can
 import numpy as np
 
-from olident import constants as C
-from olident.common.checks import positive
-from olident.errors import InputError, ParameterError, RecordError
-from olident import rigs
-from olident.acquisition.devices.can_joints import JointsCan
-from olident.acquisition.devices.imu import ImuStream
+from olident import constants as C, rigs
+from olident.acquisition.devices.can_joints import JointFrames, JointsCan
+from olident.acquisition.devices.imu import ImuStream, SerialPort
 from olident.acquisition.devices.laser import LaserPoll
 from olident.acquisition.joints.drive import JointsDrive
 from olident.acquisition.joints.plan import DriveSettings, check_plan
 from olident.acquisition.joints.schedule import Schedule
 from olident.acquisition.recorder import Recorder
 from olident.acquisition.storage import StorageError
-from olident.io.recording import CAN_CSV
-from olident.io.recording import DESIRED_COLUMNS, DESIRED_CSV, PLAN_COLUMNS, PLAN_CSV, write_csv
-from olident.io.recording import RUN_JSON
-from olident.io.recording import STREAMS
-from olident.io.recording import read_signal
+from olident.common.checks import positive
+from olident.errors import InputError, ParameterError, RecordError
+from olident.io.recording import (
+    CAN_CSV,
+    DESIRED_COLUMNS,
+    DESIRED_CSV,
+    PLAN_COLUMNS,
+    PLAN_CSV,
+    RUN_JSON,
+    STREAMS,
+    read_signal,
+    write_csv,
+)
+from olident.io.schemas import RECORDED_RUN
 from olident.model.trajectory import plan_motion_end
 from olident.protocols.modbus_laser import LaserProfile
 from olident.sim.rig import SimRig
@@ -148,10 +154,10 @@ def build_devices(cfg: dict, folder: Path, drive=None, trajectory: bool = False,
                     raise RecordError(f"[imu] {key} = {v!r} is not an IP address (datagrams carry addresses, "
                                       "not names: give e.g. \"192.168.4.1\")") from None
         try:
-            devices.append(ImuStream("imu", transport, imu.get("format", "wt901wifi"), bind,
-                                     imu.get("port", 1399), imu.get("device"), int(imu.get("baudrate", 115200)),
+            port = SerialPort(imu.get("device"), int(imu.get("baudrate", 115200)))
+            devices.append(ImuStream("imu", transport, imu.get("format", "wt901wifi"), bind, imu.get("port", 1399),
                                      sensor=sensor if not simulated else (sensor or "127.0.0.1"),
-                                     device_id=imu.get("device_id")))
+                                     device_id=imu.get("device_id"), serial=port))
         except (ValueError, OSError, OverflowError) as exc:
             raise RecordError(f"imu: {exc}") from None
         rate = imu.get("rate_hz")
@@ -178,9 +184,8 @@ def build_devices(cfg: dict, folder: Path, drive=None, trajectory: bool = False,
                 devices.append(JointsDrive("joints", jc.get("interface", "socketcan"), channel, jc, drive, folder))
             else:
                 devices.append(JointsCan("joints", jc.get("interface", "socketcan"), channel, dict(jc["motors"]),
-                                         float(jc.get("rate_hz", 100)), folder, int(jc.get("protocol_version", 4)),
-                                         protocol=jc.get("protocol", "rmd"),
-                                         counts_per_rev=int(jc.get("counts_per_rev", 4096))))
+                                         float(jc.get("rate_hz", 100)), folder, protocol=jc.get("protocol", "rmd"),
+                                         frames=JointFrames.from_profile(jc)))
         except (OSError, can.CanError, ValueError) as exc:
             _close(devices, sim)
             raise RecordError(f"joints: cannot open the CAN bus {jc.get('interface', 'socketcan')}:{channel} ({exc})") from None
@@ -222,8 +227,61 @@ class RecordedRun:
         """run.json, the ``olident.recording/1`` document."""
         return dict(self.run)
 
-    def report(self) -> str:
-        """What was recorded, stream by stream."""
+    def to_json(self, indent: int | None = None) -> str:
+        """The run as JSON text, read back by ``from_json``.
+
+        Returns
+        -------
+        str
+            ``{"schema": "olident.recorded-run/1", "folder": str, "status": str, "run": dict}``:
+            ``run`` is the Recording's run.json (``summary()``) as it was returned.
+        """
+        return json.dumps({"schema": RECORDED_RUN, "folder": str(self.folder), "status": self.status,
+                           "run": self.run}, indent=indent, ensure_ascii=False)
+
+    @classmethod
+    def from_json(cls, doc: dict | str) -> RecordedRun:
+        """The RecordedRun a ``to_json`` document describes.
+
+        Parameters
+        ----------
+        doc : dict or str
+            The document (or its JSON text), as ``to_json`` made it.
+
+        Returns
+        -------
+        RecordedRun
+
+        Raises
+        ------
+        RecordError
+            ``doc`` is not valid JSON, not an ``olident.recorded-run/1`` document, or lacks its fields.
+        """
+        if isinstance(doc, (str, bytes)):
+            try:
+                doc = json.loads(doc)
+            except (ValueError, RecursionError) as exc:
+                raise RecordError(f"a recorded run: not valid JSON ({exc})") from None
+        if not isinstance(doc, dict):
+            raise RecordError(f"a recorded run must be a JSON object with schema {RECORDED_RUN!r}, "
+                              f"not {type(doc).__name__}")
+        if doc.get("schema") != RECORDED_RUN:
+            raise RecordError(f"not a recorded run: schema is {doc.get('schema')!r}, expected {RECORDED_RUN!r} "
+                              "(what RecordedRun.to_json writes)")
+        bad = [k for k, kind in (("folder", str), ("status", str), ("run", dict)) if not isinstance(doc.get(k), kind)]
+        if bad:
+            raise RecordError(f"a {RECORDED_RUN} document needs {', '.join(bad)} "
+                              "(folder and status as text, run as an object)")
+        return cls(Path(doc["folder"]), doc["status"], dict(doc["run"]))
+
+    def text_report(self) -> str:
+        """What was recorded, stream by stream.
+
+        Returns
+        -------
+        str
+            One line for the folder and status, one per stream with its rows.
+        """
         lines = [f"olident record — {self.folder}: {self.status}"]
         for name, st in (self.run.get("streams") or {}).items():
             if isinstance(st, dict):
@@ -231,6 +289,10 @@ class RecordedRun:
                              (f", {st['rate_hz']:.4g} Hz" if isinstance(st.get("rate_hz"), (int, float)) else "") +
                              (f", {st['errors']} errors" if st.get("errors") else ""))
         return "\n".join(lines)
+
+    def report(self) -> str:
+        """The text report: ``text_report()`` under its former name, kept for one release."""
+        return self.text_report()
 
     def plot(self, ax=None, signal: str | None = None):
         """The recorded signal (default: the IMU's vertical axis, else the first laser) against time.
@@ -242,7 +304,7 @@ class RecordedRun:
         return read_signal(self.folder, signal=signal).plot(ax)
 
     def _repr_html_(self) -> str:
-        return "<pre>" + html.escape(self.report()) + "</pre>"
+        return "<pre>" + html.escape(self.text_report()) + "</pre>"
 
 
 MAX_RECORD_S = 366 * 86400.0   # longer is a typo, not a plan: without a duration it records until stopped
@@ -321,9 +383,10 @@ def record(out: str | Path, *, rig: str | Path = "sim", experiment: str = "free-
     lock = _lock(out)   # held until the run ends: a second recorder into this folder is refused
     stage = Staging(out, force)
     try:
-        return _record(out, cfg, experiment, duration_s, plan, desired_from, strategy, plan_start_s, load_kg, sag_m,
-                       {k: v for k, v in (("operator", operator), ("notes", notes)) if v is not None},
-                       drive, confirm, dry_run, stage)
+        req = RecordRequest(experiment, duration_s, plan, desired_from, strategy, plan_start_s, load_kg, sag_m,
+                            {k: v for k, v in (("operator", operator), ("notes", notes)) if v is not None},
+                            drive, confirm, dry_run)
+        return _record(out, cfg, req, stage)
     except BaseException:
         if not stage.recording:   # refused before recording: leave the folder as it was found
             stage.undo()
@@ -406,25 +469,46 @@ def _lock(out: Path) -> int:
     return fd
 
 
-def _record(out, cfg, experiment, duration_s, plan, desired_from, strategy, plan_start_s, load_kg, sag_m, about,
-            drive=False, confirm=None, dry_run=False, stage=None):
+@dataclass(frozen=True)
+class RecordRequest:
+    """What ``record`` was asked for, once checked: everything about a run but its folder and profile.
 
+    Parameters
+    ----------
+    experiment : {"free-vibration", "trajectory"}
+    duration_s : float, optional
+        Stop after this many seconds [s]; None: until interrupted.
+    plan, desired_from : path, optional
+        Trajectory: the commanded plan, and the original plan whose rigid path is the desired one.
+    strategy : str, optional
+        Trajectory: the strategy's name.
+    plan_start_s : float
+        Trajectory: when the plan starts on the recording's clock [s].
+    load_kg, sag_m : float, optional
+        Free vibration: the test weight [kg] and its static mid-span sag [m].
+    about : dict
+        ``operator`` and ``notes`` where given, kept in run.json.
+    drive, confirm, dry_run
+        As for ``record``.
+    """
+
+    experiment: str = "free-vibration"
+    duration_s: float | None = None
+    plan: str | Path | None = None
+    desired_from: str | Path | None = None
+    strategy: str | None = None
+    plan_start_s: float = 1.0
+    load_kg: float | None = None
+    sag_m: float | None = None
+    about: dict = field(default_factory=dict)
+    drive: bool = False
+    confirm: object = None
+    dry_run: bool = False
+
+
+def _record(out, cfg, req: RecordRequest, stage=None) -> RecordedRun:
     masses = cfg.get("rig", {}).get("masses", {})
-    traj = settings = start_deg = None
-    if experiment == "trajectory":
-        traj = read_trajectory(plan, desired_from)
-        if duration_s is not None and duration_s < plan_start_s + traj.motion_s:
-            raise RecordError(f"duration_s {duration_s:g} s ends before the planned motion does ({plan_start_s:g} s "
-                              f"+ {traj.motion_s:g} s): record at least {plan_start_s + traj.motion_s:g} s")
-        if drive or dry_run or cfg.get("rig", {}).get("simulated"):
-            settings = DriveSettings.from_profile(cfg.get("joints"), cfg["_source"])
-            pt, p2, p3 = traj.plan
-            check_plan(pt, {"theta2": p2, "theta3": p3}, settings, f"{traj.plan_path.name}")   # nothing is open yet
-        if dry_run:
-            cfg = dry_run_profile(cfg)
-            start_deg = (float(traj.plan[1][0]), float(traj.plan[2][0]))
-            # the fakes speak RMD: the same limits and rate, the simulated rig's protocol and feedback
-            settings = DriveSettings.from_profile(cfg["joints"], cfg["_source"])
+    cfg, traj, settings, start_deg = _plan_and_settings(cfg, req)
     simulated = bool(cfg.get("rig", {}).get("simulated"))
     if settings is not None and simulated and not fakes_only(cfg):
         jc = cfg.get("joints") or {}
@@ -439,26 +523,26 @@ def _record(out, cfg, experiment, duration_s, plan, desired_from, strategy, plan
     rig_cfg = cfg.get("rig", {})
     # the plan's files first (a 10^7-row plan takes a while): after the confirmation nothing slow is left
     stage = stage or Staging(out, False)
-    exp = (trajectory_files(out, cfg, traj, strategy, plan_start_s, stage) if traj is not None else
-           {"kind": "free-vibration", "load_kg": load_kg or masses.get("m0_kg"), "sag_m": sag_m})
+    exp = (trajectory_files(out, cfg, traj, req.strategy, req.plan_start_s, stage) if traj is not None else
+           {"kind": "free-vibration", "load_kg": req.load_kg or masses.get("m0_kg"), "sag_m": req.sag_m})
     stage.set_can_log_aside()
     devices, sim = build_devices(cfg, out, settings, trajectory=traj is not None, start_deg=start_deg)
     summary = None
     try:
         if settings is not None:
-            schedule = _schedule(devices, traj, settings, plan_start_s, duration_s)
+            schedule = _schedule(devices, traj, settings, req.plan_start_s, req.duration_s)
             summary = _summary(schedule, cfg)
             if not simulated:
-                _confirmed(confirm, summary)
+                _confirmed(req.confirm, summary)
             exp.update({"driven": True, "plan_start_s": round(schedule.plan_start_s, 6)})
-            if dry_run:
+            if req.dry_run:
                 exp["dry_run"] = True
     except BaseException:
         _close(devices, sim)
         raise
     info = {"rig": {"profile": cfg["_source"], **rig_cfg,
                     "devices": {k: cfg[k] for k in ("imu", "laser_x", "laser_y", "joints") if k in cfg}},
-            "experiment": exp, **about}
+            "experiment": exp, **req.about}
     if settings is not None:
         info["drive_settings"] = settings.summary()
         info["drive_summary"] = summary.splitlines()   # what was shown (and confirmed) before anything moved
@@ -470,12 +554,41 @@ def _record(out, cfg, experiment, duration_s, plan, desired_from, strategy, plan
         _close(devices, sim)
         raise
     try:
-        status = Recorder(out, devices, info).run(duration_s, t0=sim.t0 if sim else None)
+        status = Recorder(out, devices, info).run(req.duration_s, t0=sim.t0 if sim else None)
     except StorageError as exc:
         raise RecordError(str(exc)) from None
     finally:
         if sim:
             sim.stop()
+    return RecordedRun(out, status, _amend_run_json(out, settings, sim))
+
+
+def _plan_and_settings(cfg: dict, req: RecordRequest):
+    """A trajectory's plan, read and checked against the drive settings before anything opens; for a
+    dry run the simulated rig's profile replaces ``cfg``. Returns (cfg, traj, settings, start_deg)."""
+    traj = settings = start_deg = None
+    if req.experiment != "trajectory":
+        return cfg, traj, settings, start_deg
+    traj = read_trajectory(req.plan, req.desired_from)
+    end = req.plan_start_s + traj.motion_s
+    if req.duration_s is not None and req.duration_s < end:
+        raise RecordError(f"duration_s {req.duration_s:g} s ends before the planned motion does ({req.plan_start_s:g} s "
+                          f"+ {traj.motion_s:g} s): record at least {end:g} s")
+    if req.drive or req.dry_run or cfg.get("rig", {}).get("simulated"):
+        settings = DriveSettings.from_profile(cfg.get("joints"), cfg["_source"])
+        pt, p2, p3 = traj.plan
+        check_plan(pt, {"theta2": p2, "theta3": p3}, settings, f"{traj.plan_path.name}")   # nothing is open yet
+    if req.dry_run:
+        cfg = dry_run_profile(cfg)
+        start_deg = (float(traj.plan[1][0]), float(traj.plan[2][0]))
+        # the fakes speak RMD: the same limits and rate, the simulated rig's protocol and feedback
+        settings = DriveSettings.from_profile(cfg["joints"], cfg["_source"])
+    return cfg, traj, settings, start_deg
+
+
+def _amend_run_json(out: Path, settings, sim) -> dict:
+    """run.json as the recorder wrote it, with what only this level knows: the plan's time origin as
+    it was driven, and what a simulated rig's fakes delivered. Returns the document."""
     run_json = out / RUN_JSON
     doc = json.loads(run_json.read_text())
     changed = False
@@ -492,12 +605,12 @@ def _record(out, cfg, experiment, duration_s, plan, desired_from, strategy, plan
         tmp = out / (RUN_JSON + ".tmp")
         tmp.write_text(json.dumps(doc, indent=2, ensure_ascii=False))
         os.replace(tmp, run_json)
-    return RecordedRun(out, status, doc)
+    return doc
 
 
 def _schedule(devices, traj, settings, plan_start_s, duration_s):
     """Read the start pose (read requests only) and plan the ramp; refuse what does not fit."""
-    jd = next(d for d in devices if getattr(d, "drives", False))
+    jd = next(d for d in devices if isinstance(d, JointsDrive))
     pose = jd.read_pose()
     pt, p2, p3 = traj.plan
     schedule = Schedule(pt, {"theta2": p2, "theta3": p3}, pose, settings, plan_start_s)

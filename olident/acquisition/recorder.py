@@ -29,13 +29,12 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-
 from olident._version import __version__
-from olident.io.recording import (RUN_JSON)
-from olident.io.schemas import RECORDING as SCHEMA
-from olident.acquisition.devices.base import Device
-from olident.acquisition.storage import StorageError, StreamWriter, utc_now
+from olident.acquisition.devices.base import Device, DriveControl
 from olident.acquisition.status import StatusBoard
+from olident.acquisition.storage import StorageError, StreamWriter, utc_now
+from olident.io.recording import RUN_JSON
+from olident.io.schemas import RECORDING as SCHEMA
 
 log = logging.getLogger(__name__)
 GAP_PERIODS = 5         # a step between rows of more than 5 sample periods counts as a gap
@@ -112,6 +111,45 @@ class Recorder:
         ``t0``: the time.monotonic() origin of ``t_s`` (a simulated rig passes its own, so that its
         release and plan start land on the recording's clock); default: now.
         """
+        self._open_streams()
+        t0 = time.monotonic() if t0 is None else t0
+        self._t_begin = time.monotonic()
+        self._clock = lambda t: t - t0  # noqa: E731 - one clock and one t0 for all streams
+        self.stop_event = threading.Event()   # set by anything that ends the run; the drive wakes on it
+        self._storage: list[str] = []  # the first storage failure, from any thread: it ends the run
+        self._lost: list[str] = []     # a device lost while the drive moved the joints: it ends the run too
+        self._threads: list[threading.Thread] = []
+        self._drive = next((d for d in self.devices if isinstance(d, DriveControl)), None)
+        switch = sys.getswitchinterval()
+        old = self._trap_signals()
+        board = StatusBoard(bool(sys.stderr.isatty() if status_line is None else status_line))
+        status, reason = None, None
+        try:
+            self._start_devices(switch)   # inside the try: a signal while they start still ends the run cleanly
+            self._supervise(duration_s, t0, board)
+        except KeyboardInterrupt:
+            status, reason = "interrupted", "Ctrl-C"
+        except Stop as exc:
+            status, reason = "interrupted", exc.signame
+        except Exception as exc:  # noqa: BLE001
+            status, reason = "failed", f"{type(exc).__name__}: {exc}"
+        finally:
+            self.stop_event.set()
+            elapsed = time.monotonic() - self._t_begin   # the time the devices had, not the shutdown's
+            self._ignore_signals(old)
+            self._shut_down()
+            status, reason = self._final_status(status, reason, elapsed)
+            sys.setswitchinterval(switch)
+            if self._drive is not None:
+                gc.unfreeze()
+            self._write_final(status, reason, elapsed, t0)
+            board.stop()
+            for sig, handler in old.items():
+                signal.signal(sig, handler)
+        return status
+
+    def _open_streams(self) -> None:
+        """The folder and one appending writer per stream; a failure is said in run.json where it can be."""
         self.folder.mkdir(parents=True, exist_ok=True)
         self._start_utc = utc_now()
         self.writers = {}
@@ -131,36 +169,32 @@ class Recorder:
             except OSError:
                 why += f" (and no {RUN_JSON} could be written there)"
             raise StorageError(exc.errno, why) from None
-        t0 = time.monotonic() if t0 is None else t0
-        t_begin = time.monotonic()
-        clock = lambda t: t - t0  # noqa: E731 - one clock and one t0 for all streams
-        stop = self.stop_event = threading.Event()   # set by anything that ends the run; the drive wakes on it
-        storage = []            # the first storage failure, from any thread: it ends the run
-        lost = []               # a device lost while the drive moved the joints: it ends the run too
-        threads = []
-        drive = self._drive = next((d for d in self.devices if getattr(d, "drives", False)), None)
-        switch = sys.getswitchinterval()
 
-        def runner(dev: Device):
-            dev.state.status = "recording"
-            try:
-                dev.loop(stop, clock, self.writers[dev.stream].write)
-                dev.state.status = "stopped"
-            except StorageError as exc:
-                dev.state.status = "stopped"
-                storage.append(str(exc))
-                stop.set()      # the drive wakes on this and stops the motors at once
-            except Exception as exc:  # noqa: BLE001 - a device failing must not stop the others
-                dev.state.status = "lost"
-                dev.state.reason = f"{type(exc).__name__}: {exc}"
-                if drive is not None and dev is not drive and drive.moving:
-                    # a motion whose measurement is lost is stopped: it could not be analysed anyway
-                    lost.append(f"{dev.state.name} lost while the joints moved ({dev.state.reason})")
-                    stop.set()
-                    return
-                print(f"\nolident record: {dev.state.name} lost at {clock(time.monotonic()):.1f} s: {exc}; "
-                      "the other devices keep recording", file=sys.stderr)
+    def _runner(self, dev: Device) -> None:
+        """One device's thread: its loop until the stop, and what ended it."""
+        stop, drive = self.stop_event, self._drive
+        dev.state.status = "recording"
+        try:
+            dev.loop(stop, self._clock, self.writers[dev.stream].write)
+            dev.state.status = "stopped"
+        except StorageError as exc:
+            dev.state.status = "stopped"
+            self._storage.append(str(exc))
+            stop.set()      # the drive wakes on this and stops the motors at once
+        except Exception as exc:  # noqa: BLE001 - a device failing must not stop the others
+            dev.state.status = "lost"
+            dev.state.reason = f"{type(exc).__name__}: {exc}"
+            if drive is not None and dev is not drive and drive.moving:
+                # a motion whose measurement is lost is stopped: it could not be analysed anyway
+                self._lost.append(f"{dev.state.name} lost while the joints moved ({dev.state.reason})")
+                stop.set()
+                return
+            print(f"\nolident record: {dev.state.name} lost at {self._clock(time.monotonic()):.1f} s: {exc}; "
+                  "the other devices keep recording", file=sys.stderr)
 
+    @staticmethod
+    def _trap_signals() -> dict:
+        """SIGTERM and SIGHUP end the run like Ctrl-C (in the main thread only); returns the old handlers."""
         def on_signal(signum, _frame):
             raise Stop(signal.Signals(signum).name)
 
@@ -168,91 +202,95 @@ class Recorder:
         if threading.current_thread() is threading.main_thread():
             for sig in (signal.SIGTERM, signal.SIGHUP):
                 old[sig] = signal.signal(sig, on_signal)
-        tty = sys.stderr.isatty() if status_line is None else status_line
-        board = StatusBoard(bool(tty))
-        status, reason = None, None
-        try:
-            if drive is not None:
-                # the commanding thread must not stall: it waits at most 1 ms for the GIL (not 5), and the
-                # objects that exist now (numpy, scipy, pandas: a big heap) leave the collector's sight, so
-                # a full collection scans only what the run allocates (40-55 ms: 25 periods at 500 Hz)
-                sys.setswitchinterval(min(switch, 0.001))
-                gc.freeze()
-            self._write_run("recording")
-            for d in self.devices:   # inside the try: a signal while they start still ends the run cleanly
-                th = threading.Thread(target=runner, args=(d,), name=d.state.name, daemon=True)
-                th.start()
-                threads.append(th)
-            last_beat = 0.0
-            while not storage and not stop.is_set():
-                el = time.monotonic() - t0
-                # a driven plan that started later than planned (a slow arming, a longer ramp from the pose
-                # read again) is not cut off by the duration: the recording runs until it has ended
-                until = duration_s if drive is None or duration_s is None else max(duration_s, drive.needed_until())
-                if duration_s is not None and el >= until:
-                    break
-                time.sleep(0.1)
-                if el - last_beat >= 1.0:
-                    try:
-                        self._write_run("recording")  # a heartbeat: rows so far, updated_utc
-                    except OSError as exc:
-                        storage.append(f"{RUN_JSON}: {exc.strerror or exc}")
-                        break
-                    last_beat = el
-                    board.update(el, duration_s, self._board_rows(time.monotonic() - t_begin))
-        except KeyboardInterrupt:
-            status, reason = "interrupted", "Ctrl-C"
-        except Stop as exc:
-            status, reason = "interrupted", exc.signame
-        except Exception as exc:  # noqa: BLE001
-            status, reason = "failed", f"{type(exc).__name__}: {exc}"
-        finally:
-            stop.set()
-            elapsed = time.monotonic() - t_begin   # the time the devices had, not the shutdown's
-            if old:   # a second Ctrl-C or SIGTERM must not cut the final run.json short
-                old.setdefault(signal.SIGINT, signal.getsignal(signal.SIGINT))
-                for sig in old:
-                    signal.signal(sig, signal.SIG_IGN)
-            for d, th in zip(self.devices, threads):
-                # the drive stops the motors first, then drains its rows to the disk: give it the time
-                th.join(30.0 if d is drive else 2.0)
-            for d in self.devices:
+        return old
+
+    @staticmethod
+    def _ignore_signals(old: dict) -> None:
+        """A second Ctrl-C or SIGTERM must not cut the final run.json short (SIGINT joins ``old``)."""
+        if old:
+            old.setdefault(signal.SIGINT, signal.getsignal(signal.SIGINT))
+            for sig in old:
+                signal.signal(sig, signal.SIG_IGN)
+
+    def _start_devices(self, switch: float) -> None:
+        """run.json's first ``recording``, then one thread per device."""
+        if self._drive is not None:
+            # the commanding thread must not stall: it waits at most 1 ms for the GIL (not 5), and the
+            # objects that exist now (numpy, scipy, pandas: a big heap) leave the collector's sight, so
+            # a full collection scans only what the run allocates (40-55 ms: 25 periods at 500 Hz)
+            sys.setswitchinterval(min(switch, 0.001))
+            gc.freeze()
+        self._write_run("recording")
+        for d in self.devices:
+            th = threading.Thread(target=self._runner, args=(d,), name=d.state.name, daemon=True)
+            th.start()
+            self._threads.append(th)
+
+    def _supervise(self, duration_s: float | None, t0: float, board: StatusBoard) -> None:
+        """Until the duration (or the driven motion's end) passes or something sets the stop: a
+        heartbeat in run.json and the status board once a second."""
+        drive, stop, storage = self._drive, self.stop_event, self._storage
+        last_beat = 0.0
+        while not storage and not stop.is_set():
+            el = time.monotonic() - t0
+            # a driven plan that started later than planned (a slow arming, a longer ramp from the pose
+            # read again) is not cut off by the duration: the recording runs until it has ended
+            until = duration_s if drive is None or duration_s is None else max(duration_s, drive.needed_until())
+            if duration_s is not None and el >= until:
+                break
+            time.sleep(0.1)
+            if el - last_beat >= 1.0:
                 try:
-                    d.close()
-                except Exception:  # noqa: BLE001 - closing a dead device may fail; the data is safe
-                    pass
-            for w in self.writers.values():
-                w.close()
-            not_started = drive is not None and drive.outcome.get("state") == "not started"
-            if drive is not None and (drive.interrupted or (not_started and drive.abort_reason)):
-                # the motion was cut short, or never began: say by what, the drive's own finding first
-                why = drive.abort_reason or (lost[0] if lost else None) or (
-                    f"the recording failed: {storage[0]}" if storage else None) or reason or "the recording ended"
-                status, reason = "aborted", why
-            elif drive is not None and drive.abort_reason and status is None and not storage:
-                # the planned motion was complete; the stop came while the last pose was held
-                status, reason = "degraded", f"after the planned motion: {drive.abort_reason}"
-            elif storage:
-                status, reason = "failed", storage[0]
-            elif status is None:
-                why = self._shortfalls(elapsed)
-                status, reason = ("degraded", "; ".join(why)) if why else ("complete", None)
-            if drive is not None and drive.outcome.get("stop_unconfirmed") and status in ("complete", "degraded"):
-                why = f"the stop was not confirmed by {', '.join(drive.outcome['stop_unconfirmed'])}"
-                status, reason = "degraded", "; ".join(r for r in (reason, why) if r)
-            sys.setswitchinterval(switch)
-            if drive is not None:
-                gc.unfreeze()
+                    self._write_run("recording")  # a heartbeat: rows so far, updated_utc
+                except OSError as exc:
+                    storage.append(f"{RUN_JSON}: {exc.strerror or exc}")
+                    break
+                last_beat = el
+                board.update(el, duration_s, self._board_rows(time.monotonic() - self._t_begin))
+
+    def _shut_down(self) -> None:
+        """Join the device threads, close the devices, then the streams."""
+        for d, th in zip(self.devices, self._threads):
+            # the drive stops the motors first, then drains its rows to the disk: give it the time
+            th.join(30.0 if d is self._drive else 2.0)
+        for d in self.devices:
             try:
-                self._write_run(status, elapsed, end_utc=utc_now(), reason=reason,
-                                duration_s=round(time.monotonic() - t0, 3), rate_tolerance=RATE_TOLERANCE)
-            except OSError as exc:
-                print(f"\nolident record: cannot write {RUN_JSON} ({exc.strerror or exc}); the streams are "
-                      "closed with every whole row", file=sys.stderr)
-            board.stop()
-            for sig, handler in old.items():
-                signal.signal(sig, handler)
-        return status
+                d.close()
+            except Exception:  # noqa: BLE001 - closing a dead device may fail; the data is safe
+                pass
+        for w in self.writers.values():
+            w.close()
+
+    def _final_status(self, status: str | None, reason: str | None, elapsed: float) -> tuple[str, str | None]:
+        """run.json's final status and reason (the module's docstring), from how the run ended:
+        ``status`` and ``reason`` are the main thread's own (Ctrl-C, a signal, a failure) or None."""
+        drive, storage, lost = self._drive, self._storage, self._lost
+        not_started = drive is not None and drive.outcome.get("state") == "not started"
+        if drive is not None and (drive.interrupted or (not_started and drive.abort_reason)):
+            # the motion was cut short, or never began: say by what, the drive's own finding first
+            why = drive.abort_reason or (lost[0] if lost else None) or (
+                f"the recording failed: {storage[0]}" if storage else None) or reason or "the recording ended"
+            status, reason = "aborted", why
+        elif drive is not None and drive.abort_reason and status is None and not storage:
+            # the planned motion was complete; the stop came while the last pose was held
+            status, reason = "degraded", f"after the planned motion: {drive.abort_reason}"
+        elif storage:
+            status, reason = "failed", storage[0]
+        elif status is None:
+            why = self._shortfalls(elapsed)
+            status, reason = ("degraded", "; ".join(why)) if why else ("complete", None)
+        if drive is not None and drive.outcome.get("stop_unconfirmed") and status in ("complete", "degraded"):
+            why = f"the stop was not confirmed by {', '.join(drive.outcome['stop_unconfirmed'])}"
+            status, reason = "degraded", "; ".join(r for r in (reason, why) if r)
+        return status, reason
+
+    def _write_final(self, status: str, reason: str | None, elapsed: float, t0: float) -> None:
+        try:
+            self._write_run(status, elapsed, end_utc=utc_now(), reason=reason,
+                            duration_s=round(time.monotonic() - t0, 3), rate_tolerance=RATE_TOLERANCE)
+        except OSError as exc:
+            print(f"\nolident record: cannot write {RUN_JSON} ({exc.strerror or exc}); the streams are "
+                  "closed with every whole row", file=sys.stderr)
 
     def _board_rows(self, elapsed: float) -> list:
         out = []

@@ -1,5 +1,6 @@
 """Writing a Recording's streams: one CSV per stream written with os.write straight from its rows (fsync'd on close), a thread that takes rows off a device's own thread, and the errors that mean the disk cannot take more."""
 from __future__ import annotations
+
 import errno
 import os
 import queue
@@ -8,7 +9,6 @@ import time
 from datetime import datetime, timezone
 from pathlib import Path
 from typing import Callable
-
 
 STORAGE_ERRNOS = {errno.ENOSPC, errno.EDQUOT, errno.EROFS, errno.EACCES, errno.EPERM, errno.EIO, errno.EFBIG}
 

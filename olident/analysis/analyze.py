@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import html
+import json
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterable
@@ -9,20 +10,17 @@ from typing import Iterable
 import numpy as np
 
 from olident import constants as C
-from olident.common.checks import positive
-from olident.errors import ParameterError
-from olident.model.forcing import MODELS as FORCING_MODELS
-from olident.model.params import Line
 from olident._version import __version__
 from olident.analysis.tables import analyze_trial, summarize
 from olident.analysis.trial import load_trial
-from olident.common.figures import new_figure
-from olident.common.figures import save
+from olident.common.checks import positive
+from olident.common.figures import new_figure, save
 from olident.common.jsonsafe import plain
-from olident.errors import AnalysisError
-from olident.io.recording import output_folder
-from olident.io.recording import write_csv
-from olident.io.schemas import ANALYZE
+from olident.errors import AnalysisError, ParameterError
+from olident.io.recording import output_folder, write_csv
+from olident.io.schemas import ANALYZE, result_document
+from olident.model.forcing import MODELS as FORCING_MODELS
+from olident.model.params import Line
 from olident.model.simulate import line_of
 
 METRICS = (("max_mm", "max |e| mm"), ("mean_mm", "mean |e| mm"), ("rmse_mm", "RMSE mm"),
@@ -43,7 +41,8 @@ class Analysis:
         The model's forcing (``newton`` or ``paper``).
     trials : list of dict
         Per trial: its error metrics, the model's, the base motion, the error budget and the
-        alignment counts; ``series`` holds the aligned time series (mm, deg).
+        alignment counts; ``series`` holds the aligned time series (mm, deg), absent from an
+        Analysis loaded by ``from_json``.
     strategies, improvement : dict
         Per strategy, the metrics over its trials (mean ± sd), and each strategy's improvement
         over the original, measured and modelled (Tables 3 and 4).
@@ -64,9 +63,62 @@ class Analysis:
                       "trials": [{k: v for k, v in r.items() if k != "series"} for r in self.trials],
                       "strategies": self.strategies, "improvement": self.improvement})
 
-    def report(self) -> str:
-        """Tables 3 and 4 and the error budget, as ``olident analyze`` prints them."""
+    def to_json(self, indent: int | None = None) -> str:
+        """The result as JSON text, for a notebook to keep and ``from_json`` to load.
+
+        Returns
+        -------
+        str
+            The ``olident.analyze/1`` document of ``summary`` (the trials' time series left out).
+        """
+        return json.dumps(self.summary(), indent=indent, ensure_ascii=False, allow_nan=False)
+
+    @classmethod
+    def from_json(cls, doc) -> Analysis:
+        """An Analysis from what ``to_json`` (or ``olident analyze --json``) wrote.
+
+        Parameters
+        ----------
+        doc : dict or str
+            An ``olident.analyze/1`` document, parsed or as JSON text.
+
+        Returns
+        -------
+        Analysis
+            Its ``summary`` and ``text_report`` are those of the saved result; its trials hold no
+            ``series``, so ``plot`` and ``write`` raise ``AnalysisError``.
+
+        Raises
+        ------
+        AnalysisError
+            The document is not a complete ``olident.analyze/1`` one.
+        """
+        doc = result_document(doc, ANALYZE, AnalysisError, "Analysis")
+        try:
+            ln = doc["line"]
+            return cls(Line(ln["k"], ln["c"], ln["mass"]), ln["source"], doc["forcing"],
+                       [dict(t) for t in doc["trials"]], dict(doc["strategies"]), dict(doc["improvement"]))
+        except (KeyError, TypeError, ValueError, AttributeError) as exc:
+            raise AnalysisError(f"Analysis.from_json: not a complete olident.analyze/1 document "
+                                f"({type(exc).__name__}: {exc})") from None
+
+    def text_report(self) -> str:
+        """Tables 3 and 4 and the error budget, as ``olident analyze`` prints them.
+
+        Returns
+        -------
+        str
+        """
         return format_tables(self.summary())
+
+    def report(self) -> str:
+        """Tables 3 and 4 and the error budget: ``text_report``, under its old name (kept for one release)."""
+        return self.text_report()
+
+    def _series(self, what: str) -> None:
+        if any("series" not in r for r in self.trials):
+            raise AnalysisError(f"this Analysis was loaded from JSON (Analysis.from_json), which keeps no time "
+                                f"series: run olident.analyze on the Recordings again to {what}")
 
     def plot(self, ax=None):
         """End trajectories (measured, model, desired); on a new figure also the base motion.
@@ -74,7 +126,13 @@ class Analysis:
         Returns
         -------
         matplotlib.figure.Figure
+
+        Raises
+        ------
+        AnalysisError
+            The Analysis was loaded from JSON and holds no time series.
         """
+        self._series("plot it")
         fig = ax.figure if ax is not None else new_figure((9, 7))
         axes = [ax] if ax is not None else fig.subplots(2, 1, sharex=True)
         for i, r in enumerate(self.trials):
@@ -100,6 +158,7 @@ class Analysis:
 
     def write(self, out: str | Path) -> Path:
         """The aligned series of each trial (CSV) and the trajectories figure, into folder ``out``."""
+        self._series("write it")
         out = output_folder(out, AnalysisError)
         for r in self.trials:
             write_csv(out / f"{Path(r['recording']).name}.csv", r["series"])

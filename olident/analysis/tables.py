@@ -5,13 +5,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from olident.model import forcing as forcing_mod
-from olident.model import line as line_mod
-from olident.model import trajectory
-from olident.model.params import Arm, Line
 from olident.analysis import geometry as gm
 from olident.analysis.metrics import across_trials, error_metrics, improvement
 from olident.analysis.trial import Trial
+from olident.model import forcing as forcing_mod, line as line_mod, trajectory
+from olident.model.params import Arm, Line
 
 
 def desired_y(trial: Trial):

@@ -11,10 +11,10 @@ from pathlib import Path
 
 import numpy as np
 
+from olident.analysis.geometry import Geometry
+from olident.errors import AnalysisError
 from olident.io import recording as rec
 from olident.io.recording import InputError, read_run_json, read_signal
-from olident.errors import AnalysisError
-from olident.analysis.geometry import Geometry
 from olident.model.trajectory import plan_motion_end
 
 GAP_FACTOR = 3.0

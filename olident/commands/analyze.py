@@ -6,12 +6,11 @@ import json
 import sys
 from pathlib import Path
 
-from olident.commands.common import describe
-
 from olident import constants as C
-from olident.model.forcing import MODELS as FORCING_MODELS
-from olident.io.schemas import ANALYZE as SCHEMA
 from olident.analysis.analyze import analyze
+from olident.commands.common import describe
+from olident.io.schemas import ANALYZE as SCHEMA
+from olident.model.forcing import MODELS as FORCING_MODELS
 
 EXAMPLES = """\
 examples:
@@ -47,5 +46,5 @@ def cmd_analyze(args) -> int:
     if args.json:
         print(json.dumps(result.summary(), indent=2, ensure_ascii=False))
     else:
-        print(result.report())
+        print(result.text_report())
     return 0

@@ -5,10 +5,10 @@ import argparse
 import sys
 from pathlib import Path
 
-from olident.commands.common import describe
-
-from olident.protocols import witmotion
 from olident.acquisition.decode import decode_to_csv
+from olident.commands.common import describe
+from olident.protocols import witmotion
+
 EXAMPLES = """\
 examples:
   nc -u -l 1399 > capture.bin        # record the WT901WIFI's UDP stream, then:

@@ -6,8 +6,8 @@ import json
 import sys
 from pathlib import Path
 
-from olident.commands.common import describe
 from olident.acquisition.discover import discover, draft_profile
+from olident.commands.common import describe
 
 EXAMPLES = """\
 examples:

@@ -7,17 +7,15 @@ import logging
 import sys
 from pathlib import Path
 
-from olident.identify.methods import METHODS
-from olident.errors import OlidentError
-from olident.io.formats import FORMATS
-from olident.io.schemas import FIT as FIT_SCHEMA
 from olident.commands.common import describe, flagify
 from olident.common.figures import save
 from olident.common.jsonsafe import plain
-from olident.errors import ParameterError
-from olident.identify import batch
-from olident.identify import events
+from olident.errors import OlidentError, ParameterError
+from olident.identify import batch, events
 from olident.identify.many import fit_many
+from olident.identify.methods import METHODS
+from olident.io.formats import FORMATS
+from olident.io.schemas import FIT as FIT_SCHEMA
 
 log = logging.getLogger("olident")
 
@@ -145,7 +143,7 @@ def cmd_fit(args) -> int:
             docs.append(plain({"schema": FIT_SCHEMA, "kind": "groups", **grouped}))
         print(json.dumps(docs[0] if len(inputs) == 1 and grouped is None else docs, indent=2, ensure_ascii=False))
     elif fs.runs:
-        print(flagify(fs.report(errors=False)))   # the refused ones went to stderr above
+        print(flagify(fs.fit_report(errors=False)))   # the refused ones went to stderr above
         if grouped is not None:
             print("\n" + batch.format_groups(grouped))
     if fs.errors:

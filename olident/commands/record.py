@@ -5,12 +5,9 @@ import argparse
 import sys
 from pathlib import Path
 
-from olident.commands.common import describe
-
 from olident import rigs
-from olident.acquisition.record import EXPERIMENTS
-from olident.acquisition.record import fakes_only
-from olident.acquisition.record import record
+from olident.acquisition.record import EXPERIMENTS, fakes_only, record
+from olident.commands.common import describe
 from olident.errors import ParameterError
 
 EXAMPLES = """\

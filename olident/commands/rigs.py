@@ -5,8 +5,8 @@ import argparse
 import sys
 from pathlib import Path
 
-from olident.commands.common import describe
 from olident import rigs
+from olident.commands.common import describe
 from olident.errors import ProfileError
 
 EXAMPLES = """\

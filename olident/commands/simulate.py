@@ -6,14 +6,12 @@ import json
 import sys
 from pathlib import Path
 
-from olident.commands.common import describe
-
 from olident import constants as C
+from olident.commands.common import describe
+from olident.io.schemas import SIMULATE as SCHEMA
 from olident.model.coupled import STRATEGIES
 from olident.model.forcing import MODELS as FORCING_MODELS
-from olident.io.schemas import SIMULATE as SCHEMA
-from olident.model.simulate import CONFIG_KEYS, SPAN10_SAG_M, SPANS_M
-from olident.model.simulate import simulate
+from olident.model.simulate import CONFIG_KEYS, SPAN10_SAG_M, SPANS_M, simulate
 
 EXAMPLES = """\
 examples:
@@ -68,5 +66,5 @@ def cmd_simulate(args) -> int:
     if args.json:
         print(json.dumps(sim.summary(), indent=2, ensure_ascii=False))
     else:
-        print(sim.report())
+        print(sim.text_report())
     return 0

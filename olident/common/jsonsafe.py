@@ -1,6 +1,8 @@
 """Plain, JSON-safe data from results: numpy scalars and arrays become numbers and lists, non-finite numbers become null (every JSON olident writes says so)."""
 from __future__ import annotations
+
 import math
+
 import numpy as np
 
 

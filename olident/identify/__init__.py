@@ -7,10 +7,10 @@ Everything below ``fit.py`` works on numpy arrays and opens no file; ``fit``, ``
 ``events`` read records through ``olident.io``.
 """
 from olident.identify.aggregate import aggregate
-from olident.identify.pipeline import IdentificationError, identify
-from olident.identify.result import FitResult, Param, Window
 from olident.identify.fit import fit
 from olident.identify.many import FitSet, fit_many
+from olident.identify.pipeline import IdentificationError, IdentifyOptions, identify
+from olident.identify.result import Band, Covariance, DecayModel, FitResult, Param, Window
 
-__all__ = ["fit", "fit_many", "identify", "aggregate", "IdentificationError", "FitResult", "FitSet", "Param",
-           "Window"]
+__all__ = ["fit", "fit_many", "identify", "IdentifyOptions", "aggregate", "IdentificationError", "FitResult",
+           "FitSet", "Param", "Window", "Covariance", "DecayModel", "Band"]

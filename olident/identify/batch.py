@@ -6,12 +6,10 @@ record's result does not depend on where it was fitted. Results are put back in 
 from __future__ import annotations
 
 import os
-
 import re
 
-from olident.errors import ParameterError
 from olident.common.figures import new_figure
-from olident.errors import InputError
+from olident.errors import InputError, ParameterError
 from olident.identify import aggregate
 from olident.identify.fit import fit_one
 from olident.io.formats import FORMATS

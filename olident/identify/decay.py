@@ -112,25 +112,68 @@ def fisher_covariance(tau: np.ndarray, theta: np.ndarray, sigma: float, degree: 
     return cov[:theta.size, :theta.size]
 
 
-def modal_quantities(alpha: float, omega_d: float, cov: np.ndarray | None = None) -> dict:
-    """ωn, ζ, fn, ωd, α and (with the 2×2 covariance of (α, ωd)) their sd by the delta method.
-
-    Returns ``{name: (value, sd)}``; sd is NaN without a covariance.
-    """
+def modal_gradients(alpha: float, omega_d: float) -> dict[str, tuple[np.ndarray, float]]:
+    """ωn, ωd, fn, ζ, α of the pole: ``{name: (gradient with respect to (α, ωd), value)}``."""
     wn = float(np.hypot(alpha, omega_d))
     zeta = alpha / wn
-    grads = {
+    return {
         "omega_n": (np.array([alpha / wn, omega_d / wn]), wn),
         "omega_d": (np.array([0.0, 1.0]), omega_d),
         "f_n": (np.array([alpha / wn, omega_d / wn]) / (2 * np.pi), wn / (2 * np.pi)),
         "zeta": (np.array([omega_d ** 2 / wn ** 3, -alpha * omega_d / wn ** 3]), zeta),
         "alpha": (np.array([1.0, 0.0]), alpha),
     }
+
+
+def modal_quantities(alpha: float, omega_d: float, cov: np.ndarray | None = None) -> dict:
+    """ωn, ζ, fn, ωd, α and (with the 2×2 covariance of (α, ωd)) their sd by the delta method.
+
+    Returns ``{name: (value, sd)}``; sd is NaN without a covariance.
+    """
     out = {}
-    for name, (g, value) in grads.items():
+    for name, (g, value) in modal_gradients(alpha, omega_d).items():
         sd = float(np.sqrt(max(g @ cov @ g, 0.0))) if cov is not None else float("nan")
         out[name] = (float(value), sd)
     return out
+
+
+def modal_covariance(alpha: float, omega_d: float, cov: np.ndarray, mass_kg: float | None = None,
+                     mass_sd_kg: float = 0.0) -> tuple[tuple[str, ...], np.ndarray]:
+    """The joint covariance of the modal quantities (and k = m·ωn², c = 2·m·α with a mass).
+
+    The delta method, as ``modal_quantities`` for each quantity alone: G·C·Gᵀ with G the
+    gradients with respect to (α, ωd) and, with a mass, m (of variance ``mass_sd_kg²``,
+    independent of the fit).
+
+    Parameters
+    ----------
+    alpha, omega_d : float
+        The pole.
+    cov : ndarray
+        The 2×2 covariance of (α, ωd).
+    mass_kg, mass_sd_kg : float, optional
+        The vibrating mass and its standard uncertainty.
+
+    Returns
+    -------
+    names : tuple of str
+        ``omega_n, omega_d, f_n, zeta, alpha`` (then ``k, c`` with a mass).
+    matrix : ndarray
+        Their covariance, in their units.
+    """
+    grads = modal_gradients(alpha, omega_d)
+    names = tuple(grads)
+    G = np.array([np.r_[g, 0.0] for g, _ in grads.values()])
+    C = np.zeros((3, 3))
+    C[:2, :2] = cov
+    if mass_kg is not None:
+        wn = grads["omega_n"][1]
+        G = np.vstack([G, np.r_[2 * mass_kg * wn * grads["omega_n"][0], wn ** 2],
+                       [2 * mass_kg, 0.0, 2 * alpha]])
+        C[2, 2] = mass_sd_kg ** 2
+        names += ("k", "c")
+    M = G @ C @ G.T
+    return names, 0.5 * (M + M.T)
 
 
 def crlb(tau: np.ndarray, theta: np.ndarray, sigma: float, mode: int = 0, degree: int = 0,

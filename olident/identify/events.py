@@ -16,17 +16,16 @@ must hold back), so a 24 h log at 200 Hz is never in memory whole. Each event is
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields, replace
 from pathlib import Path
 
 import numpy as np
 
-from olident.errors import InputError, ParameterError
 from olident.common.figures import new_figure
+from olident.errors import InputError, ParameterError
 from olident.identify.many import fit_many
 from olident.io.formats import format_of
-from olident.io.recording import open_table
-from olident.io.recording import read_signal
+from olident.io.recording import open_table, read_signal
 from olident.io.signal import choose_columns as _choose, time_unit_alias, time_unit_of, to_seconds
 
 CHUNK_ROWS = 1_000_000      # rows read at a time from a text log
@@ -101,9 +100,40 @@ def line_period(t: np.ndarray, y: np.ndarray, on_ratio: float = 8.0) -> float | 
     return None
 
 
-def find_events(t: np.ndarray, y: np.ndarray, *, period_s: float | None = None, on_ratio: float = 8.0,
-                off_ratio: float = 2.0, rise_ratio: float = 1.5, min_blocks: int = 3,
-                floor: float | None = None, open_end: bool = False) -> tuple[list[Event], float]:
+@dataclass(frozen=True)
+class Thresholds:
+    """How an event is told from the noise (see ``find_events``).
+
+    Attributes
+    ----------
+    on_ratio, off_ratio : float
+        An excitation is above ``on_ratio`` × the noise floor; a decay is over at ``off_ratio`` ×.
+    rise_ratio : float
+        A rise of the envelope by this factor over the decay's running minimum is a new excitation.
+    min_blocks : int
+        Shorter decays (in periods) are not events.
+    """
+    on_ratio: float = 8.0
+    off_ratio: float = 2.0
+    rise_ratio: float = 1.5
+    min_blocks: int = 3
+
+    @classmethod
+    def of(cls, thresholds: "Thresholds | None" = None, **overrides) -> "Thresholds":
+        """``thresholds`` (default all defaults) with some fields replaced; an unknown name is a TypeError."""
+        known = [f.name for f in fields(cls)]
+        unknown = [k for k in overrides if k not in known]
+        if unknown:
+            raise TypeError(f"unexpected keyword argument {unknown[0]!r} (the thresholds are {', '.join(known)})")
+        return replace(thresholds or cls(), **overrides)
+
+
+THRESHOLD_NAMES = tuple(f.name for f in fields(Thresholds))
+
+
+def find_events(t: np.ndarray, y: np.ndarray, *, period_s: float | None = None, floor: float | None = None,
+                open_end: bool = False, thresholds: Thresholds | None = None,
+                **overrides) -> tuple[list[Event], float]:
     """The free decays in one stretch of samples (no gaps inside), and the noise floor used.
 
     Parameters
@@ -113,18 +143,17 @@ def find_events(t: np.ndarray, y: np.ndarray, *, period_s: float | None = None, 
     period_s : float, optional
         The line's period [s]; the envelope is the RMS over blocks of one period. Default: the
         dominant period of these samples.
-    on_ratio, off_ratio : float
-        An excitation is above ``on_ratio`` × the noise floor; a decay is over at ``off_ratio`` ×.
-    rise_ratio : float
-        A rise of the envelope by this factor over the decay's running minimum is a new excitation.
-    min_blocks : int
-        Shorter decays (in periods) are not events.
+    thresholds : Thresholds, optional
+        ``on_ratio``, ``off_ratio``, ``rise_ratio``, ``min_blocks``; each may also be given by name
+        (``**overrides``).
     floor : float, optional
         The noise floor's RMS, when known (``scan`` carries it from chunk to chunk).
     open_end : bool
         More samples follow (the next chunk): a decay still running at the end is reported
         however short, so that the caller carries it over.
     """
+    th = Thresholds.of(thresholds, **overrides)
+    on_ratio, off_ratio, rise_ratio, min_blocks = th.on_ratio, th.off_ratio, th.rise_ratio, th.min_blocks
     t, y = np.asarray(t, float), np.asarray(y, float)
     if period_s is None:
         period_s = line_period(t, y, on_ratio)
@@ -319,14 +348,16 @@ EVENT_COLUMNS = ("input", "event", "start_s", "end_s", "initial_amplitude", "end
 
 
 def fit_events(path, *, time=None, signal=None, time_unit=None, fmt=None, jobs: int = 1, progress=None,
-               on_ratio: float = 8.0, off_ratio: float = 2.0, rise_ratio: float = 1.5, **options) -> dict:
+               **options) -> dict:
     """Find every free decay in a long log and fit each: the event table and ζ, ωn against amplitude.
 
-    ``options`` go to ``fitting.fit`` for every event (``mass_kg``, ``method`` …). Returns
+    ``options`` go to ``fitting.fit`` for every event (``mass_kg``, ``method`` …), except the
+    event thresholds (``on_ratio`` 8, ``off_ratio`` 2, ``rise_ratio`` 1.5, ``min_blocks``; see
+    ``Thresholds``), which go to the scan. Returns
     ``{"input", "events": [row, …] (EVENT_COLUMNS), "scan": {...}, "trend": {...}}``.
     """
-    found = scan(path, time=time, signal=signal, time_unit=time_unit, fmt=fmt, on_ratio=on_ratio,
-                 off_ratio=off_ratio, rise_ratio=rise_ratio)
+    th = {k: options.pop(k) for k in THRESHOLD_NAMES if k in options}
+    found = scan(path, time=time, signal=signal, time_unit=time_unit, fmt=fmt, **th)
     evs = found["events"]
     rows = []
     if evs:

@@ -15,9 +15,9 @@ import numpy as np
 
 from olident.common.checks import is_number as _number, positive as _positive
 from olident.errors import InputError, OlidentError, ParameterError
+from olident.identify.methods import METHODS
 from olident.identify.pipeline import identify
 from olident.identify.result import FitResult
-from olident.identify.methods import METHODS
 from olident.io.recording import Signal, read_signal
 
 log = logging.getLogger(__name__)
@@ -26,9 +26,32 @@ OFFSETS = ("auto", "constant")
 Source = "str | Path | Signal | tuple[np.ndarray, np.ndarray]"
 
 
-def check_options(*, mass_kg=None, mass_sd_kg=0.0, sag_m=None, method="nls", modes=1, start_s=None, end_s=None,
-                  offset="auto", skip_rows=None) -> None:
-    """Refuse option values outside their range, naming the parameter."""
+CHECKED = {"mass_kg": None, "mass_sd_kg": 0.0, "sag_m": None, "method": "nls", "modes": 1, "start_s": None,
+           "end_s": None, "offset": "auto", "skip_rows": None}   # the options check_options knows, defaults
+
+
+def check_options(**options) -> None:
+    """Refuse option values outside their range, naming the parameter.
+
+    Parameters
+    ----------
+    **options
+        Any of ``CHECKED`` (``mass_kg``, ``mass_sd_kg``, ``sag_m``, ``method``, ``modes``,
+        ``start_s``, ``end_s``, ``offset``, ``skip_rows``); those not given take their defaults.
+
+    Raises
+    ------
+    TypeError
+        An option check_options does not know.
+    ParameterError
+        A value out of range.
+    """
+    unknown = [k for k in options if k not in CHECKED]
+    if unknown:
+        raise TypeError(f"check_options() got an unexpected keyword argument {unknown[0]!r}")
+    o = {**CHECKED, **options}
+    mass_kg, mass_sd_kg, sag_m, method, modes = o["mass_kg"], o["mass_sd_kg"], o["sag_m"], o["method"], o["modes"]
+    start_s, end_s, offset, skip_rows = o["start_s"], o["end_s"], o["offset"], o["skip_rows"]
     _positive("mass_kg", mass_kg)
     _positive("sag_m", sag_m)
     if not (_number(mass_sd_kg) and math.isfinite(mass_sd_kg) and mass_sd_kg >= 0):

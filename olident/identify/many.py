@@ -1,19 +1,20 @@
 """Many records fitted as one test: olident.fit_many and its FitSet (every run, their aggregate, the JSON and the text). The records are fitted one by one in this process, or by olident.identify.batch in worker processes or on a Dask cluster."""
 from __future__ import annotations
+
 import html
+import json
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Iterable, Sequence
-from olident.errors import ParameterError
-from olident.identify.aggregate import aggregate
-from olident.identify.result import FitResult
-from olident.identify.fit import check_options, fit_one
+
 from olident._version import __version__
-from olident.identify.batch import in_processes
-from olident.identify.batch import on_cluster
+from olident.errors import InputError, ParameterError
+from olident.identify.aggregate import aggregate
+from olident.identify.batch import in_processes, on_cluster
+from olident.identify.fit import check_options, fit_one
 from olident.identify.plots import amplitude_figure
-from olident.identify.text import format_pm
-from olident.identify.text import format_runs, format_single
+from olident.identify.result import FitResult
+from olident.identify.text import format_pm, format_runs, format_single
 from olident.io.formats import format_of
 from olident.io.schemas import FIT
 
@@ -63,14 +64,73 @@ class FitSet:
                 "inputs": [r.input for r in self.runs], "n_runs": len(self.runs), "mass_kg": self.mass_kg,
                 "params": self.aggregate}
 
-    def report(self, errors: bool = True) -> str:
-        """The table ``olident fit`` prints for several runs (with ``errors``, the refused inputs after it)."""
+    def to_json(self, indent: int | None = None) -> str:
+        """``documents()`` as a JSON string: a list of ``olident.fit/1`` documents (every run or error
+        in input order, then the aggregate); the samples are not in it.
+
+        Returns
+        -------
+        str
+        """
+        return json.dumps(self.documents(), indent=indent, ensure_ascii=False, allow_nan=False)
+
+    @classmethod
+    def from_json(cls, docs: "str | bytes | list") -> "FitSet":
+        """A FitSet from its ``documents()`` (``to_json()``, or the ``olident fit --json`` list).
+
+        Runs load as ``FitResult.from_json``; ``documents()`` and ``summary()`` of the loaded set
+        equal the original's. ``mass_sd_kg`` is taken from the runs (it is not in the aggregate).
+
+        Raises
+        ------
+        InputError
+            Not a list of ``olident.fit/1`` documents.
+        """
+        if isinstance(docs, (str, bytes, bytearray)):
+            try:
+                docs = json.loads(docs)
+            except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+                raise InputError(f"not valid JSON ({exc})") from None
+        docs = [docs] if isinstance(docs, dict) else docs
+        if not isinstance(docs, list) or not all(isinstance(d, dict) and d.get("schema") == FIT for d in docs):
+            raise InputError(f"not a list of {FIT} documents")
+        runs, errors, order, agg, mass = [], [], [], None, None
+        for d in docs:
+            if d.get("kind") == "run":
+                runs.append(FitResult.from_json(d))
+                order.append(("run", len(runs) - 1))
+            elif d.get("kind") == "error":
+                errors.append((d["input"], d["error"]))
+                order.append(("error", len(errors) - 1))
+            elif d.get("kind") == "aggregate":
+                agg, mass = d.get("params"), d.get("mass_kg")
+        if agg is None:
+            masses = {r.mass_kg for r in runs}
+            mass = masses.pop() if len(masses) == 1 else None
+        sds = {r.mass_sd_kg for r in runs if r.mass_sd_kg is not None}
+        return cls(runs, errors, agg, mass, sds.pop() if len(sds) == 1 else 0.0, tuple(order))
+
+    def fit_report(self, errors: bool = True) -> str:
+        """The table ``olident fit`` prints for several runs (with ``errors``, the refused inputs after it).
+
+        Returns
+        -------
+        str
+        """
         if len(self.runs) == 1 and not self.errors:
             return format_single(self.runs[0])
         text = format_runs(self.runs, self.aggregate) if self.runs else "no run could be fitted"
         if self.errors and errors:
             text += "\n\nnot fitted:\n" + "\n".join(f"  {e}" for _, e in self.errors)
         return text
+
+    def text_report(self, errors: bool = True) -> str:
+        """The same as ``fit_report()``: every result's text is ``text_report()``."""
+        return self.fit_report(errors)
+
+    def report(self, errors: bool = True) -> str:
+        """The same as ``fit_report()``; kept for one release."""
+        return self.fit_report(errors)
 
     def plot(self, ax=None):
         """ζ and ωn against amplitude for every run (the sliding windows of the amplitude check).

@@ -8,8 +8,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy import fft as sp_fft
-from scipy import signal as sps
+from scipy import fft as sp_fft, signal as sps
 from scipy.integrate import solve_ivp
 
 from olident.identify import decay, nls, spectral
@@ -29,6 +28,7 @@ class Estimate:
     theta: np.ndarray                # decay.model parameters consistent with the estimate
     sigma: float                     # residual sd of decay.model(theta) against the data
     extra: dict = field(default_factory=dict)
+    theta_cov: np.ndarray | None = None  # covariance of all of theta, where the estimator gives it (nls)
 
 
 def _residual_sd(tau, y, theta, nfree):
@@ -41,10 +41,28 @@ def _with_pole(tau, y, alpha, w, cov, extra=None, nfree=5):
     return Estimate(alpha, w, cov, theta, _residual_sd(tau, y, theta, nfree), extra or {})
 
 
-def estimate_nls(tau, y, modes=1, f_hint=None, start=None) -> Estimate:
-    fit = nls.fit_decay(tau, y, modes=modes, f_hint=f_hint, start=start)
-    extra = {"fit": fit}
-    return Estimate(float(fit.theta[2]), float(fit.theta[3]), fit.cov[2:4, 2:4], fit.theta, fit.sigma, extra)
+def estimate_nls(fit: nls.NLSFit, noise_sd: float | None = None, block_sd: float | None = None) -> Estimate:
+    """The nls estimate: the pole of a finished damped-cosine fit (``nls.fit_decay``).
+
+    Parameters
+    ----------
+    fit : NLSFit
+        The fit of the window (its covariance scaled by its own residual sd).
+    noise_sd : float, optional
+        The noise sd to scale the covariance to (per raw sample); default the fit's own.
+    block_sd : float, optional
+        The residual sd reported with the estimate (per block mean); default ``noise_sd``.
+
+    Returns
+    -------
+    Estimate
+        With ``theta_cov``, the covariance of all of θ, on the same scale as ``cov``.
+    """
+    scale = 1.0 if noise_sd is None else (noise_sd / fit.sigma) ** 2
+    sd = fit.sigma if noise_sd is None else noise_sd
+    cov = fit.cov * scale
+    return Estimate(float(fit.theta[2]), float(fit.theta[3]), cov[2:4, 2:4], fit.theta,
+                    sd if block_sd is None else block_sd, {"fit": fit}, theta_cov=cov)
 
 
 def _ols(x, y, w=None):

@@ -151,10 +151,50 @@ def _poly_start(tau, y, theta, degree, span, weights, lines=()):
     return th, poly
 
 
+@dataclass(frozen=True)
+class OffsetTerms:
+    """Start of the offset terms beyond the constant, and the steady lines fitted with the decay.
+
+    Attributes
+    ----------
+    poly0 : ndarray or None
+        Start of the drift and line coefficients (see ``decay.poly_columns``); None: by linear
+        least squares at the start's poles.
+    lines : tuple of float
+        Steady lines [Hz] fitted beside the decay (mains hum on the decay's own line).
+    """
+    poly0: np.ndarray | None = None
+    lines: tuple = ()
+
+
 def fit_decay(tau: np.ndarray, y: np.ndarray, modes: int = 1, f_hint: float | None = None,
               start: np.ndarray | None = None, degree: int = 0, weights: np.ndarray | None = None,
-              poly0: np.ndarray | None = None, lines=()) -> NLSFit:
-    """Fit ``modes`` damped cosines plus an offset polynomial; the main mode is kept first in ``theta``."""
+              terms: OffsetTerms | None = None) -> NLSFit:
+    """Fit ``modes`` damped cosines plus an offset polynomial; the main mode is kept first in ``theta``.
+
+    Parameters
+    ----------
+    tau, y : ndarray
+        Times from the window's start [s] and samples (block means when ``weights`` are given).
+    modes : int
+        Damped cosines fitted.
+    f_hint : float, optional
+        The dominant frequency [Hz], when known.
+    start : ndarray, optional
+        θ to start from (default: matrix pencil and periodogram starts, the better one kept).
+    degree : int
+        Degree of the drift polynomial beside the constant offset.
+    weights : ndarray, optional
+        Per-sample weights (the counts of block means).
+    terms : OffsetTerms, optional
+        Start of the drift coefficients and the steady lines fitted with the decay.
+
+    Returns
+    -------
+    NLSFit
+    """
+    terms = OffsetTerms() if terms is None else terms
+    poly0, lines = terms.poly0, terms.lines
     span = float(tau[-1]) if tau.size and tau[-1] > 0 else 1.0
     if start is not None:
         starts = [np.asarray(start, float)]

@@ -1,23 +1,35 @@
-"""From a free-decay record to ωn, ζ, k, c with uncertainty, the bound and the diagnostics."""
+"""From a free-decay record to ωn, ζ, k, c with uncertainty, the bound and the diagnostics.
+
+``identify`` reads as its stages, each a function of a small state (``_State``) that collects the
+warnings as it goes: clean → window → first fit → refine (drift, end of window) → hum → second
+mode → noise → estimate → parameters (with their covariance) → checks → result.
+"""
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass
+import math
+from dataclasses import dataclass, field, fields, replace
 
 import numpy as np
 
-from olident.identify import binning, decay, methods, nls, spectral, window
 from olident.constants import G
 from olident.errors import IdentificationError
-from olident.identify.result import UNITS, FitResult, Param, Window
+from olident.identify import binning, decay, methods, nls, spectral, window
+from olident.identify.result import (
+    UNITS,
+    Covariance,
+    DecayModel,
+    FitResult,
+    Param,
+    SecondMode,
+    Stiffness,
+    Undetermined,
+    Window,
+)
 
 log = logging.getLogger(__name__)
 MIN_CYCLES = 3.0          # a record must hold this many cycles after the release
 MIN_WINDOW_CYCLES = 2.0   # and the fit window at least this many
-
-
-
-
 BIN_ABOVE = 20_000        # windows longer than this many samples are fitted on block means
 MIN_BLOCK = 2             # … when a block holds at least this many samples
 PER_CYCLE = 16            # block means per cycle when a record sampled far above its line is binned
@@ -29,6 +41,59 @@ MAX_HARMONIC = 40         # mains harmonics looked for: up to 2 kHz (2.4 kHz at 
 MAX_GRID_FACTOR = 4       # a record may span at most this many times its samples' median step × N
 HUM_FAP = 1e-3
 ALIAS_FRACTION = 0.5      # a line above this fraction of Nyquist may be an alias
+REPORTED = ("omega_n", "zeta", "omega_d", "alpha", "f_n")   # the main pole's quantities with a bound
+
+
+@dataclass(frozen=True)
+class IdentifyOptions:
+    """The options of ``identify``, one frozen value (see ``identify`` for their meaning).
+
+    Attributes
+    ----------
+    method : {"nls", "logdec", "hilbert", "ode"}
+        The estimator of the main pole.
+    modes : {1, 2}
+        2 fits a second mode beside the main one.
+    start_s, end_s : float or None
+        Override the automatic window (same clock as ``t``).
+    mass_kg, mass_sd_kg : float or None, float
+        The vibrating mass and its sd; gives k and c.
+    sag_m : float or None
+        Static mid-span sag of the test weight; gives the static stiffness m·g/sag.
+    unit : str
+        The samples' unit (for the messages and the result).
+    diagnostics, hum, drift : bool
+        Run the amplitude, start-sweep and residual-mode checks; remove mains hum; let
+        significance tests choose a polynomial offset for slow drift.
+    """
+    method: str = "nls"
+    modes: int = 1
+    start_s: float | None = None
+    end_s: float | None = None
+    mass_kg: float | None = None
+    mass_sd_kg: float = 0.0
+    sag_m: float | None = None
+    unit: str = ""
+    diagnostics: bool = True
+    hum: bool = True
+    drift: bool = True
+
+    @classmethod
+    def of(cls, options: "IdentifyOptions | None" = None, **overrides) -> "IdentifyOptions":
+        """``options`` (default: all defaults) with ``overrides`` replacing some of its fields.
+
+        Raises
+        ------
+        TypeError
+            An override names no field (the message names it).
+        """
+        known = [f.name for f in fields(cls)]
+        unknown = [k for k in overrides if k not in known]
+        if unknown:
+            raise TypeError(f"identify() got an unexpected keyword argument {unknown[0]!r} "
+                            f"(the options are {', '.join(known)})")
+        base = cls() if options is None else options
+        return replace(base, **overrides) if overrides else base
 
 
 @dataclass
@@ -39,6 +104,50 @@ class _Window:
     b: binning.Binned
 
 
+@dataclass
+class _State:
+    """What the stages of ``identify`` pass on: the samples kept, the window, the fit so far."""
+    opts: IdentifyOptions
+    t: np.ndarray                    # samples kept for the fit (rails and spikes left out)
+    y: np.ndarray
+    dt: float                        # the sampling step (median, or the uniform grid's)
+    on_grid: bool                    # the kept samples lie on a uniform grid
+    warnings: list[str] = field(default_factory=list)
+    n_glitch: int = 0
+    first_glitch: tuple | None = None
+    onset: window.Onset | None = None
+    t0: float = math.nan             # window start and end (s, the input's clock)
+    t_last: float = math.nan
+    release: float = math.nan
+    win: _Window | None = None
+    fit: nls.NLSFit | None = None
+    f_hz: float = math.nan           # the line the window was binned and trimmed for
+    degree: int = 0                  # the drift polynomial's degree
+    hum_lines: list = field(default_factory=list)
+    second: dict | None = None
+
+    @property
+    def automatic(self) -> bool:
+        return self.opts.start_s is None
+
+    @property
+    def fit_hz(self) -> float:
+        return float(self.fit.theta[3] / (2 * np.pi))
+
+    def rewindow(self, f_hz: float) -> None:
+        self.win = _window(self.t, self.y, self.t0, self.t_last, f_hz, self.dt)
+
+
+@dataclass(frozen=True)
+class _Noise:
+    """The window's residual noise (see ``_noise``)."""
+    r_full: np.ndarray       # full-rate residuals of the final fit
+    sigma_raw: float         # their sd
+    sigma: float             # the sd used for the covariance and the bound, per raw sample
+    use_raw: bool
+    yb: np.ndarray           # the binned window with the drift taken out
+
+
 def _window(t, y, t0, t1, f_hz, dt) -> _Window:
     sel = (t >= t0) & (t <= t1)
     tau, yw = t[sel] - t0, y[sel]
@@ -47,204 +156,258 @@ def _window(t, y, t0, t1, f_hz, dt) -> _Window:
     return _Window(tau, yw, binning.bin_means(tau, yw, q * dt))
 
 
-def identify(t: np.ndarray, y: np.ndarray, *, method: str = "nls", modes: int = 1,
-             start_s: float | None = None, end_s: float | None = None,
-             mass_kg: float | None = None, mass_sd_kg: float = 0.0, sag_m: float | None = None,
-             unit: str = "", diagnostics: bool = True, hum: bool = True, drift: bool = True) -> FitResult:
+def identify(t: np.ndarray, y: np.ndarray, options: IdentifyOptions | None = None, **overrides) -> FitResult:
     """Identify one free decay.
 
     Parameters
     ----------
-    t, y : sample times (s, strictly increasing, may be uneven) and signal (any unit).
-    method : ``nls`` | ``logdec`` | ``hilbert`` | ``ode``.
-    modes : 1, or 2 to fit a second mode beside the main one.
-    start_s, end_s : override the automatic window (same clock as ``t``).
-    mass_kg, mass_sd_kg : the vibrating mass and its sd; gives k and c.
-    sag_m : static mid-span sag of the test weight; gives the static stiffness m·g/sag.
-    diagnostics : run the amplitude-dependence, start-sweep and residual-mode checks.
-    hum : look for mains hum (50/60 Hz and harmonics) in the residuals and remove it.
-    drift : let significance tests choose a polynomial offset (degree 0–5) for slow drift.
+    t, y : array_like
+        Sample times (s, strictly increasing, may be uneven) and signal (any unit).
+    options : IdentifyOptions, optional
+        All the options at once; default ``IdentifyOptions()``.
+    **overrides
+        Any field of ``IdentifyOptions`` by name, replacing the one in ``options``:
+        ``method`` (``nls`` | ``logdec`` | ``hilbert`` | ``ode``), ``modes`` (1 or 2),
+        ``start_s``, ``end_s`` (override the automatic window), ``mass_kg``, ``mass_sd_kg``
+        (give k and c), ``sag_m`` (static stiffness m·g/sag), ``unit``, ``diagnostics``
+        (amplitude-dependence, start-sweep and residual-mode checks), ``hum`` (find and remove
+        mains hum), ``drift`` (a polynomial offset of degree 0–5 chosen by significance tests).
 
+    Returns
+    -------
+    FitResult
+
+    Raises
+    ------
+    TypeError
+        An override that is no option.
+    IdentificationError
+        The record holds no usable free decay (the message says why).
+
+    Notes
+    -----
     Cost: O(N log N) time and O(N) memory in the record length N. Records sampled far above
     their line are fitted on block means (exactly the same damped cosine, white noise of
     variance σ²/q); the bound, the residual checks and the noise are taken on every sample.
     """
-    if method not in methods.METHODS:
-        raise IdentificationError(f"unknown method {method!r}; choose one of {', '.join(methods.METHODS)}")
-    t = np.asarray(t, float)
-    y = np.asarray(y, float)
-    warnings: list[str] = []
+    opts = IdentifyOptions.of(options, **overrides)
+    if opts.method not in methods.METHODS:
+        raise IdentificationError(f"unknown method {opts.method!r}; choose one of {', '.join(methods.METHODS)}")
+    s = _clean(np.asarray(t, float), np.asarray(y, float), opts)
+    _place_window(s)
+    _first_fit(s)
+    _refine(s)
+    if opts.hum:
+        _hum(s)
+    fdom = s.fit_hz
+    if opts.modes == 2:
+        s.win, s.fit, s.second = _two_modes(s, s.win, s.fit)
+    noise = _noise(s)
+    est, inflate = _estimate(s, noise, fdom)
+    params, bound, undetermined, cov = _parameters(s, est, inflate, noise.sigma)
+    theta_raw = decay.ungain(est.theta, s.win.b.width, s.win.b.q)
+    snr_db = float(10 * np.log10(decay.amplitude(theta_raw) ** 2 / (2 * noise.sigma ** 2)))
+    _line_checks(fdom, s.dt, s.warnings)
+    checks = _checks(s, noise, params, snr_db)
+    return FitResult(
+        method=opts.method, params=params, crlb=bound, window=_result_window(s), snr_db=snr_db,
+        noise_sd=noise.sigma_raw, unit=opts.unit, n_samples=int(s.win.tau.size), warnings=tuple(s.warnings),
+        **checks, extra=_method_details(est, s.win.b), offset_model=_offset_model(s, est), hum=s.hum_lines,
+        undetermined=undetermined, covariance=cov,
+        model=_decay_model(s, est, theta_raw, (noise.sigma / s.fit.sigma * inflate) ** 2),
+        t=s.t, y=s.y, fitted=_predict(s.win, replace(s.fit, theta=np.array(est.theta))), theta=np.array(theta_raw))
+
+
+# -- the stages ----------------------------------------------------------------------------
+
+def _clean(t: np.ndarray, y: np.ndarray, opts: IdentifyOptions) -> _State:
+    """Refuse what is no record; leave out samples on the rails and gross spikes; find the grid."""
+    unit = opts.unit
     if t.size < 20:
         raise IdentificationError(f"only {t.size} samples; a free decay needs at least 20")
-
     if not np.all(np.isfinite(t)) or not np.all(np.isfinite(y)):
         raise IdentificationError("the record holds NaN or infinite values")
     if np.ptp(y) == 0:
         raise IdentificationError(f"the signal is constant ({y[0]:g} {unit}): nothing moves, nothing to fit")
     if np.any(np.diff(t) <= 0):
         raise IdentificationError("the time stamps must increase strictly")
+    warnings: list[str] = []
     clipped = window.clipped_mask(y)
     if clipped.any():
         warnings.append(f"{int(clipped.sum())} samples sit on the signal's rails (saturated at "
                         f"{y[clipped].min():g}…{y[clipped].max():g} {unit}); they are left out of the fit")
-        t_fit, y_fit = t[~clipped], y[~clipped]
-    else:
-        t_fit, y_fit = t, y
-    spikes = window.gross_spikes(y_fit)
+        t, y = t[~clipped], y[~clipped]
+    spikes = window.gross_spikes(y)
     n_glitch, first_glitch = int(spikes.sum()), None
     if n_glitch:
         i = int(np.flatnonzero(spikes)[0])
-        first_glitch = (float(t_fit[i]), float(y_fit[i]))
-        t_fit, y_fit = t_fit[~spikes], y_fit[~spikes]
-    grid = spectral.uniform_grid(t_fit)
-    dt = grid[0] if grid is not None else float(np.median(np.diff(t_fit)))
-    span_steps = float(t_fit[-1] - t_fit[0]) / dt
-    if span_steps > MAX_GRID_FACTOR * t_fit.size + 1000:
+        first_glitch = (float(t[i]), float(y[i]))
+        t, y = t[~spikes], y[~spikes]
+    grid = spectral.uniform_grid(t)
+    dt = grid[0] if grid is not None else float(np.median(np.diff(t)))
+    span_steps = float(t[-1] - t[0]) / dt
+    if span_steps > MAX_GRID_FACTOR * t.size + 1000:
         # the spectral stages work on a uniform copy: long gaps would make it huge
-        gaps = np.diff(t_fit)
+        gaps = np.diff(t)
         i = int(np.argmax(gaps))
         raise IdentificationError(
-            f"the record has long gaps: it spans {t_fit[-1] - t_fit[0]:.6g} s, {span_steps:.3g} median steps "
-            f"of {dt:.3g} s, with only {t_fit.size} samples (the longest gap {gaps[i]:.6g} s after "
-            f"t = {t_fit[i]:.6g} s); fit a stretch without long gaps (start/end)")
+            f"the record has long gaps: it spans {t[-1] - t[0]:.6g} s, {span_steps:.3g} median steps "
+            f"of {dt:.3g} s, with only {t.size} samples (the longest gap {gaps[i]:.6g} s after "
+            f"t = {t[i]:.6g} s); fit a stretch without long gaps (start/end)")
+    return _State(opts, t, y, dt, grid is not None, warnings, n_glitch, first_glitch)
 
-    onset = window.find_onset(t_fit, y_fit)
+
+def _place_window(s: _State) -> None:
+    """The release, the window's start and end: found, or as given and checked."""
+    start_s, end_s = s.opts.start_s, s.opts.end_s
+    onset = window.find_onset(s.t, s.y)
     if not np.isfinite(onset.f_hz):
         raise IdentificationError("no oscillation found: the record has no spectral line to fit")
-    automatic = start_s is None
-    t0 = onset.start_s if automatic else float(start_s)
-    t_last = float(t_fit[-1]) if end_s is None else min(float(end_s), float(t_fit[-1]))
-    if start_s is not None and not (t_fit[0] <= start_s < t_fit[-1]):
-        raise IdentificationError(f"start {start_s:g} s is outside the record ({t_fit[0]:g}…{t_fit[-1]:g} s)")
-    if end_s is not None and end_s <= t0:
-        raise IdentificationError(f"end {end_s:g} s is not after the window start {t0:g} s")
-    release = onset.release_s if automatic else t0
-    if not automatic and t0 < onset.release_s - 0.25 / onset.f_hz:
+    s.onset = onset
+    s.t0 = onset.start_s if s.automatic else float(start_s)
+    s.t_last = float(s.t[-1]) if end_s is None else min(float(end_s), float(s.t[-1]))
+    if start_s is not None and not (s.t[0] <= start_s < s.t[-1]):
+        raise IdentificationError(f"start {start_s:g} s is outside the record ({s.t[0]:g}…{s.t[-1]:g} s)")
+    if end_s is not None and end_s <= s.t0:
+        raise IdentificationError(f"end {end_s:g} s is not after the window start {s.t0:g} s")
+    s.release = onset.release_s if s.automatic else s.t0
+    if not s.automatic and s.t0 < onset.release_s - 0.25 / onset.f_hz:
         raise IdentificationError(
-            f"start {t0:.3f} s is before the release found at {onset.release_s:.3f} s: the samples before "
+            f"start {s.t0:.3f} s is before the release found at {onset.release_s:.3f} s: the samples before "
             f"it are no free decay; start at or after {onset.release_s:.3f} s")
+    if end_s is not None and _too_short(s, onset.f_hz):  # a window the user cut too short: say so first
+        raise _too_short(s, onset.f_hz)
 
-    def too_short(f_hz):
-        cycles = (t_last - release) * f_hz
-        if cycles < MIN_CYCLES:
-            return IdentificationError(
-                f"the record holds only {cycles:.1f} cycles of its {f_hz:.3g} Hz line after the release "
-                f"at {release:.3f} s; at least {MIN_CYCLES:g} are needed (record a longer decay)")
-        if (t_last - t0) * f_hz < MIN_WINDOW_CYCLES:
-            return IdentificationError(
-                f"the window {t0:.3f}…{t_last:.3f} s holds only {(t_last - t0) * f_hz:.1f} cycles; at "
-                f"least {MIN_WINDOW_CYCLES:g} are needed (set an earlier start or a later end)")
-        return None
 
-    if end_s is not None and too_short(onset.f_hz):  # a window the user cut too short: say so first
-        raise too_short(onset.f_hz)
-    win = _window(t_fit, y_fit, t0, t_last, onset.f_hz, dt)
-    b = win.b
+def _too_short(s: _State, f_hz: float) -> IdentificationError | None:
+    """The error for a record or window of too few cycles of ``f_hz``; None when long enough."""
+    cycles = (s.t_last - s.release) * f_hz
+    if cycles < MIN_CYCLES:
+        return IdentificationError(
+            f"the record holds only {cycles:.1f} cycles of its {f_hz:.3g} Hz line after the release "
+            f"at {s.release:.3f} s; at least {MIN_CYCLES:g} are needed (record a longer decay)")
+    if (s.t_last - s.t0) * f_hz < MIN_WINDOW_CYCLES:
+        return IdentificationError(
+            f"the window {s.t0:.3f}…{s.t_last:.3f} s holds only {(s.t_last - s.t0) * f_hz:.1f} cycles; at "
+            f"least {MIN_WINDOW_CYCLES:g} are needed (set an earlier start or a later end)")
+    return None
+
+
+def _first_fit(s: _State) -> None:
+    """The first damped-cosine fit; is there an oscillation? glitches out; is the record long enough?"""
+    unit, f_onset = s.opts.unit, s.onset.f_hz
+    s.rewindow(f_onset)
+    b = s.win.b
     try:
         if b.tau.size < 8:
             raise ValueError(f"only {b.tau.size} samples in the window")
-        fit = nls.fit_decay(b.tau, b.y, f_hint=onset.f_hz, weights=b.w)
+        s.fit = nls.fit_decay(b.tau, b.y, f_hint=f_onset, weights=b.w)
     except ValueError as exc:
-        raise (too_short(onset.f_hz) or _no_oscillation(t_fit, y_fit, unit, str(exc))) from None
-
-    # Is there an oscillation at all? Then is the record long enough?
-    f_fit = float(fit.theta[3] / (2 * np.pi))
-    if (b.tau[-1] - b.tau[0]) * f_fit < 1.0:
-        raise _no_oscillation(t_fit, y_fit, unit, f"the best damped cosine ({f_fit:.3g} Hz) makes less "
+        raise (_too_short(s, f_onset) or _no_oscillation(s.t, s.y, unit, str(exc))) from None
+    if (b.tau[-1] - b.tau[0]) * s.fit_hz < 1.0:
+        raise _no_oscillation(s.t, s.y, unit, f"the best damped cosine ({s.fit_hz:.3g} Hz) makes less "
                               "than one cycle in the window")
-    _check_significance(b, fit, t_fit, y_fit, unit)
+    _check_significance(b, s.fit, s.t, s.y, unit)
     # glitches the first fit shows: isolated residuals far beyond the noise; out, and fit again
-    glitch = window.residual_spikes(win.y - _predict(win, fit))
+    glitch = window.residual_spikes(s.win.y - _predict(s.win, s.fit))
     if glitch.any():
-        t_bad = win.tau[glitch] + t0
-        if first_glitch is None:
-            first_glitch = (float(t_bad[0]), float(win.y[glitch][0]))
-        n_glitch += int(glitch.sum())
-        keep = ~np.isin(t_fit, t_bad)
-        t_fit, y_fit = t_fit[keep], y_fit[keep]
-        grid = spectral.uniform_grid(t_fit)
-        win = _window(t_fit, y_fit, t0, t_last, f_fit, dt)
-        fit = _refit(win, fit)
-        f_fit = float(fit.theta[3] / (2 * np.pi))
-    if n_glitch:
-        warnings.append(f"{n_glitch} isolated glitch sample(s) left out of the fit (first at t = "
-                        f"{first_glitch[0]:.6g} s, value {first_glitch[1]:.4g}{' ' + unit if unit else ''}: far "
-                        "from its neighbours and from the fit, a spike or a bit error)")
-    err = too_short(f_fit)
+        t_bad = s.win.tau[glitch] + s.t0
+        if s.first_glitch is None:
+            s.first_glitch = (float(t_bad[0]), float(s.win.y[glitch][0]))
+        s.n_glitch += int(glitch.sum())
+        keep = ~np.isin(s.t, t_bad)
+        s.t, s.y = s.t[keep], s.y[keep]
+        s.on_grid = spectral.uniform_grid(s.t) is not None
+        s.rewindow(s.fit_hz)
+        s.fit = _refit(s.win, s.fit)
+    if s.n_glitch:
+        g = s.first_glitch
+        s.warnings.append(f"{s.n_glitch} isolated glitch sample(s) left out of the fit (first at t = "
+                          f"{g[0]:.6g} s, value {g[1]:.4g}{' ' + unit if unit else ''}: far "
+                          "from its neighbours and from the fit, a spike or a bit error)")
+    s.f_hz = s.fit_hz
+    err = _too_short(s, s.f_hz)
     if err:
         raise err
-    if abs(f_fit - onset.f_hz) > 0.25 * onset.f_hz:  # binned for another line: bin again for this one
-        win = _window(t_fit, y_fit, t0, t_last, f_fit, dt)
-        fit = _refit(win, fit)
-        f_fit = float(fit.theta[3] / (2 * np.pi))
-    degree = _drift_degree(win.b, fit, warnings) if drift else 0
-    if degree:
-        fit = _refit(win, fit, degree)
-    period = 1.0 / f_fit
-    amp0, alpha = decay.amplitude(decay.ungain(fit.theta, win.b.width, win.b.q)), float(fit.theta[2])
+    if abs(s.f_hz - f_onset) > 0.25 * f_onset:  # binned for another line: bin again for this one
+        s.rewindow(s.f_hz)
+        s.fit = _refit(s.win, s.fit)
+        s.f_hz = s.fit_hz
+
+
+def _refine(s: _State) -> None:
+    """The drift polynomial; a growing oscillation refused; the window's end at the noise floor."""
+    s.degree = _drift_degree(s.win.b, s.fit, s.warnings) if s.opts.drift else 0
+    if s.degree:
+        s.fit = _refit(s.win, s.fit, s.degree)
+    fit, period = s.fit, 1.0 / s.f_hz
+    amp0, alpha = decay.amplitude(decay.ungain(fit.theta, s.win.b.width, s.win.b.q)), float(fit.theta[2])
     if alpha < 0 and fit.cov[2, 2] > 0 and alpha < -3 * np.sqrt(fit.cov[2, 2]):
         raise IdentificationError(
-            f"the {f_fit:.3g} Hz oscillation grows over {t0:.3f}…{t_last:.3f} s (α = {alpha:.3g} ± "
+            f"the {s.f_hz:.3g} Hz oscillation grows over {s.t0:.3f}…{s.t_last:.3f} s (α = {alpha:.3g} ± "
             f"{np.sqrt(fit.cov[2, 2]):.2g} 1/s): not a free decay (is the line still being excited?)")
     # End of the window: where the envelope meets the noise floor (kept ≥ 3 cycles).
-    floor = min(fit.sigma, _raw_sigma(win, fit)) if win.b.q > 1 else fit.sigma
-    if end_s is None and amp0 > floor and alpha > 0:
-        t_end = t0 + max(np.log(amp0 / floor) / alpha, MIN_CYCLES * period)
-        if t_end < t_last - period:
-            t_last = float(t_end)
-            win = _window(t_fit, y_fit, t0, t_last, f_fit, dt)
-            fit = _refit(win, fit, degree)
+    floor = min(fit.sigma, _raw_sigma(s.win, fit)) if s.win.b.q > 1 else fit.sigma
+    if s.opts.end_s is None and amp0 > floor and alpha > 0:
+        t_end = s.t0 + max(np.log(amp0 / floor) / alpha, MIN_CYCLES * period)
+        if t_end < s.t_last - period:
+            s.t_last = float(t_end)
+            s.rewindow(s.f_hz)
+            s.fit = _refit(s.win, s.fit, s.degree)
 
-    # Mains hum: lines at 50/60 Hz multiples in the full-rate residuals, removed and refitted;
-    # a mains line on the decay's own frequency, seen in the record's quiet parts, fitted with it.
-    hum_lines: list[dict] = []
-    if hum:
-        hum_lines = _remove_hum(win, fit, grid is not None, f_fit, warnings, unit)
-        # the quiet parts: the lead as it is, the tail with the decay's own extrapolation taken
-        # out (a coherent tail below the noise still stands out in a periodogram)
-        lead = t_fit < release - 0.5 * period
-        tail = t_fit > t_last + 2 * period
-        th_raw = decay.ungain(fit.theta, win.b.width, win.b.q)
-        r_q = np.concatenate([y_fit[lead] - np.median(y_fit[lead]) if lead.any() else np.zeros(0),
-                              y_fit[tail] - decay.model(t_fit[tail] - t0, th_raw)])
-        on_line = _hum_on_line(np.concatenate([t_fit[lead], t_fit[tail]]), r_q, f_fit,
-                               float(win.tau[-1]), warnings)
-        if hum_lines or on_line:
-            win.b = binning.bin_means(win.tau, win.y, win.b.width)
-            lines = tuple(h["f_hz"] for h in on_line)
-            fit = _refit(win, fit, degree, poly0=None if lines else fit.poly, lines=lines)
-            for h, a in zip(on_line, fit.line_amplitudes()):
-                h.update(amplitude=a, unit=unit)
-            if on_line:
-                u = f" {unit}" if unit else ""
-                warnings.append("mains hum on the decay's own line, seen where the record is quiet, fitted "
-                                "with the decay as a steady sinusoid: " + ", ".join(
-                                    f"{h['f_hz']:.3f} Hz ({h['amplitude']:.3g}{u})" for h in on_line))
-            hum_lines = hum_lines + on_line
-    fdom = float(fit.theta[3] / (2 * np.pi))
 
-    second = None
-    if modes == 2:
-        win, fit, second = _two_modes(win, fit, t_fit, y_fit, t0, dt, degree, unit, hum_lines)
-    b = win.b
-    drift_curve = fit.offset_curve(b.tau)
-    yb = b.y - drift_curve              # the binned window with the drift taken out
-    # The noise: on a binned window two white-noise readings exist, the raw samples' residual sd
-    # and the block means' (per raw sample). Slow, coloured residue (wander) inflates the second,
-    # noise above the blocks' band the first; neither reaches the decay's own frequency, so the
-    # smaller one is used for the covariance and the bound, and the coloured-noise check on that
-    # same residual widens the errors where the density at f0 is higher still.
-    r_full = win.y - _predict(win, fit)
-    sigma_raw = _raw_sigma(win, fit, r_full)
-    use_raw = b.q > 1 and sigma_raw < fit.sigma
-    sigma = sigma_raw if use_raw else fit.sigma   # per raw sample
-    sigma_b = sigma / np.sqrt(b.q)                # per block mean
+def _hum(s: _State) -> None:
+    """Mains hum: lines at 50/60 Hz multiples in the full-rate residuals, removed and refitted;
+    a mains line on the decay's own frequency, seen in the record's quiet parts, fitted with it."""
+    win, fit, unit, period = s.win, s.fit, s.opts.unit, 1.0 / s.f_hz
+    hum_lines = _remove_hum(win, fit, s.on_grid, s.f_hz, s.warnings, unit)
+    # the quiet parts: the lead as it is, the tail with the decay's own extrapolation taken
+    # out (a coherent tail below the noise still stands out in a periodogram)
+    lead = s.t < s.release - 0.5 * period
+    tail = s.t > s.t_last + 2 * period
+    th_raw = decay.ungain(fit.theta, win.b.width, win.b.q)
+    r_q = np.concatenate([s.y[lead] - np.median(s.y[lead]) if lead.any() else np.zeros(0),
+                          s.y[tail] - decay.model(s.t[tail] - s.t0, th_raw)])
+    on_line = _hum_on_line(np.concatenate([s.t[lead], s.t[tail]]), r_q, s.f_hz, float(win.tau[-1]), s.warnings)
+    if hum_lines or on_line:
+        win.b = binning.bin_means(win.tau, win.y, win.b.width)
+        lines = tuple(h["f_hz"] for h in on_line)
+        s.fit = _refit(win, fit, s.degree, poly0=None if lines else fit.poly, lines=lines)
+        for h, a in zip(on_line, s.fit.line_amplitudes()):
+            h.update(amplitude=a, unit=unit)
+        if on_line:
+            u = f" {unit}" if unit else ""
+            s.warnings.append("mains hum on the decay's own line, seen where the record is quiet, fitted "
+                              "with the decay as a steady sinusoid: " + ", ".join(
+                                  f"{h['f_hz']:.3f} Hz ({h['amplitude']:.3g}{u})" for h in on_line))
+        hum_lines = hum_lines + on_line
+    s.hum_lines = hum_lines
 
-    # The chosen estimator
+
+def _noise(s: _State) -> _Noise:
+    """The noise sd the covariance and the bound use.
+
+    On a binned window two white-noise readings exist, the raw samples' residual sd and the
+    block means' (per raw sample). Slow, coloured residue (wander) inflates the second, noise
+    above the blocks' band the first; neither reaches the decay's own frequency, so the smaller
+    one is used, and the coloured-noise check on that same residual widens the errors where the
+    density at f0 is higher still.
+    """
+    b = s.win.b
+    r_full = s.win.y - _predict(s.win, s.fit)
+    sigma_raw = _raw_sigma(s.win, s.fit, r_full)
+    use_raw = b.q > 1 and sigma_raw < s.fit.sigma
+    return _Noise(r_full, sigma_raw, sigma_raw if use_raw else s.fit.sigma, use_raw,
+                  b.y - s.fit.offset_curve(b.tau))
+
+
+def _estimate(s: _State, noise: _Noise, fdom: float) -> tuple[methods.Estimate, float]:
+    """The chosen estimator's pole, and the factor its errors are widened by for coloured noise."""
+    b, fit, yb, method = s.win.b, s.fit, noise.yb, s.opts.method
+    sigma_b = noise.sigma / np.sqrt(b.q)          # per block mean
     try:
         if method == "nls":
-            est = methods.Estimate(float(fit.theta[2]), float(fit.theta[3]),
-                                   fit.cov[2:4, 2:4] * (sigma / fit.sigma) ** 2, fit.theta, sigma_b)
+            est = methods.estimate_nls(fit, noise.sigma, sigma_b)
         elif method == "logdec":
             est = methods.estimate_logdec(b.tau, yb, fdom, sigma_b)
         elif method == "hilbert":
@@ -254,58 +417,75 @@ def identify(t: np.ndarray, y: np.ndarray, *, method: str = "nls", modes: int = 
                                      fit.theta[[0, 1, 2, 3, -1]], sigma_b)
             est = methods.estimate_ode(b.tau, yb, start, weights=b.w)
     except methods.NoOscillation as exc:
-        raise IdentificationError(f"method {method}: {exc} ({t0:.3f}…{t_last:.3f} s)") from None
-
-    if use_raw:
-        inflate = _coloured_noise_factor(win.tau, r_full, fdom, warnings, exclude=[h["f_hz"] for h in hum_lines])
+        raise IdentificationError(f"method {method}: {exc} ({s.t0:.3f}…{s.t_last:.3f} s)") from None
+    exclude = [h["f_hz"] for h in s.hum_lines]
+    if noise.use_raw:
+        inflate = _coloured_noise_factor(s.win.tau, noise.r_full, fdom, s.warnings, exclude=exclude)
     else:
         resid_b = (yb - decay.model(b.tau, fit.theta)) * (np.sqrt(b.w) if b.w is not None else 1.0)
-        inflate = _coloured_noise_factor(b.tau, resid_b, fdom, warnings, exclude=[h["f_hz"] for h in hum_lines])
-    q = decay.modal_quantities(est.alpha, est.omega_d, est.cov * inflate ** 2)
+        inflate = _coloured_noise_factor(b.tau, resid_b, fdom, s.warnings, exclude=exclude)
+    return est, inflate
+
+
+def _parameters(s: _State, est: methods.Estimate, inflate: float, sigma: float):
+    """The reported parameters, their bound, why ζ is not given (when it is not), their covariance."""
+    mass, mass_sd = s.opts.mass_kg, s.opts.mass_sd_kg
+    cov2 = est.cov * inflate ** 2
+    q = decay.modal_quantities(est.alpha, est.omega_d, cov2)
     params = {name: Param(v, sd, UNITS[name]) for name, (v, sd) in q.items()}
     wn, sd_wn = q["omega_n"]
     al, sd_al = q["alpha"]
-    T_w = float(win.tau[-1] - win.tau[0])
+    b = s.win.b
     theta_raw = decay.ungain(est.theta, b.width, b.q)
-    bound = decay.crlb(win.tau, theta_raw, sigma, degree=degree, span=fit.span, lines=fit.lines)
-    bound = {k: bound[k] for k in ("omega_n", "zeta", "omega_d", "alpha", "f_n")}
-    # ζ is not determined when the fitted decay rate is not positive, or when even a rate 2 sd
-    # above it leaves fewer than MIN_TIME_CONSTANTS time constants in the window (the record is
-    # too short for the damping, whatever the noise). A merely noisy α (low SNR) is still given,
-    # with its wide interval.
-    up = max(al, 0.0) + 1.96 * sd_al
-    determined = al > 0 and (al + 2 * sd_al) * T_w >= MIN_TIME_CONSTANTS
-    undetermined = None
-    if not determined:
-        undetermined = {"alpha_estimate": al, "alpha_stderr": sd_al, "time_constants_in_window": al * T_w,
-                        "zeta_upper_95": up / wn, "zeta_crlb": bound["zeta"], "alpha_crlb": bound["alpha"]}
-        why = (f"α = {al:.3g} ± {sd_al:.2g} 1/s is not above 0" if al <= 0 else
-               f"the window holds {al * T_w:.2g} time constants, fewer than {MIN_TIME_CONSTANTS:g} even at α + 2 sd: "
-               "so small a fall of the envelope is as much drift, sensor gain or nonlinearity as damping")
-        warnings.append(
-            f"the decay is far longer than the window ({T_w:.3g} s; {why}): ωn is determined, ζ and c are "
-            f"not; ζ < {up / wn:.3g} at 95 % (the bound on ζ is {bound['zeta']:.2g}); record a longer decay "
-            "for the damping")
+    bound = decay.crlb(s.win.tau, theta_raw, sigma, degree=s.degree, span=s.fit.span, lines=s.fit.lines)
+    bound = {k: bound[k] for k in REPORTED}
+    undetermined = _undetermined(s, al, sd_al, wn, bound)
+    if undetermined is not None:
         for name in ("zeta", "alpha"):
             params[name] = Param(float("nan"), float("nan"), UNITS[name], determined=False)
-    if mass_kg is not None:
+    if mass is not None:
         # k = m·ωn², c = 2·m·α; the mass sd enters in quadrature with the fit's.
-        k = mass_kg * wn ** 2
-        sd_k = np.hypot(wn ** 2 * mass_sd_kg, 2 * mass_kg * wn * sd_wn)
-        params["k"] = Param(k, sd_k, UNITS["k"])
-        if determined:
-            params["c"] = Param(2 * mass_kg * al, np.hypot(2 * al * mass_sd_kg, 2 * mass_kg * sd_al), UNITS["c"])
+        params["k"] = Param(mass * wn ** 2, np.hypot(wn ** 2 * mass_sd, 2 * mass * wn * sd_wn), UNITS["k"])
+        if undetermined is None:
+            params["c"] = Param(2 * mass * al, np.hypot(2 * al * mass_sd, 2 * mass * sd_al), UNITS["c"])
         else:
             params["c"] = Param(float("nan"), float("nan"), UNITS["c"], determined=False)
-    if second is not None:
+    if s.second is not None:
         for name in ("omega_n", "f_n", "zeta"):
-            v, sd = second["quantities"][name]
+            v, sd = s.second["quantities"][name]
             params[f"{name}_2"] = Param(v, sd, UNITS[f"{name}_2"])
-    if mass_kg is not None:  # the fit's own limit for k and c, with the mass taken as exact
-        bound["k"] = 2 * mass_kg * wn * bound["omega_n"]
-        bound["c"] = 2 * mass_kg * bound["alpha"]
-    amp_start = decay.amplitude(theta_raw)
-    snr_db = float(10 * np.log10(amp_start ** 2 / (2 * sigma ** 2)))
+    if mass is not None:  # the fit's own limit for k and c, with the mass taken as exact
+        bound["k"] = 2 * mass * wn * bound["omega_n"]
+        bound["c"] = 2 * mass * bound["alpha"]
+    names, matrix = decay.modal_covariance(est.alpha, est.omega_d, cov2, mass, mass_sd)
+    cov = Covariance(names, matrix).without([n for n, p in params.items() if not p.determined])
+    return params, bound, undetermined, cov
+
+
+def _undetermined(s: _State, al: float, sd_al: float, wn: float, bound: dict) -> Undetermined | None:
+    """Why ζ is not determined, or None when it is.
+
+    ζ is not determined when the fitted decay rate is not positive, or when even a rate 2 sd
+    above it leaves fewer than MIN_TIME_CONSTANTS time constants in the window (the record is
+    too short for the damping, whatever the noise). A merely noisy α (low SNR) is still given,
+    with its wide interval.
+    """
+    T_w = float(s.win.tau[-1] - s.win.tau[0])
+    if al > 0 and (al + 2 * sd_al) * T_w >= MIN_TIME_CONSTANTS:
+        return None
+    up = max(al, 0.0) + 1.96 * sd_al
+    why = (f"α = {al:.3g} ± {sd_al:.2g} 1/s is not above 0" if al <= 0 else
+           f"the window holds {al * T_w:.2g} time constants, fewer than {MIN_TIME_CONSTANTS:g} even at α + 2 sd: "
+           "so small a fall of the envelope is as much drift, sensor gain or nonlinearity as damping")
+    s.warnings.append(
+        f"the decay is far longer than the window ({T_w:.3g} s; {why}): ωn is determined, ζ and c are "
+        f"not; ζ < {up / wn:.3g} at 95 % (the bound on ζ is {bound['zeta']:.2g}); record a longer decay "
+        "for the damping")
+    return Undetermined(al, sd_al, al * T_w, up / wn, bound["zeta"], bound["alpha"])
+
+
+def _line_checks(fdom: float, dt: float, warnings: list[str]) -> None:
+    """A line far outside overhead lines' range (a wrong time unit?) or near Nyquist (an alias?)."""
     if not 0.01 <= fdom <= 1000.0:
         warnings.append(f"the line is at {fdom:.4g} Hz, far outside the 0.01–1000 Hz of overhead lines and "
                         "their rigs: check the time column's unit (the header's, or time_unit)")
@@ -316,46 +496,86 @@ def identify(t: np.ndarray, y: np.ndarray, *, method: str = "nls", modes: int = 
             f"fewer than {2 / ALIAS_FRACTION:.0f} samples per cycle: it may be an alias of a line at "
             f"{1 / dt - fdom:.4g} Hz or higher; check the sensor's rate and anti-alias filter")
 
-    result_extra = dict(est.extra)
-    result_extra.pop("fit", None)
-    if b.q > 1:
-        result_extra["binned"] = {"samples_per_block": b.q, "block_s": b.width, "blocks": int(b.tau.size)}
+
+def _checks(s: _State, noise: _Noise, params: dict, snr_db: float) -> dict:
+    """The diagnostics (amplitude dependence, start sweep, residual mode), the static check, low SNR."""
+    opts, b, fit = s.opts, s.win.b, s.fit
     amp_dep = sweep = stiffness = None
-    if diagnostics:
-        amp_dep = amplitude_dependence(b.tau, yb, fit, t0, unit, warnings, weights=b.w, q=b.q)
-        sweep = start_sweep(b.tau, yb, fit, t0, warnings, weights=b.w)
-        if modes == 1:  # r_full: the residuals of this same fit, from above
-            second = _residual_mode(win.tau, r_full, fit, unit, warnings, grid is not None,
-                                    [h["f_hz"] for h in hum_lines])
-    if sag_m is not None:
-        stiffness = _static_check(params, mass_kg, sag_m, warnings)
+    second = s.second
+    if opts.diagnostics:
+        amp_dep = amplitude_dependence(b.tau, noise.yb, fit, s.t0, opts.unit, s.warnings,
+                                       blocks=Blocks(b.w, b.q))
+        sweep = start_sweep(b.tau, noise.yb, fit, s.t0, s.warnings, weights=b.w)
+        if opts.modes == 1:  # r_full: the residuals of this same fit
+            second = _residual_mode(s.win.tau, noise.r_full, fit, opts.unit, s.warnings, s.on_grid,
+                                    [h["f_hz"] for h in s.hum_lines])
+    if opts.sag_m is not None:
+        stiffness = _static_check(params, opts.mass_kg, opts.sag_m, s.warnings)
     if snr_db < 10:
-        warnings.append(f"low SNR ({snr_db:.1f} dB at the window start): expect wide intervals")
-
-    fit_view = nls.NLSFit(np.array(est.theta), fit.cov, fit.sigma, fit.success, fit.nfev, fit.poly, fit.span,
-                          fit.lines)
-    fitted = _predict(win, fit_view)
-    offset_model = {"kind": "polynomial", "degree": degree, "basis": "Legendre in 2τ/T − 1",
-                    "span_s": fit.span, "constant": float(est.theta[-1]),
-                    "coefficients": [float(c) for c in fit.poly[:fit.degree]],  # the rest: hum on the line
-                    "test": f"F-tests of each degree against the one chosen before it, false-alarm "
-                            f"probability < {DRIFT_FAP:g} in all"
-                            if drift else "off (drift=False)"}
-    return FitResult(
-        method=method, params=params, crlb=bound,
-        window=Window(t0, float(t_last), onset.release_s if automatic else t0,
-                      onset.transient_s if automatic else 0.0, automatic),
-        snr_db=snr_db, noise_sd=sigma_raw, unit=unit, n_samples=int(win.tau.size), warnings=tuple(warnings),
-        amplitude_dependence=amp_dep, start_sweep=sweep,
-        second_mode=None if second is None else {k: v for k, v in second.items() if k != "quantities"},
-        stiffness=stiffness, extra=result_extra, offset_model=offset_model, hum=hum_lines,
-        undetermined=undetermined,
-        t=t_fit, y=y_fit, fitted=fitted, theta=np.array(theta_raw))
+        s.warnings.append(f"low SNR ({snr_db:.1f} dB at the window start): expect wide intervals")
+    return {"amplitude_dependence": amp_dep, "start_sweep": sweep, "stiffness": stiffness,
+            "second_mode": None if second is None else SecondMode.of(second)}
 
 
-def _refit(win: _Window, fit: nls.NLSFit, degree: int = 0, **kw) -> nls.NLSFit:
+def _result_window(s: _State) -> Window:
+    a = s.automatic
+    return Window(s.t0, float(s.t_last), s.onset.release_s if a else s.t0, s.onset.transient_s if a else 0.0, a)
+
+
+def _method_details(est: methods.Estimate, b: binning.Binned) -> dict:
+    extra = dict(est.extra)
+    extra.pop("fit", None)
+    if b.q > 1:
+        extra["binned"] = {"samples_per_block": b.q, "block_s": b.width, "blocks": int(b.tau.size)}
+    return extra
+
+
+def _offset_model(s: _State, est: methods.Estimate) -> dict:
+    fit = s.fit
+    return {"kind": "polynomial", "degree": s.degree, "basis": "Legendre in 2τ/T − 1",
+            "span_s": fit.span, "constant": float(est.theta[-1]),
+            "coefficients": [float(c) for c in fit.poly[:fit.degree]],  # the rest: hum on the line
+            "test": f"F-tests of each degree against the one chosen before it, false-alarm "
+                    f"probability < {DRIFT_FAP:g} in all"
+                    if s.opts.drift else "off (drift=False)"}
+
+
+def _decay_model(s: _State, est: methods.Estimate, theta_raw: np.ndarray, scale: float) -> DecayModel:
+    """What ``FitResult.eval`` needs: the raw-sample θ, the offset terms and θ's covariance.
+
+    The covariance is the nls fit's (scaled by ``scale``: the noise sd chosen and the coloured-
+    noise factor), carried through the block gain when the window was binned; the other methods
+    give only their pole's, so their model has none.
+    """
+    b = s.win.b
+    cov = None
+    if est.theta_cov is not None:
+        J = _ungain_jacobian(np.asarray(est.theta, float), b.width, b.q)
+        cov = J @ (est.theta_cov * scale) @ J.T
+    return DecayModel(float(s.t0), np.array(theta_raw, float), np.array(s.fit.poly, float), float(s.fit.span),
+                      tuple(float(f) for f in s.fit.lines), cov)
+
+
+def _ungain_jacobian(theta: np.ndarray, width: float, q: float) -> np.ndarray:
+    """∂ungain(θ)/∂θ by central differences (the identity when the window was not binned)."""
+    n = theta.size
+    if q <= 1:
+        return np.eye(n)
+    J = np.empty((n, n))
+    for i in range(n):
+        h = 1e-6 * max(abs(theta[i]), 1e-9)
+        up, dn = theta.copy(), theta.copy()
+        up[i] += h
+        dn[i] -= h
+        J[:, i] = (decay.ungain(up, width, q) - decay.ungain(dn, width, q)) / (2 * h)
+    return J
+
+
+def _refit(win: _Window, fit: nls.NLSFit, degree: int = 0, poly0: np.ndarray | None = None,
+           lines: tuple = ()) -> nls.NLSFit:
     """The damped-cosine fit of the window's blocks again, started from ``fit``."""
-    return nls.fit_decay(win.b.tau, win.b.y, start=fit.theta, degree=degree, weights=win.b.w, **kw)
+    return nls.fit_decay(win.b.tau, win.b.y, start=fit.theta, degree=degree, weights=win.b.w,
+                         terms=nls.OffsetTerms(poly0, tuple(lines)))
 
 
 def _raw_sigma(win: _Window, fit: nls.NLSFit, r: np.ndarray | None = None) -> float:
@@ -678,8 +898,14 @@ def _sub_fit(tau, y, fit, lo, hi, fixed_offset=False, weights=None):
     return sub, int(sel.sum())
 
 
-def amplitude_dependence(tau, y, fit, t0, unit, warnings, max_cycles=4.0, weights=None,
-                         q=1.0) -> dict | None:
+@dataclass(frozen=True)
+class Blocks:
+    """How samples were binned: per-block weights (the counts, None: raw samples) and samples per block."""
+    weights: np.ndarray | None = None
+    q: float = 1.0
+
+
+def amplitude_dependence(tau, y, fit, t0, unit, warnings, max_cycles=4.0, blocks: Blocks | None = None) -> dict | None:
     """ζ and ωn fitted in sliding windows, against the envelope amplitude.
 
     Windows span up to ``max_cycles`` periods, fewer (down to 1.5) on a heavily damped record so
@@ -687,9 +913,11 @@ def amplitude_dependence(tau, y, fit, t0, unit, warnings, max_cycles=4.0, weight
 
     A weighted regression on log10(amplitude) tests for a trend; |slope| > 3 sd is reported as
     significant, with the amplitude range that the single (k, c) stands for. ``tau, y`` may be
-    block means (``weights`` their counts, ``q`` samples per block); amplitudes are reported
+    block means (``blocks``: their counts and samples per block); amplitudes are reported
     for the raw samples.
     """
+    blocks = Blocks() if blocks is None else blocks
+    weights, q = blocks.weights, blocks.q
     al, w = float(fit.theta[2]), float(fit.theta[3])
     period = 2 * np.pi / w
     width = float(np.median(np.diff(tau))) if tau.size > 1 and q > 1 else 0.0  # block width
@@ -805,35 +1033,35 @@ def _residual_mode(tau, r, fit, unit, warnings, on_grid=True, hum_hz=()) -> dict
     return pk
 
 
-def _two_modes(win, fit1, t_fit, y_fit, t0, dt, degree, unit, hum_lines):
+def _two_modes(s: _State, win: _Window, fit1: nls.NLSFit):
     """The main mode plus the strongest residual line, fitted together (binned for the higher)."""
     f1 = fit1.theta[3] / (2 * np.pi)
     T = float(win.tau[-1] - win.tau[0])
     r = win.y - _predict(win, fit1)
     exclude = [(0.0, 0.2 * f1), (0.85 * f1, 1.15 * f1)] + [(h["f_hz"] - 2 / T, h["f_hz"] + 2 / T)
-                                                          for h in hum_lines]
+                                                          for h in s.hum_lines]
     # asked for, so a lower bar than the unprompted warning's 1e-3, but not a noise peak
     pk = spectral.residual_peak(win.tau, r, exclude, fap=0.01)
     if pk is None:
         raise IdentificationError("modes=2: the residuals of the one-mode fit hold no second line")
     f2 = pk["f_hz"]
-    q = binning.factor(max(f1, f2), dt, PER_CYCLE) if win.tau.size > BIN_ABOVE else 1
+    q = binning.factor(max(f1, f2), s.dt, PER_CYCLE) if win.tau.size > BIN_ABOVE else 1
     q = q if q >= MIN_BLOCK else 1
-    b = binning.bin_means(win.tau, win.y, q * dt)
+    b = binning.bin_means(win.tau, win.y, q * s.dt)
     win = _Window(win.tau, win.y, b)
     w2 = 2 * np.pi * f2
     poles = [(float(fit1.theta[2]), float(fit1.theta[3])), (float(fit1.theta[2]), w2)]
     th0 = decay.linear_amplitudes(b.tau, b.y, poles, weights=b.w)
-    fit2 = nls.fit_decay(b.tau, b.y, modes=2, start=th0, degree=degree, weights=b.w)
+    fit2 = nls.fit_decay(b.tau, b.y, modes=2, start=th0, degree=s.degree, weights=b.w)
     cov2 = fit2.cov[6:8, 6:8]
     q2 = decay.modal_quantities(float(fit2.theta[6]), float(fit2.theta[7]), cov2)
     amp2 = decay.amplitude(decay.ungain(fit2.theta, b.width, b.q), 1)
     out = {"f_hz": q2["f_n"][0] * np.sqrt(1 - q2["zeta"][0] ** 2), "amplitude": amp2,
-           "unit": unit, "quantities": q2, "fitted": True}
+           "unit": s.opts.unit, "quantities": q2, "fitted": True}
     return win, fit2, out
 
 
-def _static_check(params, mass_kg, sag_m, warnings) -> dict | None:
+def _static_check(params, mass_kg, sag_m, warnings) -> Stiffness | None:
     if mass_kg is None:
         warnings.append("sag_m needs a mass (mass_kg or run.json's load) for the static stiffness m·g/sag")
         return None
@@ -845,4 +1073,4 @@ def _static_check(params, mass_kg, sag_m, warnings) -> dict | None:
             f"dynamic k = {k_dyn:.0f} N/m and static m·g/sag = {k_static:.0f} N/m differ by a factor "
             f"{ratio:.2f}: the line stiffens as it deflects, so k is a tangent stiffness at the loaded "
             "state, not the secant one (docs/model.md §1)")
-    return {"dynamic_N_m": k_dyn, "static_N_m": k_static, "ratio": ratio, "sag_m": sag_m}
+    return Stiffness(k_dyn, k_static, ratio, sag_m)

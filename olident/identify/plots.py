@@ -1,5 +1,6 @@
 """The fit figure and ζ, ωn against amplitude, as matplotlib Figures (built as olident.common.figures says: no pyplot)."""
 from __future__ import annotations
+
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -9,6 +10,7 @@ if TYPE_CHECKING:
     from matplotlib.axes import Axes
     from matplotlib.figure import Figure
 import numpy as np
+
 from olident.identify.text import format_pm
 
 

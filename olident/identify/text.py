@@ -5,7 +5,6 @@ import html
 import math
 from pathlib import Path
 
-
 SYMBOLS = {"omega_n": "ωn", "omega_d": "ωd", "f_n": "fn", "zeta": "ζ", "alpha": "α", "k": "k", "c": "c",
            "omega_n_2": "ωn₂", "f_n_2": "fn₂", "zeta_2": "ζ₂"}
 
@@ -30,8 +29,8 @@ def format_single(res) -> str:
         lines.append(f"  {SYMBOLS.get(name, name):<10}{shown:>26}{_sig(bound):>12}  {p.unit}")
     if res.stiffness:
         s = res.stiffness
-        lines.append(f"\n  static stiffness m·g/sag = {s['static_N_m']:.0f} N/m (sag {s['sag_m']:g} m); "
-                     f"dynamic/static = {s['ratio']:.2f}")
+        lines.append(f"\n  static stiffness m·g/sag = {s.static_N_m:.0f} N/m (sag {s.sag_m:g} m); "
+                     f"dynamic/static = {s.ratio:.2f}")
     if res.amplitude_dependence:
         a = res.amplitude_dependence
         rng = a["amplitude_range"]

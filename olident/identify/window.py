@@ -12,8 +12,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import fft as sp_fft
-from scipy import signal as sps
+from scipy import fft as sp_fft, signal as sps
 from scipy.ndimage import median_filter, uniform_filter1d
 
 from olident.identify import spectral

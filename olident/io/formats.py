@@ -23,9 +23,8 @@ from typing import Callable
 
 import numpy as np
 
-from olident.errors import InputError
+from olident.errors import InputError, ParameterError
 from olident.io.signal import choose_columns, regular_file, validated_signal
-from olident.errors import ParameterError
 
 FORMATS = {"csv": (".csv", ".txt", ".tsv", ".dat"), "lvm": (".lvm",), "tdms": (".tdms",), "mat": (".mat",),
            "hdf5": (".h5", ".hdf5", ".hdf", ".he5"), "parquet": (".parquet", ".pq"),
@@ -87,7 +86,7 @@ def read(path: Path, fmt: str, time: str | None, signal: str | None, time_unit: 
         cols = list(table.column_names)
         tcol, ycol = choose_columns(cols, label, time, signal)
         t, y = (_as_float(table.column(c).to_numpy(zero_copy_only=False), label, c) for c in (tcol, ycol))
-        return validated_signal(label, 2, t, y, tcol, ycol, [], None, time_unit)
+        return validated_signal(label, 2, t, y, (tcol, ycol), [], None, time_unit)
     ch = {"lvm": _lvm, "tdms": _tdms, "mat": _mat, "hdf5": _hdf5, "wav": _wav}[fmt](path, label)
     ycol = ch.pick(signal)
     y = _as_float(ch.get(ycol), label, ycol)
@@ -109,7 +108,7 @@ def read(path: Path, fmt: str, time: str | None, signal: str | None, time_unit: 
             time_unit = time_unit or "s"
     if t.shape != y.shape:
         raise InputError(f"{label}: time {tcol!r} has {t.size} samples and {ycol!r} {y.size}: they must match")
-    return validated_signal(label, 1, t, y, tcol, ycol, list(ch.warnings), None, time_unit)
+    return validated_signal(label, 1, t, y, (tcol, ycol), list(ch.warnings), None, time_unit)
 
 
 def _regular(ch: Channels, name: str, n: int, label: str) -> np.ndarray | None:
@@ -248,8 +247,8 @@ def _tdms(path, label):
 # -- MATLAB .mat (v5 via scipy, v7.3 = HDF5 via h5py) ----------------------------------------------
 
 def _mat(path, label):
-    import scipy.io
     import h5py
+    import scipy.io
     try:
         data = scipy.io.loadmat(path, squeeze_me=True)
     except Exception as exc:  # noqa: BLE001 - scipy raises many kinds on a bad file

@@ -22,12 +22,18 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from olident.errors import InputError
-from olident.io.signal import (DEFAULT_SIGNALS, TIME_UNIT_CHOICES, Signal, choose_columns, regular_file,
-                               time_unit_alias, validated_signal)
-from olident.errors import ParameterError
+from olident.errors import InputError, ParameterError
 from olident.io import formats as readers
 from olident.io.schemas import RUN, load_json, validate
+from olident.io.signal import (
+    DEFAULT_SIGNALS,
+    TIME_UNIT_CHOICES,
+    Signal,
+    choose_columns,
+    regular_file,
+    time_unit_alias,
+    validated_signal,
+)
 
 log = logging.getLogger(__name__)
 
@@ -449,7 +455,7 @@ def _signal(table: Table, label, time, signal, warnings, meta=None, time_unit=No
         t, y = _numeric(frame, tcol, label, table.first_line), _numeric(frame, ycol, label, table.first_line)
     else:
         t, y = fast
-    return validated_signal(label, table.first_line, t, y, tcol, ycol, warnings, meta, time_unit)
+    return validated_signal(label, table.first_line, t, y, (tcol, ycol), warnings, meta, time_unit)
 
 
 def output_folder(out: str | Path, error: type[Exception] = InputError) -> Path:

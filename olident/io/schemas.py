@@ -20,6 +20,8 @@ FIT = "olident.fit/1"
 SIMULATE = "olident.simulate/1"
 ANALYZE = "olident.analyze/1"
 RECORDING = "olident.recording/1"
+REPORT = "olident.report/1"   # Report.to_json
+RECORDED_RUN = "olident.recorded-run/1"   # RecordedRun.to_json (run.json itself is olident.recording/1)
 MAX_JSON_BYTES = 64 << 20   # the documents are kB to MB; refuse to parse a device file or a huge log
 
 
@@ -243,3 +245,33 @@ def validate(doc, schema: dict, where: str, error=InputError) -> None:
     bad = _nonfinite(doc)
     if bad:
         raise error(f"{where}: {bad}: not a finite number")
+
+
+def result_document(doc, schema: str, error: type, what: str) -> dict:
+    """A result's JSON document (a dict, or its JSON text) checked to name ``schema``.
+
+    Parameters
+    ----------
+    doc : dict or str
+        The parsed document, or its JSON text.
+    schema : str
+        The schema name it must carry (``olident.simulate/1``).
+    error : type
+        The stage's ``OlidentError`` subclass raised when it does not.
+    what : str
+        The result type's name, for the message.
+
+    Returns
+    -------
+    dict
+    """
+    if isinstance(doc, (str, bytes, bytearray)):
+        try:
+            doc = json.loads(doc)
+        except (ValueError, RecursionError) as exc:
+            raise error(f"{what}.from_json: not valid JSON ({exc})") from None
+    if not isinstance(doc, dict):
+        raise error(f"{what}.from_json: expected an {schema} document (a JSON object), got {type(doc).__name__}")
+    if doc.get("schema") != schema:
+        raise error(f"{what}.from_json: expected an {schema} document, got schema {doc.get('schema')!r}")
+    return doc

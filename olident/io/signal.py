@@ -1,13 +1,15 @@
 """A signal as olident reads it: one time series with its columns, units and source, and the checks every reader makes before handing one out (units of time named in a header, empty cells, time stamps that repeat or go back)."""
 from __future__ import annotations
+
 import os
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
-import numpy as np
-from olident.errors import InputError
-from olident.common.figures import signal_figure
 
+import numpy as np
+
+from olident.common.figures import signal_figure
+from olident.errors import InputError
 
 # Signals tried, in order, when none is named: the IMU's vertical axis, then the lasers.
 DEFAULT_SIGNALS = ("acc_z_g", "distance_mm")
@@ -59,6 +61,10 @@ class Signal:
                 "meta": dict(self.meta), "warnings": list(self.warnings)}
 
     def report(self) -> str:
+        """The same as ``text_report()``; kept for one release."""
+        return self.text_report()
+
+    def text_report(self) -> str:
         """A few lines saying what was read."""
         d = self.summary()
         lines = [f"{d['source']}: {d['signal']} [{d['unit'] or '?'}] against {d['time_column']} "
@@ -74,7 +80,7 @@ class Signal:
 
     def _repr_html_(self) -> str:
         import html
-        return "<pre>" + html.escape(self.report()) + "</pre>"
+        return "<pre>" + html.escape(self.text_report()) + "</pre>"
 
 
 def unit_of(column: str) -> str:
@@ -184,7 +190,11 @@ def choose_columns(columns, label, time, signal) -> tuple[str, str]:
     return tcol, ycol
 
 
-def validated_signal(label, first_line, t, y, tcol, ycol, warnings, meta, time_unit) -> Signal:
+def validated_signal(label, first_line, t, y, columns: tuple[str, str], warnings, meta, time_unit) -> Signal:
+    """The Signal of samples ``t``, ``y`` read from ``columns`` (time, signal) of ``label``, whose first
+    data row is line ``first_line``: times converted to seconds, a few empty rows dropped (with a
+    warning), repeated or backward time stamps refused with the line they are on."""
+    tcol, ycol = columns
     if t.size == 0:
         raise InputError(f"{label}: no data rows")
     named = time_unit_of(tcol)

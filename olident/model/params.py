@@ -5,8 +5,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from olident.constants import (G, PAPER_C_NS_M, PAPER_K_N_M, PAPER_L2_M, PAPER_L3_M, PAPER_M2_KG,
-                         PAPER_M3_KG, PAPER_MASS_KG)
+from olident.constants import (
+    PAPER_C_NS_M,
+    PAPER_K_N_M,
+    PAPER_L2_M,
+    PAPER_L3_M,
+    PAPER_M2_KG,
+    PAPER_M3_KG,
+    PAPER_MASS_KG,
+    G,
+)
 
 
 @dataclass(frozen=True)

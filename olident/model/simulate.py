@@ -7,25 +7,24 @@ runs the strategies and presents the result.
 from __future__ import annotations
 
 import html
+import json
 import math
 import tomllib
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 
 from olident import constants as C
+from olident._version import __version__
 from olident.common.checks import is_number as _number, positive as _positive
+from olident.common.figures import new_figure, save
+from olident.common.jsonsafe import plain
 from olident.errors import ParameterError, SimulationError
+from olident.io.recording import output_folder, write_csv
+from olident.io.schemas import SIMULATE, line_from_fit, result_document
 from olident.model import coupled, forcing as forcing_mod, kinematics, span as span_mod
 from olident.model.params import Arm, Line
-from olident._version import __version__
-from olident.common.figures import new_figure
-from olident.common.figures import save
-from olident.io.recording import output_folder
-from olident.io.recording import write_csv
-from olident.io.schemas import SIMULATE
-from olident.io.schemas import line_from_fit
 
 NODE_S = {2: 4.3, 10: 3.5}   # the paper's node times for strategy 2, s (its §4.1, §4.2)
 SPAN10_SAG_M = 0.02          # placeholder mid-span sag of the 10 m line: the paper gives none; more
@@ -92,9 +91,77 @@ def line_of(line) -> dict | None:
     return line_from_fit(line)
 
 
-def make_setup(*, line=None, k_N_m=None, c_Ns_m=None, mass_kg=None, forcing="paper", span_m=2,
-               span_sag_m=None, duration_s=None, node_s=None, config=None) -> tuple[coupled.Setup, dict]:
-    """The model's setup from the caller's numbers, and where each came from."""
+@dataclass(frozen=True)
+class SetupRequest:
+    """The caller's numbers for the model's setup, as ``simulate`` takes them (``make_setup``).
+
+    Attributes
+    ----------
+    line : Line, FitResult, FitSet, dict or path, optional
+        The line (see ``simulate``); default the config's ``[line]``, else the paper's.
+    k_N_m, c_Ns_m, mass_kg : float, optional
+        Overrides of the line's stiffness, damping and vibrating mass.
+    forcing : {"paper", "newton"}
+        The force model.
+    span_m : {2, 10}
+        The bench's line or a 10 m span.
+    span_sag_m, duration_s, node_s : float, optional
+        The 10 m span's mid-span sag, the motion's duration and strategy 2's node time.
+    config : path, optional
+        A TOML config file (``load_config``).
+    """
+    line: object = None
+    k_N_m: float | None = None
+    c_Ns_m: float | None = None
+    mass_kg: float | None = None
+    forcing: str = "paper"
+    span_m: int = 2
+    span_sag_m: float | None = None
+    duration_s: float | None = None
+    node_s: float | None = None
+    config: str | Path | None = None
+
+
+def _span10(arm: Arm, bench: Line, span_sag_m) -> tuple[Line, dict]:
+    """The 10 m span's line under the robot and what was assumed for it (docs/model.md §7).
+
+    EI is calibrated from the long line's mid-span sag under the robot; the line under the robot is
+    then the SDOF of the beam's mid-span stiffness, with the bench's ζ.
+    """
+    sag = _positive("span_sag_m", span_sag_m) or SPAN10_SAG_M
+    P = arm.m0 * arm.g
+    EI = span_mod.ei_from_sag(sag, 10.0, P)
+    k10 = span_mod.stiffness_at(5.0, 10.0, EI)
+    c10 = 2 * bench.zeta * math.sqrt(k10 * bench.mass)
+    a_pos = np.linspace(0.5, 9.5, 19)
+    info = {"EI_N_m2": EI, "sag_m": sag,
+            "assumption": ("EI from span_sag_m" if span_sag_m else
+                           f"placeholder sag {SPAN10_SAG_M} m (the paper gives none): pass span_sag_m")
+            + "; the bench's damping ratio kept",
+            "sag_profile": {"a_m": a_pos.tolist(),
+                            "sag_mm": (1e3 * span_mod.under_load(a_pos, 10.0, EI, arm.m0 * arm.g)).tolist()}}
+    return Line(k10, c10, bench.mass), info
+
+
+def make_setup(request: SetupRequest | None = None, /, **overrides) -> tuple[coupled.Setup, dict]:
+    """The model's setup from the caller's numbers, and where each came from.
+
+    Parameters
+    ----------
+    request : SetupRequest, optional
+        The caller's numbers (default ``SetupRequest()``: the paper's).
+    **overrides
+        Fields of ``SetupRequest`` replacing those of ``request`` (``forcing="newton"``); an unknown
+        name raises TypeError.
+
+    Returns
+    -------
+    (olident.model.coupled.Setup, dict)
+        The setup, and the line's source, the span and what was assumed for it.
+    """
+    r = replace(request if request is not None else SetupRequest(), **overrides)
+    line, k_N_m, c_Ns_m, mass_kg, forcing, span_m = r.line, r.k_N_m, r.c_Ns_m, r.mass_kg, r.forcing, r.span_m
+    span_sag_m, duration_s, node_s, config = r.span_sag_m, r.duration_s, r.node_s, r.config
     if forcing not in forcing_mod.MODELS:
         raise ParameterError(f"forcing must be one of {', '.join(forcing_mod.MODELS)}, not {forcing!r}")
     if span_m not in SPANS_M:
@@ -119,21 +186,8 @@ def make_setup(*, line=None, k_N_m=None, c_Ns_m=None, mass_kg=None, forcing="pap
     bench = Line(chosen["k"], chosen["c"], chosen["mass"])
     info = {"source": chosen["source"], "span_m": span_m}
     if span_m == 10:
-        # EI calibrated from the long line's mid-span sag under the robot (docs/model.md §7); the line
-        # under the robot is then the SDOF of the beam's mid-span stiffness, with the bench's ζ
-        sag = _positive("span_sag_m", span_sag_m) or SPAN10_SAG_M
-        P = arm.m0 * arm.g
-        EI = span_mod.ei_from_sag(sag, 10.0, P)
-        k10 = span_mod.stiffness_at(5.0, 10.0, EI)
-        c10 = 2 * bench.zeta * math.sqrt(k10 * bench.mass)
-        bench = Line(k10, c10, bench.mass)
-        a_pos = np.linspace(0.5, 9.5, 19)
-        info.update({"EI_N_m2": EI, "sag_m": sag,
-                     "assumption": ("EI from span_sag_m" if span_sag_m else
-                                    f"placeholder sag {SPAN10_SAG_M} m (the paper gives none): pass span_sag_m")
-                     + "; the bench's damping ratio kept",
-                     "sag_profile": {"a_m": a_pos.tolist(),
-                                     "sag_mm": (1e3 * span_mod.under_load(a_pos, 10.0, EI, arm.m0 * arm.g)).tolist()}})
+        bench, more = _span10(arm, bench, span_sag_m)
+        info.update(more)
     T = _positive("duration_s", duration_s if duration_s is not None else pl.get("duration_s", 5.0))
     if T > MAX_DURATION_S:
         raise ParameterError(f"duration_s must be at most {MAX_DURATION_S:g} s, not {T:g}")
@@ -157,6 +211,21 @@ def make_setup(*, line=None, k_N_m=None, c_Ns_m=None, mass_kg=None, forcing="pap
 
 
 @dataclass(frozen=True)
+class StrategyMetrics:
+    """One strategy of a ``Simulation`` loaded from JSON: its metrics (mm, N) without the time series.
+
+    Attributes
+    ----------
+    name : str
+        The strategy.
+    metrics : dict
+        As ``olident.model.coupled.Run.metrics``.
+    """
+    name: str
+    metrics: dict
+
+
+@dataclass(frozen=True)
 class Simulation:
     """The coupled model over one or more strategies: what ``simulate`` returns.
 
@@ -165,7 +234,8 @@ class Simulation:
     setup : olident.model.coupled.Setup
         Arm, line, plan and forcing model the strategies were run with.
     runs : dict of str to olident.model.coupled.Run
-        Per strategy: the time series (SI units) and its metrics (mm, N).
+        Per strategy: the time series (SI units) and its metrics (mm, N); a ``StrategyMetrics``
+        (metrics only) for a Simulation loaded by ``from_json``.
     info : dict
         Where the line came from, the span and any assumption made.
     """
@@ -187,9 +257,71 @@ class Simulation:
                 "span": {k: v for k, v in self.info.items() if k != "source"},
                 "strategies": {n: r.metrics for n, r in self.runs.items()}}
 
-    def report(self) -> str:
-        """The table ``olident simulate`` prints."""
+    def to_json(self, indent: int | None = None) -> str:
+        """The result as JSON text, for a notebook to keep and ``from_json`` to load.
+
+        Returns
+        -------
+        str
+            The ``olident.simulate/1`` document of ``summary`` plus ``setup``: every field of the
+            model's ``Setup`` (angles in rad), so that a loaded result gives the same summary.
+            The time series are left out.
+        """
+        return json.dumps({**self.summary(), "setup": plain(asdict(self.setup))}, indent=indent, ensure_ascii=False, allow_nan=False)
+
+    @classmethod
+    def from_json(cls, doc) -> Simulation:
+        """A Simulation from what ``to_json`` returned (parsed, or its JSON text).
+
+        Parameters
+        ----------
+        doc : dict or str
+            An ``olident.simulate/1`` document with its ``setup``.
+
+        Returns
+        -------
+        Simulation
+            Its ``summary``, ``text_report`` and HTML are those of the saved result; it holds no
+            time series, so ``plot`` and ``write`` raise ``SimulationError``.
+
+        Raises
+        ------
+        SimulationError
+            The document is not an ``olident.simulate/1`` one, or lacks its setup (``olident
+            simulate --json`` writes the summary only).
+        """
+        doc = result_document(doc, SIMULATE, SimulationError, "Simulation")
+        if not isinstance(doc.get("setup"), dict):
+            raise SimulationError("Simulation.from_json: the olident.simulate/1 document has no 'setup' (olident "
+                                  "simulate --json writes the summary only; keep Simulation.to_json())")
+        try:
+            st = doc["setup"]
+            setup = coupled.Setup(**{**st, "arm": Arm(**st["arm"]), "line": Line(**st["line"]),
+                                     "start": tuple(st["start"]), "end": tuple(st["end"])})
+            runs = {str(n): StrategyMetrics(str(n), dict(m)) for n, m in doc["strategies"].items()}
+            info = {"source": doc["line"]["source"], **doc["span"]}
+        except (KeyError, TypeError, ValueError, AttributeError) as exc:
+            raise SimulationError(f"Simulation.from_json: not a complete olident.simulate/1 document "
+                                  f"({type(exc).__name__}: {exc})") from None
+        return cls(setup, runs, info)
+
+    def text_report(self) -> str:
+        """The table ``olident simulate`` prints.
+
+        Returns
+        -------
+        str
+        """
         return format_table(self.summary())
+
+    def report(self) -> str:
+        """The table ``olident simulate`` prints: ``text_report``, under its old name (kept for one release)."""
+        return self.text_report()
+
+    def _series(self, what: str) -> None:
+        if not all(isinstance(r, coupled.Run) for r in self.runs.values()):
+            raise SimulationError(f"this Simulation was loaded from JSON (Simulation.from_json), which keeps no time "
+                                  f"series: run olident.simulate again to {what}")
 
     def plot(self, ax=None, quantity: str = "end"):
         """One quantity of every strategy against time.
@@ -204,9 +336,15 @@ class Simulation:
         Returns
         -------
         matplotlib.figure.Figure
+
+        Raises
+        ------
+        SimulationError
+            The Simulation was loaded from JSON and holds no time series.
         """
         if quantity not in FIGURES:
             raise ParameterError(f"quantity must be one of {', '.join(FIGURES)}, not {quantity!r}")
+        self._series("plot it")
         title, fn, ylabel, with_desired = FIGURES[quantity]
         fig = ax.figure if ax is not None else new_figure((8, 4.5))
         ax = ax if ax is not None else fig.subplots()
@@ -227,6 +365,7 @@ class Simulation:
 
     def write(self, out: str | Path) -> Path:
         """A CSV plan per strategy (200 Hz, for a motor controller) and the figures, into folder ``out``."""
+        self._series("write it")
         out = output_folder(out, SimulationError)
         setup = self.setup
         for name, r in self.runs.items():

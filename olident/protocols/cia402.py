@@ -1,7 +1,7 @@
 """CiA 301/402 as olident uses them (cyclic synchronous position): the controlword and statusword bits, the interpolation time period 0x60C2 as value × 10^index s, and the object dictionary subset with its standard indices and types (for drives without an EDS of their own, and for the fake drive's LocalNode)."""
 from __future__ import annotations
-from canopen import objectdictionary as od
 
+from canopen import objectdictionary as od
 
 CSP = 8
 

@@ -1,5 +1,6 @@
 """The RS485 laser's Modbus registers: where the distance is, how it is scaled and what says out of range, as a LaserProfile; and the distance to and from those registers. The register map is a stand-in to be checked on the real sensor (docs/hardware.md §2): every one of its choices is a field of LaserProfile."""
 from __future__ import annotations
+
 from dataclasses import dataclass
 
 

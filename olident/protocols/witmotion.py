@@ -164,9 +164,55 @@ def decode_wifi_frame(frame: bytes) -> ImuSample | None:
                       "mag_uT": mag, "battery_V": v[13] / 100.0, "rssi": v[14], "version": v[15]})
 
 
+@dataclass(frozen=True)
+class WifiStatus:
+    """The housekeeping words of a WT901WIFI frame (``encode_wifi_frame``'s defaults: a healthy sensor).
+
+    Attributes
+    ----------
+    temp_c : float
+        Temperature [°C].
+    mag_uT : tuple of float
+        Magnetic field [µT], X, Y, Z.
+    battery_V : float
+        Battery voltage [V].
+    rssi : int
+        Wi-Fi signal strength [dBm].
+    version : int
+        Firmware version word.
+    """
+    temp_c: float = 25.0
+    mag_uT: tuple = (0.0, 0.0, 0.0)
+    battery_V: float = 3.9
+    rssi: int = -40
+    version: int = 1
+
+
 def encode_wifi_frame(device_id: str, clock: tuple[int, int, int, int, int, int, int], acc_g, gyro_dps,
-                      angle_deg, temp_c=25.0, mag_uT=(0.0, 0.0, 0.0), battery_V=3.9, rssi=-40, version=1) -> bytes:
-    """Build a WT901WIFI frame (for the simulated sensor and tests): clock = (yy, mo, dd, hh, mi, ss, ms)."""
+                      angle_deg, *status, **status_fields) -> bytes:
+    """Build a WT901WIFI frame (for the simulated sensor and tests): clock = (yy, mo, dd, hh, mi, ss, ms).
+
+    Parameters
+    ----------
+    device_id : str
+        ``WT55`` (or ``WT53``) and 8 digits.
+    clock : tuple of int
+        (yy, mo, dd, hh, mi, ss, ms) of the sensor's clock.
+    acc_g, gyro_dps, angle_deg : sequence of 3 float
+        Acceleration [g], angular rate [°/s] and angles [°], X, Y, Z.
+    *status, **status_fields
+        Either one ``WifiStatus``, or its fields positionally (temp_c, mag_uT, battery_V, rssi,
+        version) and/or by name; default ``WifiStatus()``. An unknown name raises TypeError.
+
+    Returns
+    -------
+    bytes
+        The 54-byte frame, ending in CR LF.
+    """
+    if len(status) == 1 and isinstance(status[0], WifiStatus) and not status_fields:
+        st = status[0]
+    else:
+        st = WifiStatus(*status, **status_fields)
     if len(device_id) != 12 or not device_id.encode("ascii")[:4] in WIFI_PREFIXES:
         raise ValueError("device_id must be 'WT55' (or 'WT53') followed by 8 digits")
 
@@ -175,8 +221,8 @@ def encode_wifi_frame(device_id: str, clock: tuple[int, int, int, int, int, int,
 
     yy, mo, dd, hh, mi, ss, ms = clock
     words = ([i16(a, ACC_G) for a in acc_g] + [i16(g, GYRO_DPS) for g in gyro_dps]
-             + [i16(m, MAG_UT) for m in mag_uT] + [i16(a, ANGLE_DEG) for a in angle_deg]
-             + [i16(temp_c, 0.01), i16(battery_V, 0.01), int(rssi), int(version)])
+             + [i16(m, MAG_UT) for m in st.mag_uT] + [i16(a, ANGLE_DEG) for a in angle_deg]
+             + [i16(st.temp_c, 0.01), i16(st.battery_V, 0.01), int(st.rssi), int(st.version)])
     return (device_id.encode("ascii") + bytes([yy, mo, dd, hh, mi, ss]) + struct.pack("<H", ms)
             + struct.pack("<16h", *words) + b"\r\n")
 

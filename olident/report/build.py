@@ -10,6 +10,7 @@ says what is missing and how to supply it.
 from __future__ import annotations
 
 import html
+import json
 import platform
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -17,13 +18,14 @@ from pathlib import Path
 import numpy as np
 
 from olident._version import __version__
+from olident.common.jsonsafe import plain
 from olident.errors import ParameterError, ReportError
-from olident.report.document import PAPERS, Writer, decimals_for, kind_of_warning, number, source_date
-from olident.report.inputs import Gathered, gather
 from olident.identify.plots import fit_figure
+from olident.io.schemas import REPORT, result_document
 from olident.model import coupled
 from olident.model.simulate import Simulation
-from olident.report.document import drawable
+from olident.report.document import PAPERS, Writer, decimals_for, drawable, kind_of_warning, number, source_date
+from olident.report.inputs import Gathered, gather
 
 METRIC_COLUMNS = (("max_mm", "max |e|"), ("mean_mm", "mean |e|"), ("rmse_mm", "RMSE"))
 PARAMS = (("omega_n", "ωn", "rad/s", 3), ("f_n", "fn", "Hz", 4), ("zeta", "ζ", "1", 5), ("k", "k", "N/m", 1),
@@ -493,6 +495,7 @@ class Report:
     pages: int = 0
     provenance: list = field(default_factory=list)
     data: Gathered | None = field(default=None, repr=False, compare=False)
+    saved_verdicts: dict | None = field(default=None, repr=False, compare=False)
 
     def summary(self) -> dict:
         """The PDF's path, sections, pages, inputs and the provenance table, as plain data."""
@@ -500,10 +503,61 @@ class Report:
                "inputs": list(self.inputs), "provenance": list(self.provenance)}
         if self.data is not None and self.data.analysis:
             out["verdicts"] = verdicts(self.data.analysis)
-        return out
+        elif self.saved_verdicts is not None:
+            out["verdicts"] = self.saved_verdicts
+        return plain(out)
+
+    def to_json(self, indent: int | None = None) -> str:
+        """The result as JSON text, for a notebook to keep and ``from_json`` to load.
+
+        Returns
+        -------
+        str
+            ``summary`` under the schema ``olident.report/1`` and the olident version (the gathered
+            inputs, the figures' data, are left out: the PDF holds them).
+        """
+        return json.dumps({"schema": REPORT, "olident_version": __version__, **self.summary()}, indent=indent, ensure_ascii=False, allow_nan=False)
+
+    @classmethod
+    def from_json(cls, doc) -> Report:
+        """A Report from what ``to_json`` returned (parsed, or its JSON text).
+
+        Parameters
+        ----------
+        doc : dict or str
+            An ``olident.report/1`` document.
+
+        Returns
+        -------
+        Report
+            Its ``summary`` and ``text_report`` are those of the saved result; it holds no gathered
+            data, so ``plot`` raises ``ReportError``.
+
+        Raises
+        ------
+        ReportError
+            The document is not a complete ``olident.report/1`` one.
+        """
+        doc = result_document(doc, REPORT, ReportError, "Report")
+        try:
+            return cls(Path(doc["pdf"]), list(doc["sections"]), [dict(i) for i in doc["inputs"]], int(doc["pages"]),
+                       [dict(q) for q in doc["provenance"]], None,
+                       dict(doc["verdicts"]) if doc.get("verdicts") is not None else None)
+        except (KeyError, TypeError, ValueError, AttributeError) as exc:
+            raise ReportError(f"Report.from_json: not a complete olident.report/1 document "
+                              f"({type(exc).__name__}: {exc})") from None
 
     def report(self) -> str:
-        """A few lines naming the PDF, its sections and inputs."""
+        """A few lines naming the PDF: ``text_report``, under its old name (kept for one release)."""
+        return self.text_report()
+
+    def text_report(self) -> str:
+        """A few lines naming the PDF, its sections and inputs.
+
+        Returns
+        -------
+        str
+        """
         lines = [f"olident report — {self.path} ({self.pages} pages): {'; '.join(self.sections)}"]
         lines += [f"  {i['sha256_16']}  {i['input']}" for i in self.inputs]
         lines += [f"  absent: {q['name']} ({q['source']})" for q in self.provenance if q["value"] is None]
@@ -516,7 +570,10 @@ class Report:
         -------
         matplotlib.figure.Figure
         """
-        runs = (self.data.simulation_runs if self.data is not None else {}).get("newton")
+        if self.data is None:
+            raise ReportError("this Report was loaded from JSON (Report.from_json), which keeps no model series: "
+                              "build it again with olident.report to plot it")
+        runs = self.data.simulation_runs.get("newton")
         if not runs:
             raise ReportError("the report has no model section (its line or arm was absent: see the provenance table)")
         setup = coupled.Setup(arm=self.data.arm, line=self.data.line, forcing="newton")
@@ -524,7 +581,7 @@ class Report:
         return Simulation(setup, keep, {"source": "report"}).plot(ax)
 
     def _repr_html_(self) -> str:
-        return "<pre>" + html.escape(self.report()) + "</pre>"
+        return "<pre>" + html.escape(self.text_report()) + "</pre>"
 
 
 def report(inputs, out: str | Path = "report.pdf", *, mass_kg: float | None = None, mass_sd_kg: float | None = None,

@@ -6,9 +6,9 @@ import shutil
 import time
 from pathlib import Path
 
-from olident.errors import ReportError
 from olident import rigs
 from olident.acquisition.record import record
+from olident.errors import ReportError
 from olident.io.recording import write_csv
 from olident.model import coupled
 from olident.report.build import report

@@ -13,16 +13,15 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from olident.errors import OlidentError, ParameterError, ReportError
 from olident import rigs
 from olident.analysis.analyze import analyze
+from olident.errors import OlidentError, ParameterError, ReportError
 from olident.identify import aggregate
 from olident.identify.fit import fit
 from olident.io.formats import FORMATS
 from olident.io.recording import InputError, read_run_json, regular_file
 from olident.model import coupled, kinematics
-from olident.model.params import Arm
-from olident.model.params import Line
+from olident.model.params import Arm, Line
 from olident.model.simulate import line_of
 
 FORCING_MODELS = ("newton", "paper")   # the analysis predicts with newton; the paper's model beside it

@@ -13,9 +13,9 @@ import uuid
 import numpy as np
 
 from olident import constants as C
-from olident.sim.synthetic import G, Truth, sdof_free
 from olident.protocols.modbus_laser import LaserProfile
 from olident.sim.devices import ModbusLaser, RmdMotors, Wt901WifiSender
+from olident.sim.synthetic import G, Truth, sdof_free
 
 
 class ArmOnLine:

@@ -8,11 +8,11 @@ of the weight coming off (a short burst at ``transient_hz``), white noise, int16
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 
-from olident.constants import G, PAPER_C_NS_M, PAPER_K_N_M, PAPER_MASS_KG
+from olident.constants import PAPER_C_NS_M, PAPER_K_N_M, PAPER_MASS_KG, G
 from olident.io.recording import write_csv
 
 PAPER = {"mass_kg": PAPER_MASS_KG, "k_N_m": PAPER_K_N_M, "c_Ns_m": PAPER_C_NS_M}
@@ -62,81 +62,186 @@ def noise_for_snr(amplitude: float, snr_db: float) -> float:
     return amplitude / np.sqrt(2.0) / 10 ** (snr_db / 20.0)
 
 
-def free_vibration_imu(*, mass_kg=PAPER["mass_kg"], k_N_m=PAPER["k_N_m"], c_Ns_m=PAPER["c_Ns_m"],
-                       fs_hz=200.0, duration_s=6.0, release_s=1.0, x0_m=0.003, noise_g=0.008,
-                       jitter_s=2e-4, lost_fraction=0.005, lost_burst=5, quantise=True,
-                       transient_g=0.15, transient_hz=38.0, transient_tau_s=0.04,
-                       offset_g=1.0, second_mode=None, seed=0) -> dict[str, np.ndarray]:
+@dataclass(frozen=True)
+class ImuConditions:
+    """The paper's free-vibration test as ``free_vibration_imu`` simulates it (SI units, g).
+
+    Attributes
+    ----------
+    mass_kg, k_N_m, c_Ns_m : float
+        The line (default the paper's 6.6 kg, 6468 N/m, 12.54 N·s/m).
+    fs_hz, duration_s, release_s : float
+        Sampling rate, record length and the moment the weight comes off.
+    x0_m : float
+        Where the line starts below its new equilibrium.
+    noise_g, jitter_s, lost_fraction, lost_burst, quantise : float, float, float, int, bool
+        White noise (g), sample-time jitter (s), the fraction of samples lost, one burst of lost
+        samples, and the int16 quantisation of ±16 g.
+    transient_g, transient_hz, transient_tau_s : float
+        The shock of the weight coming off: a burst of this amplitude, frequency and decay time.
+    offset_g : float
+        The reading at rest (1 g: Z axis vertical).
+    second_mode : tuple of float, optional
+        (f_hz, zeta, amplitude_g) of a weak extra mode excited at release.
+    """
+    mass_kg: float = PAPER["mass_kg"]
+    k_N_m: float = PAPER["k_N_m"]
+    c_Ns_m: float = PAPER["c_Ns_m"]
+    fs_hz: float = 200.0
+    duration_s: float = 6.0
+    release_s: float = 1.0
+    x0_m: float = 0.003
+    noise_g: float = 0.008
+    jitter_s: float = 2e-4
+    lost_fraction: float = 0.005
+    lost_burst: int = 5
+    quantise: bool = True
+    transient_g: float = 0.15
+    transient_hz: float = 38.0
+    transient_tau_s: float = 0.04
+    offset_g: float = 1.0
+    second_mode: tuple | None = None
+
+
+def free_vibration_imu(conditions: ImuConditions | None = None, /, *, seed: int = 0,
+                       **overrides) -> dict[str, np.ndarray]:
     """Simulated ``imu.csv`` columns of one free-vibration run.
 
     Parameters
     ----------
-    second_mode : optional (f_hz, zeta, amplitude_g) of a weak extra mode excited at release.
+    conditions : ImuConditions, optional
+        The test (default ``ImuConditions()``, the paper's).
+    seed : int
+        Seed of the noise, jitter and lost samples.
+    **overrides
+        Fields of ``ImuConditions`` replacing those of ``conditions`` (``fs_hz=100.0``); an unknown
+        name raises TypeError.
 
     Returns
     -------
     dict with ``t_s`` (sample times, uneven), ``device_time_s`` (the sensor clock, ms resolution),
     ``acc_z_g``, and ``truth`` (a ``Truth``).
     """
+    c = replace(conditions if conditions is not None else ImuConditions(), **overrides)
     rng = np.random.default_rng(seed)
-    truth = Truth(mass_kg, k_N_m, c_Ns_m)
-    n = int(round(duration_s * fs_hz))
-    t = np.arange(n) / fs_hz + rng.normal(0.0, jitter_s, n)
+    truth = Truth(c.mass_kg, c.k_N_m, c.c_Ns_m)
+    n = int(round(c.duration_s * c.fs_hz))
+    t = np.arange(n) / c.fs_hz + rng.normal(0.0, c.jitter_s, n)
     t = np.sort(t - t.min())
-    tr = t - release_s
+    tr = t - c.release_s
     after = tr >= 0
     acc = np.zeros(n)
-    _, _, a = sdof_free(tr[after], truth, x0_m)
+    _, _, a = sdof_free(tr[after], truth, c.x0_m)
     acc[after] = a / G
     # before release the line holds still with the weight on it
-    shock = transient_g * np.exp(-np.clip(tr, 0, None) / transient_tau_s) * np.sin(2 * np.pi * transient_hz * tr)
+    shock = c.transient_g * np.exp(-np.clip(tr, 0, None) / c.transient_tau_s) * np.sin(2 * np.pi * c.transient_hz * tr)
     acc[after] += shock[after]
-    if second_mode is not None:
-        f2, z2, a2 = second_mode
+    if c.second_mode is not None:
+        f2, z2, a2 = c.second_mode
         w2 = 2 * np.pi * f2
         acc[after] += a2 * np.exp(-z2 * w2 * tr[after]) * np.cos(w2 * np.sqrt(1 - z2 ** 2) * tr[after])
-    y = offset_g + acc + rng.normal(0.0, noise_g, n)
-    if quantise:
+    y = c.offset_g + acc + rng.normal(0.0, c.noise_g, n)
+    if c.quantise:
         y = np.clip(np.round(y / INT16_G), -32768, 32767) * INT16_G
     keep = np.ones(n, bool)
-    keep[rng.random(n) < lost_fraction] = False
-    if lost_burst:
+    keep[rng.random(n) < c.lost_fraction] = False
+    if c.lost_burst:
         i = int(rng.integers(n // 3, 2 * n // 3))
-        keep[i:i + lost_burst] = False
+        keep[i:i + c.lost_burst] = False
     dev = np.floor(t * 1000.0) / 1000.0
     return {"t_s": t[keep], "device_time_s": dev[keep], "acc_z_g": y[keep], "truth": truth}
 
 
-def decay(*, fs_hz=200.0, duration_s=5.0, f_hz=5.0, zeta=0.03, amplitude=1.0, snr_db=30.0,
-          offset=0.0, phase=0.0, seed=0) -> tuple[np.ndarray, np.ndarray, float]:
-    """A bare damped cosine in white noise from t = 0: (t, y, noise_sd). ``f_hz`` is the damped frequency."""
+@dataclass(frozen=True)
+class DecayConditions:
+    """A bare damped cosine in white noise, as ``decay`` draws it.
+
+    Attributes
+    ----------
+    fs_hz, duration_s : float
+        Sampling rate and length.
+    f_hz, zeta : float
+        The damped frequency and the damping ratio.
+    amplitude, snr_db, offset, phase : float
+        Initial envelope, SNR = 10·log10(A²/2σ²), constant offset and phase (rad).
+    """
+    fs_hz: float = 200.0
+    duration_s: float = 5.0
+    f_hz: float = 5.0
+    zeta: float = 0.03
+    amplitude: float = 1.0
+    snr_db: float = 30.0
+    offset: float = 0.0
+    phase: float = 0.0
+
+
+def decay(conditions: DecayConditions | None = None, /, *, seed: int = 0,
+          **overrides) -> tuple[np.ndarray, np.ndarray, float]:
+    """A bare damped cosine in white noise from t = 0: (t, y, noise_sd). ``f_hz`` is the damped frequency.
+
+    Parameters
+    ----------
+    conditions : DecayConditions, optional
+        The decay (default ``DecayConditions()``).
+    seed : int
+        Seed of the noise.
+    **overrides
+        Fields of ``DecayConditions`` replacing those of ``conditions``; an unknown name raises TypeError.
+    """
+    c = replace(conditions if conditions is not None else DecayConditions(), **overrides)
     rng = np.random.default_rng(seed)
-    t = np.arange(int(round(duration_s * fs_hz))) / fs_hz
-    wn = 2 * np.pi * f_hz / np.sqrt(1 - zeta ** 2)
-    wd = 2 * np.pi * f_hz
-    sd = noise_for_snr(amplitude, snr_db)
-    y = offset + amplitude * np.exp(-zeta * wn * t) * np.cos(wd * t + phase) + rng.normal(0, sd, t.size)
+    t = np.arange(int(round(c.duration_s * c.fs_hz))) / c.fs_hz
+    wn = 2 * np.pi * c.f_hz / np.sqrt(1 - c.zeta ** 2)
+    wd = 2 * np.pi * c.f_hz
+    sd = noise_for_snr(c.amplitude, c.snr_db)
+    y = c.offset + c.amplitude * np.exp(-c.zeta * wn * t) * np.cos(wd * t + c.phase) + rng.normal(0, sd, t.size)
     return t, y, sd
 
 
-def nonlinear_decay(*, fs_hz=200.0, duration_s=8.0, omega_n=31.3, zeta=0.01, quad=0.0, cubic=0.0,
-                    x0=1.0, noise_sd=0.0, seed=0) -> tuple[np.ndarray, np.ndarray]:
+@dataclass(frozen=True)
+class NonlinearDecayConditions:
+    """ÿ + 2ζωn·ẏ + quad·ẏ|ẏ| + ωn²·y + cubic·y³ = 0 from rest at x0, as ``nonlinear_decay`` solves it.
+
+    Attributes
+    ----------
+    fs_hz, duration_s : float
+        Sampling rate and length.
+    omega_n, zeta, quad, cubic : float
+        The linear part, the quadratic damping and the cubic (hardening) spring.
+    x0, noise_sd : float
+        The start and the white noise's sd.
+    """
+    fs_hz: float = 200.0
+    duration_s: float = 8.0
+    omega_n: float = 31.3
+    zeta: float = 0.01
+    quad: float = 0.0
+    cubic: float = 0.0
+    x0: float = 1.0
+    noise_sd: float = 0.0
+
+
+def nonlinear_decay(conditions: NonlinearDecayConditions | None = None, /, *, seed: int = 0,
+                    **overrides) -> tuple[np.ndarray, np.ndarray]:
     """Free decay of ÿ + 2ζωn·ẏ + quad·ẏ|ẏ| + ωn²·y + cubic·y³ = 0 from rest at x0, in white noise.
 
     Quadratic (aerodynamic-like) damping makes ζ grow with amplitude; a cubic (hardening) spring
-    makes ωn grow with it: the nonlinear lines that the amplitude check must catch.
+    makes ωn grow with it: the nonlinear lines that the amplitude check must catch. ``conditions``
+    (a ``NonlinearDecayConditions``) and keyword ``overrides`` of its fields set the decay.
     """
     from scipy.integrate import solve_ivp
 
-    t = np.arange(int(round(duration_s * fs_hz))) / fs_hz
+    c = replace(conditions if conditions is not None else NonlinearDecayConditions(), **overrides)
+    t = np.arange(int(round(c.duration_s * c.fs_hz))) / c.fs_hz
+    zeta, omega_n, quad, cubic = c.zeta, c.omega_n, c.quad, c.cubic
 
     def rhs(_, s):
         y, v = s
         return (v, -2 * zeta * omega_n * v - quad * v * abs(v) - omega_n ** 2 * y - cubic * y ** 3)
 
-    sol = solve_ivp(rhs, (0.0, t[-1]), (x0, 0.0), t_eval=t, rtol=1e-10, atol=1e-12 * abs(x0), method="DOP853")
+    sol = solve_ivp(rhs, (0.0, t[-1]), (c.x0, 0.0), t_eval=t, rtol=1e-10, atol=1e-12 * abs(c.x0), method="DOP853")
     rng = np.random.default_rng(seed)
-    return t, sol.y[0] + rng.normal(0.0, noise_sd, t.size)
+    return t, sol.y[0] + rng.normal(0.0, c.noise_sd, t.size)
 
 
 SAMPLE_RUNS = 5
@@ -253,11 +358,164 @@ def _unit_response(t_rel, release, T, alpha, wd, wn):
     return x, v, acc, (xT, vT)
 
 
-def daq_record(*, fs_hz=1000.0, duration_s=10.0, f_hz=5.0, zeta=0.02, lead_s=1.0,
-               release="step", ramp_s=None, tap_s=None, quantity="displacement",
-               amplitude=1.0, snr_db=40.0, hum_hz=None, hum_rel=1.0, hum_harmonics=(1.0,),
-               drift_rel=0.0, drift_kind="exp", bits=None, full_scale=None, offset=0.0,
-               jitter_s=0.0, seed=0) -> DaqRecord:
+@dataclass(frozen=True)
+class DaqConditions:
+    """What ``daq_record`` simulates: the line, the release and the DAQ's imperfections.
+
+    Attributes
+    ----------
+    fs_hz, duration_s : float
+        Sampling rate [Hz] and record length [s].
+    f_hz, zeta : float
+        The line's undamped natural frequency [Hz] and damping ratio (0 < ζ < 1).
+    lead_s : float
+        The quiet lead before the release [s] (negative: the record starts mid-decay).
+    release : {"step", "ramp", "tap"}
+        How the line is let go; ``ramp_s`` and ``tap_s`` [s] set the ramp's and the tap's length.
+    quantity : {"displacement", "acceleration"}
+        What the DAQ measures; ``amplitude`` is its initial envelope at the free start.
+    snr_db : float or None
+        SNR = 10·log10(A²/2σ²) of the white noise (None or inf: none).
+    hum_hz, hum_rel, hum_harmonics : float or None, float, tuple of float
+        Mains hum: its frequency, its level against σ and the harmonics' relative levels.
+    drift_rel, drift_kind : float, {"exp", "linear", "quadratic"}
+        The drift's change over the record (× amplitude) and its shape.
+    bits, full_scale : int or None, float or None
+        The ADC's resolution and range ±full_scale (None: no quantisation / automatic range).
+    offset, jitter_s : float
+        A constant offset, and the sd of the sampling instants' jitter [s].
+    """
+    fs_hz: float = 1000.0
+    duration_s: float = 10.0
+    f_hz: float = 5.0
+    zeta: float = 0.02
+    lead_s: float = 1.0
+    release: str = "step"
+    ramp_s: float | None = None
+    tap_s: float | None = None
+    quantity: str = "displacement"
+    amplitude: float = 1.0
+    snr_db: float | None = 40.0
+    hum_hz: float | None = None
+    hum_rel: float = 1.0
+    hum_harmonics: tuple = (1.0,)
+    drift_rel: float = 0.0
+    drift_kind: str = "exp"
+    bits: int | None = None
+    full_scale: float | None = None
+    offset: float = 0.0
+    jitter_s: float = 0.0
+
+    def __post_init__(self):
+        object.__setattr__(self, "hum_harmonics", tuple(self.hum_harmonics))
+
+
+def _check_daq(c: DaqConditions) -> int:
+    """Refuse conditions that make no free decay; the number of samples."""
+    if not (c.fs_hz > 0 and c.duration_s > 0 and c.f_hz > 0):
+        raise ValueError("fs_hz, duration_s and f_hz must be positive")
+    if not 0 < c.zeta < 1:
+        raise ValueError(f"zeta must be in (0, 1) for a decaying oscillation, got {c.zeta}")
+    if c.release not in DAQ_RELEASES:
+        raise ValueError(f"release must be one of {DAQ_RELEASES}, got {c.release!r}")
+    if c.quantity not in DAQ_QUANTITIES:
+        raise ValueError(f"quantity must be one of {DAQ_QUANTITIES}, got {c.quantity!r}")
+    if c.drift_kind not in DAQ_DRIFTS:
+        raise ValueError(f"drift_kind must be one of {DAQ_DRIFTS}, got {c.drift_kind!r}")
+    if not c.amplitude > 0:
+        raise ValueError("amplitude must be positive")
+    if c.bits is not None and not 2 <= int(c.bits) <= 32:
+        raise ValueError("bits must be None or 2…32")
+    n = int(round(c.duration_s * c.fs_hz))
+    if n < 2:
+        raise ValueError("the record needs at least two samples")
+    return n
+
+
+def _excitation_s(c: DaqConditions) -> float:
+    """How long the release's excitation lasts: 0 for a step, the ramp's or the tap's length."""
+    if c.release == "step":
+        return 0.0
+    if c.release == "ramp":
+        T = 0.25 / c.f_hz if c.ramp_s is None else float(c.ramp_s)
+    else:
+        T = 0.1 / c.f_hz if c.tap_s is None else float(c.tap_s)
+    if not T > 0:
+        raise ValueError("ramp_s / tap_s must be positive")
+    return T
+
+
+def _sample_times(c: DaqConditions, n: int, rng) -> tuple[np.ndarray, np.ndarray]:
+    """(nominal, true) sampling instants: every 1/fs_hz, jittered and sorted when asked."""
+    t_nom = np.arange(n) / c.fs_hz
+    t = t_nom
+    if c.jitter_s and c.jitter_s > 0:
+        t = np.sort(t_nom + rng.normal(0.0, c.jitter_s, n))
+        d = np.diff(t)
+        if np.any(d <= 0):  # exact ties (practically never): nudge by the float spacing
+            t = t[0] + np.concatenate(([0.0], np.cumsum(np.maximum(d, np.spacing(np.abs(t[1:])) * 4))))
+    return t_nom, t
+
+
+def _scaled_response(c: DaqConditions, t: np.ndarray, T: float, truth: DaqTruth) -> tuple[np.ndarray, np.ndarray]:
+    """(theta, clean): the unit-load response scaled so the measured envelope at the free start = amplitude."""
+    alpha, wd, wn = truth.alpha, truth.omega_d, truth.omega_n
+    x, _, acc, (xT, vT) = _unit_response(t - float(c.lead_s), c.release, T, alpha, wd, wn)
+    if c.quantity == "displacement":
+        q, q0, dq0 = x, xT, vT
+    else:
+        accT = -2 * alpha * vT - wn ** 2 * xT
+        q, q0, dq0 = acc, accT, -2 * alpha * accT - wn ** 2 * vT
+    a_u, b_u = q0, (dq0 + alpha * q0) / wd
+    scale = c.amplitude / np.hypot(a_u, b_u)
+    theta = np.array([scale * a_u, scale * b_u, alpha, wd, float(c.offset)])
+    return theta, c.offset + scale * q
+
+
+def _add_hum(c: DaqConditions, y: np.ndarray, t: np.ndarray, sd: float, rng) -> tuple[np.ndarray, list]:
+    """y with the mains hum below Nyquist added, and [(f_hz, rms), …] of what was added."""
+    hum = []
+    if c.hum_hz is None:
+        return y, hum
+    phases = rng.uniform(0.0, 2 * np.pi, len(c.hum_harmonics))
+    for k, (h, ph) in enumerate(zip(c.hum_harmonics, phases), 1):
+        fk = k * c.hum_hz
+        if fk >= c.fs_hz / 2:
+            continue
+        rms = h * c.hum_rel * sd
+        hum.append((float(fk), float(rms)))
+        if rms:
+            y = y + rms * np.sqrt(2.0) * np.cos(2 * np.pi * fk * t + ph)
+    return y, hum
+
+
+def _drift(c: DaqConditions, t: np.ndarray, span: float) -> np.ndarray:
+    """The drift at each sample, changing by drift_rel·amplitude over the record."""
+    u = (t - t[0]) / span
+    if c.drift_kind == "exp":
+        shape = (1 - np.exp(-3.0 * u)) / (1 - np.exp(-3.0))  # τ = span/3, scaled to change by 1
+    elif c.drift_kind == "linear":
+        shape = u
+    else:
+        shape = u ** 2
+    return c.drift_rel * c.amplitude * shape
+
+
+def _quantise(c: DaqConditions, y: np.ndarray, clean: np.ndarray) -> tuple[np.ndarray, float | None, float | None]:
+    """(y through the ADC, its LSB, its range); y unchanged and (None, None) without ``bits``."""
+    if c.bits is None:
+        return y, None, None
+    full_scale = c.full_scale
+    if full_scale is None:
+        peak = max(c.amplitude, float(np.max(np.abs(clean - c.offset))))
+        full_scale = 4.0 * (peak + abs(c.drift_rel) * c.amplitude + abs(c.offset))
+    fsr = float(full_scale)
+    lsb = 2 * fsr / 2 ** int(c.bits)
+    half = 2 ** (int(c.bits) - 1)
+    return np.clip(np.round(y / lsb), -half, half - 1) * lsb, lsb, fsr
+
+
+def daq_record(conditions: DaqConditions | None = None, /, *, seed: int = 0, **overrides) -> DaqRecord:
     """A free-vibration record as a lab DAQ writes it: quiet lead, release, free decay, imperfections.
 
     The line is the SDOF m·ẍ + c·ẋ + k·x = F(t) with undamped natural frequency ``f_hz`` and damping
@@ -284,107 +542,44 @@ def daq_record(*, fs_hz=1000.0, duration_s=10.0, f_hz=5.0, zeta=0.02, lead_s=1.0
     ``offset``; ``bits``-bit quantisation of ±``full_scale`` (LSB = 2·full_scale/2^bits, codes
     −2^(bits−1) … 2^(bits−1)−1; default full_scale = 4·(peak + |drift| + |offset|)); Gaussian
     jitter of sd ``jitter_s`` on the sampling instants (``t`` are the true, sorted instants).
-    """
-    conditions = dict(fs_hz=fs_hz, duration_s=duration_s, f_hz=f_hz, zeta=zeta, lead_s=lead_s,
-                      release=release, ramp_s=ramp_s, tap_s=tap_s, quantity=quantity,
-                      amplitude=amplitude, snr_db=snr_db, hum_hz=hum_hz, hum_rel=hum_rel,
-                      hum_harmonics=tuple(hum_harmonics), drift_rel=drift_rel, drift_kind=drift_kind,
-                      bits=bits, full_scale=full_scale, offset=offset, jitter_s=jitter_s, seed=seed)
-    if not (fs_hz > 0 and duration_s > 0 and f_hz > 0):
-        raise ValueError("fs_hz, duration_s and f_hz must be positive")
-    if not 0 < zeta < 1:
-        raise ValueError(f"zeta must be in (0, 1) for a decaying oscillation, got {zeta}")
-    if release not in DAQ_RELEASES:
-        raise ValueError(f"release must be one of {DAQ_RELEASES}, got {release!r}")
-    if quantity not in DAQ_QUANTITIES:
-        raise ValueError(f"quantity must be one of {DAQ_QUANTITIES}, got {quantity!r}")
-    if drift_kind not in DAQ_DRIFTS:
-        raise ValueError(f"drift_kind must be one of {DAQ_DRIFTS}, got {drift_kind!r}")
-    if not amplitude > 0:
-        raise ValueError("amplitude must be positive")
-    if bits is not None and not 2 <= int(bits) <= 32:
-        raise ValueError("bits must be None or 2…32")
-    n = int(round(duration_s * fs_hz))
-    if n < 2:
-        raise ValueError("the record needs at least two samples")
 
-    wn = 2 * np.pi * f_hz
-    alpha = zeta * wn
-    wd = wn * np.sqrt(1 - zeta ** 2)
-    truth = DaqTruth(f_n=float(f_hz), omega_n=float(wn), zeta=float(zeta), alpha=float(alpha), omega_d=float(wd))
-    if release == "step":
-        T = 0.0
-    elif release == "ramp":
-        T = 0.25 / f_hz if ramp_s is None else float(ramp_s)
-    else:
-        T = 0.1 / f_hz if tap_s is None else float(tap_s)
-    if release != "step" and not T > 0:
-        raise ValueError("ramp_s / tap_s must be positive")
-    release_s = float(lead_s)
-    free_s = release_s + T
+    Parameters
+    ----------
+    conditions : DaqConditions, optional
+        The record (default ``DaqConditions()``: 1 kHz, 10 s, 5 Hz, ζ 0.02, 1 s lead, step, 40 dB).
+    seed : int
+        Seed of the imperfections' random streams.
+    **overrides
+        Fields of ``DaqConditions`` replacing those of ``conditions`` (``fs_hz=200.0, zeta=0.01``;
+        ``**DAQ_CONDITIONS[name]``); an unknown name raises TypeError.
+
+    Returns
+    -------
+    DaqRecord
+    """
+    c = replace(conditions if conditions is not None else DaqConditions(), **overrides)
+    n = _check_daq(c)
+    wn = 2 * np.pi * c.f_hz
+    truth = DaqTruth(f_n=float(c.f_hz), omega_n=float(wn), zeta=float(c.zeta), alpha=float(c.zeta * wn),
+                     omega_d=float(wn * np.sqrt(1 - c.zeta ** 2)))
+    T = _excitation_s(c)
+    release_s = float(c.lead_s)
 
     r_jit, r_noise, r_hum = (np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(3))
-    t_nom = np.arange(n) / fs_hz
-    t = t_nom
-    if jitter_s and jitter_s > 0:
-        t = np.sort(t_nom + r_jit.normal(0.0, jitter_s, n))
-        d = np.diff(t)
-        if np.any(d <= 0):  # exact ties (practically never): nudge by the float spacing
-            t = t[0] + np.concatenate(([0.0], np.cumsum(np.maximum(d, np.spacing(np.abs(t[1:])) * 4))))
-
-    # the unit-load response, its free-decay parameters, the scale that makes the envelope = amplitude
-    x, v, acc, (xT, vT) = _unit_response(t - release_s, release, T, alpha, wd, wn)
-    if quantity == "displacement":
-        q, q0, dq0 = x, xT, vT
-    else:
-        accT = -2 * alpha * vT - wn ** 2 * xT
-        q, q0, dq0 = acc, accT, -2 * alpha * accT - wn ** 2 * vT
-    a_u, b_u = q0, (dq0 + alpha * q0) / wd
-    scale = amplitude / np.hypot(a_u, b_u)
-    theta = np.array([scale * a_u, scale * b_u, alpha, wd, float(offset)])
-    clean = offset + scale * q
-
-    sd = 0.0 if snr_db is None or np.isinf(snr_db) else float(noise_for_snr(amplitude, snr_db))
+    t_nom, t = _sample_times(c, n, r_jit)
+    theta, clean = _scaled_response(c, t, T, truth)
+    sd = 0.0 if c.snr_db is None or np.isinf(c.snr_db) else float(noise_for_snr(c.amplitude, c.snr_db))
     y = clean + (r_noise.normal(0.0, sd, n) if sd > 0 else 0.0)
-
-    hum = []
-    if hum_hz is not None:
-        phases = r_hum.uniform(0.0, 2 * np.pi, len(hum_harmonics))
-        for k, (h, ph) in enumerate(zip(hum_harmonics, phases), 1):
-            fk = k * hum_hz
-            if fk >= fs_hz / 2:
-                continue
-            rms = h * hum_rel * sd
-            hum.append((float(fk), float(rms)))
-            if rms:
-                y = y + rms * np.sqrt(2.0) * np.cos(2 * np.pi * fk * t + ph)
-
-    span = t_nom[-1]
-    u = (t - t[0]) / span
-    if drift_kind == "exp":
-        shape = (1 - np.exp(-3.0 * u)) / (1 - np.exp(-3.0))  # τ = span/3, scaled to change by 1
-    elif drift_kind == "linear":
-        shape = u
-    else:
-        shape = u ** 2
-    drift = drift_rel * amplitude * shape
-    y = y + drift
-
-    lsb = fsr = None
-    if bits is not None:
-        if full_scale is None:
-            peak = max(amplitude, float(np.max(np.abs(clean - offset))))
-            full_scale = 4.0 * (peak + abs(drift_rel) * amplitude + abs(offset))
-        fsr = float(full_scale)
-        lsb = 2 * fsr / 2 ** int(bits)
-        half = 2 ** (int(bits) - 1)
-        y = np.clip(np.round(y / lsb), -half, half - 1) * lsb
+    y, hum = _add_hum(c, y, t, sd, r_hum)
+    drift = _drift(c, t, t_nom[-1])
+    y, lsb, fsr = _quantise(c, y + drift, clean)
 
     for arr in (t, y, clean, drift, theta):
         arr.flags.writeable = False
-    return DaqRecord(t=t, y=y, noise_sd=sd, truth=truth, release_s=release_s, free_s=free_s,
-                     amplitude=float(amplitude), hum=hum, drift=drift, theta=theta,
-                     conditions=conditions, clean=clean, quantity=quantity, lsb=lsb, full_scale=fsr)
+    return DaqRecord(t=t, y=y, noise_sd=sd, truth=truth, release_s=release_s, free_s=release_s + T,
+                     amplitude=float(c.amplitude), hum=hum, drift=drift, theta=theta,
+                     conditions={**asdict(c), "seed": seed}, clean=clean, quantity=c.quantity, lsb=lsb,
+                     full_scale=fsr)
 
 
 # name → daq_record kwargs: the range of rigs, lines and DAQs a benchmark must cover. Every cell holds

@@ -1,8 +1,9 @@
 """What the recorder asks of a device: its streams, a loop that emits time-stamped rows until told to stop, and close; and of the one device that drives the joints, the few things the recorder reads about the motion (DriveControl)."""
 from __future__ import annotations
+
 import threading
 from dataclasses import dataclass, field
-from typing import Callable
+from typing import Callable, Protocol, runtime_checkable
 
 
 @dataclass
@@ -38,3 +39,46 @@ class Device:
 
     def close(self) -> None:
         pass
+
+
+@runtime_checkable
+class DriveControl(Protocol):
+    """What the recorder reads of the one device that drives the joints, and nothing more.
+
+    The recorder finds that device with ``isinstance(device, DriveControl)``; it reads these members
+    from its own thread while the device's ``loop`` commands the motors, so each is a plain value
+    (or a cheap call) that never waits on the drive's thread.
+
+    Attributes
+    ----------
+    moving : bool
+        True from the first command that moves the joints until the plan's last sample went out:
+        another device lost meanwhile ends the run (its measurement could not be analysed).
+    interrupted : bool
+        Set once the drive has stopped: the motion was stopped while the joints moved.
+    abort_reason : str or None
+        Why the drive ended the run itself (a motor silent or off its command, the motors not
+        prepared, the arm moved before the start), or None.
+    outcome : dict
+        run.json's ``drive`` document (docs/formats.md). The recorder reads two of its keys:
+        ``state`` (``"not started"`` until the motors are being prepared, then ``"arming"``,
+        ``"driving"``, and at the end ``"completed"``, ``"aborted"`` or ``"not started"``) and
+        ``stop_unconfirmed`` (the joints whose stop no motor confirmed).
+    """
+
+    moving: bool
+    interrupted: bool
+    abort_reason: str | None
+    outcome: dict
+
+    def needed_until(self) -> float:
+        """Until when the recording must run for the driven motion to end [s, recording clock].
+
+        Returns
+        -------
+        float
+            The plan's end as rescheduled at run time (plus a margin) while driving; 0 before the
+            motion is scheduled and once the drive has stopped. The recorder runs until the later
+            of this and its duration.
+        """
+        ...

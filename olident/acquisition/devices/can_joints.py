@@ -1,30 +1,69 @@
 """Joint angles over CAN as a recorder device: the motors polled at the profile's rate (MyActuator RMD) or their TPDOs heard (CiA-402), every frame logged to can.csv by python-can's CSV writer."""
 from __future__ import annotations
+
 import threading
 import time
+from dataclasses import dataclass
 from pathlib import Path
+
 import can
-from olident.protocols import rmd as can_joints
-from olident.io.recording import (CAN_CSV, JOINT_COLUMNS, JOINTS_CSV)
+
 from olident.acquisition.devices.base import Device
 from olident.acquisition.storage import StorageError, WriterThread
+from olident.io.recording import CAN_CSV, JOINT_COLUMNS, JOINTS_CSV
+from olident.protocols import rmd as can_joints
+
+
+@dataclass(frozen=True)
+class JointFrames:
+    """How the joints' frames are read: what ``[joints]`` says of them beside the bus and the motors.
+
+    Parameters
+    ----------
+    version : int
+        MyActuator RMD protocol version (``protocol_version``; 4 by default).
+    command : int
+        The RMD read request polled each period: ``0x92`` (multi-turn angle, 0.01°; the default) or
+        ``0x9C`` (status 2: whole degrees, with current and speed).
+    counts_per_rev : int
+        CiA-402: position counts per turn of the joint (``counts_per_rev``; 4096 by default).
+    """
+
+    version: int = 4
+    command: int = can_joints.CMD_MULTITURN
+    counts_per_rev: int = 4096
+
+    @classmethod
+    def from_profile(cls, jc: dict) -> JointFrames:
+        """The frame details of a profile's ``[joints]`` section (its defaults where it says nothing).
+
+        Parameters
+        ----------
+        jc : dict
+            The ``[joints]`` section.
+
+        Returns
+        -------
+        JointFrames
+        """
+        return cls(version=int(jc.get("protocol_version", 4)), counts_per_rev=int(jc.get("counts_per_rev", 4096)))
 
 
 class JointsCan(Device):
     stream, columns = JOINTS_CSV, JOINT_COLUMNS
 
     def __init__(self, name, interface, channel, motors: dict[str, int], rate_hz: float, folder: Path,
-                 version: int = 4, command: int = can_joints.CMD_MULTITURN, protocol: str = "rmd",
-                 counts_per_rev: int = 4096):
+                 protocol: str = "rmd", frames: JointFrames | None = None):
         super().__init__(name)
+        frames = frames or JointFrames()
         self.protocol = protocol        # "rmd": polled; "canopen": the drives send TPDOs by themselves
-        self.counts_per_rev = counts_per_rev
-        self.command = command  # 0x92 (0.01°, the default) or 0x9C (whole degrees, with current and speed)
+        self.counts_per_rev = frames.counts_per_rev
+        self.command = frames.command  # 0x92 (0.01°, the default) or 0x9C (whole degrees, with current and speed)
         self.bus = can.Bus(interface=interface, channel=channel)
         self.motors = motors
         self.rate = rate_hz
         self.expected_hz = float(rate_hz)
-        self.version = version
+        self.version = frames.version
         self.latest: dict[int, float] = {}
         self._lock = threading.Lock()
         try:

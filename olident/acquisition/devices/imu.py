@@ -1,15 +1,33 @@
 """WitMotion IMUs as recorder devices: WT901WIFI frames over UDP or TCP, WT901 and BLE frames over a serial port, every frame stamped with its own read's arrival and the sensor's clock kept beside it."""
 from __future__ import annotations
+
 import collections
 import queue
 import threading
 import time
 from collections import Counter
-from olident.protocols import witmotion
-from olident.io.recording import (IMU_COLUMNS, IMU_CSV, imu_stream_of)
-from olident.acquisition.transports import UdpListener
+from dataclasses import dataclass
+
 from olident.acquisition.devices.base import Device
-from olident.acquisition.transports import TcpListener
+from olident.acquisition.transports import TcpListener, UdpListener
+from olident.io.recording import IMU_COLUMNS, IMU_CSV, imu_stream_of
+from olident.protocols import witmotion
+
+
+@dataclass(frozen=True)
+class SerialPort:
+    """The serial port of a wired IMU (``[imu] transport = "serial"``).
+
+    Parameters
+    ----------
+    device : str, optional
+        The port, e.g. ``/dev/ttyUSB0`` (``[imu] device``).
+    baudrate : int
+        115200 for a wired WT901, 9600 for the WT901WIFI's USB port (``[imu] baudrate``).
+    """
+
+    device: str | None = None
+    baudrate: int = 115200
 
 
 class ImuStream(Device):
@@ -19,16 +37,17 @@ class ImuStream(Device):
     Network transports keep only the ``sensor`` address's bytes and, for the WT901WIFI, only frames
     carrying ``device_id``. Several WT901WIFI sensors sending to one port are told apart by their
     IDs: ``device_id`` may be a list, the first sensor's rows go to imu.csv and each other's to
-    ``imu-<ID>.csv``. The receiving thread only timestamps bytes into a bounded queue; this
-    device's own thread parses them, so a slow parse never makes the socket drop real frames.
+    ``imu-<ID>.csv``. A serial transport reads the port ``serial`` names (a ``SerialPort``). The
+    receiving thread only timestamps bytes into a bounded queue; this device's own thread parses
+    them, so a slow parse never makes the socket drop real frames.
     Everything dropped is counted by reason (``rejected_by`` in run.json).
     """
     stream, columns = IMU_CSV, IMU_COLUMNS
     QUEUE_BYTES = 8 << 20   # received bytes waiting to be parsed: seconds of data at any real rate
 
     def __init__(self, name, transport: str = "udp", fmt: str = "wt901wifi", bind: str = "127.0.0.1", port=1399,
-                 device: str | None = None, baudrate: int = 115200, sensor: str | None = None,
-                 device_id: str | list[str] | None = None):
+                 sensor: str | None = None, device_id: str | list[str] | None = None,
+                 serial: SerialPort | None = None):
         super().__init__(name)
         self.parser = witmotion.PARSERS[fmt]()
         ids = [device_id] if isinstance(device_id, str) else list(device_id or [])
@@ -43,8 +62,9 @@ class ImuStream(Device):
             self.source = TcpListener(bind, port, sensor)
             self._read = self.source.recv
         elif transport == "serial":
-            import serial
-            self.source = serial.Serial(device, baudrate, timeout=0.1, exclusive=True)
+            import serial as pyserial
+            link = serial or SerialPort()
+            self.source = pyserial.Serial(link.device, link.baudrate, timeout=0.1, exclusive=True)
 
             def read():
                 data = self.source.read(max(1, self.source.in_waiting))

@@ -26,7 +26,16 @@ import time
 import canopen
 
 from olident.acquisition.joints.plan import JOINTS, DriveSettings, MotorsLost
-from olident.protocols.cia402 import CSP, CW_ENABLE, CW_QUICK_STOP, CW_SHUTDOWN, CW_SWITCH_ON, SW_FAULT, interpolation_period, object_dictionary
+from olident.protocols.cia402 import (
+    CSP,
+    CW_ENABLE,
+    CW_QUICK_STOP,
+    CW_SHUTDOWN,
+    CW_SWITCH_ON,
+    SW_FAULT,
+    interpolation_period,
+    object_dictionary,
+)
 
 
 def _map(pdo, cob_id: int, objects) -> object:

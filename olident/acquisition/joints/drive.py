@@ -22,16 +22,17 @@ from __future__ import annotations
 import math
 import threading
 import time
+from array import array
 
 import numpy as np
 
-from olident.errors import RecordError
-from olident.acquisition.devices.can_joints import JointsCan
-from olident.acquisition.storage import StorageError, WriterThread   # the recorder never imports this module
-from olident.acquisition.joints.plan import DriveSettings, JOINTS, MotorsLost
+from olident.acquisition.devices.can_joints import JointFrames, JointsCan
+from olident.acquisition.joints.cia402 import Cia402Joints
+from olident.acquisition.joints.plan import JOINTS, DriveSettings, MotorsLost
 from olident.acquisition.joints.rmd import RmdJoints
 from olident.acquisition.joints.schedule import Schedule, jitter_stats
-from olident.acquisition.joints.cia402 import Cia402Joints
+from olident.acquisition.storage import StorageError, WriterThread  # the recorder never imports this module
+from olident.errors import RecordError
 from olident.io.recording import JOINT_DRIVE_COLUMNS
 
 
@@ -45,9 +46,10 @@ def make_joints(bus, jc: dict, settings: DriveSettings):
 class JointsDrive(JointsCan):
     """The joints device when olident drives them: it streams the schedule's commands at the command
     rate on the recording's clock and records, per command, the instant it went out, the commanded
-    angles and the angles the motors answered with. See the module's docstring for the checks."""
+    angles and the angles the motors answered with. See the module's docstring for the checks.
 
-    drives = True
+    It is the recorder's ``DriveControl`` (devices/base.py): ``moving``, ``interrupted``,
+    ``abort_reason``, ``outcome`` and ``needed_until()`` are all the recorder reads of it."""
 
     def __init__(self, name, interface, channel, jc: dict, settings: DriveSettings, folder):
         self.columns = JOINT_DRIVE_COLUMNS
@@ -60,8 +62,7 @@ class JointsDrive(JointsCan):
         self.outcome: dict = {"state": "not started"}
         self._stopped = False
         super().__init__(name, interface, channel, dict(jc["motors"]), settings.rate_hz, folder,
-                         int(jc.get("protocol_version", 4)), protocol=settings.protocol,
-                         counts_per_rev=int(jc.get("counts_per_rev", 4096)))
+                         protocol=settings.protocol, frames=JointFrames.from_profile(jc))
 
     def _listeners(self) -> list:
         self.joints = make_joints(self.bus, self.jc, self.s)
@@ -133,45 +134,72 @@ class JointsDrive(JointsCan):
         return None
 
     def loop(self, stop, clock, emit):
-        from array import array
+        """Arm the motors, stream the schedule's commands on the recording's clock until the stop,
+        then stop every motor and say how it went in ``outcome`` (see the module's docstring)."""
         sch, s = self.schedule, self.s
         if sch is None:
             raise RecordError("the drive has no schedule: read the pose and check the plan first")
-        T = s.period_s
-        t0 = -clock(0.0)               # the recording clock's origin on time.monotonic()
         self.outcome = {"state": "arming", "protocol": s.protocol}
         cancel = threading.Thread(target=lambda: (stop.wait(), self.joints.cancel.set()), daemon=True)
         cancel.start()                  # a stop while arming ends its waits at once
         spool = WriterThread(emit, "joints.csv", stop.set)   # a slow disk never holds up a command
         self.on_log_error = stop.set     # can.csv failing ends the run at once, as joints.csv failing does
-        speeds = {j: s.limits[j].max_speed_dps for j in JOINTS}
-        missed = {j: 0 for j in JOINTS}
-        worst = {j: 0.0 for j in JOINTS}
-        scheduled, sent = array("d"), array("d")
-        pending = None
-        skipped = 0
-        k = 0
+        log = _CommandLog()
         try:
-            try:
-                self.outcome.update(self.joints.arm())
-                if stop.is_set():
-                    raise MotorsLost("the run ended while the motors were being prepared")
-                # the pose again, now: the arm may have been moved by hand while the operator read the summary
-                pose = self.joints.read_pose()
-            except Exception as exc:  # noqa: BLE001 - nothing has moved; the run ends with the reason
-                if not stop.is_set():     # (a Ctrl-C while arming is the recorder's reason, not this)
-                    self.abort(f"the motors could not be prepared: {exc}", stop, clock)
-                return
-            drift = max(abs(pose[j] - sch.start_pose[j]) for j in JOINTS)
-            if drift > s.tracking_limit_deg:
-                self.abort(f"the arm moved {drift:.3g}° after its pose was read (before the confirmation); "
-                           "nothing was moved", stop, clock)
+            pose = self._arm(stop, clock)
+            if pose is None:            # nothing has moved; the run ends with the reason
                 return
             t_first = clock(time.monotonic())
             sch.restart(pose, t_first)   # the ramp from where the arm is now, on the command grid
             self.outcome.update({"state": "driving", "ramp_start_s": round(sch.ramp_start_s, 6),
                                  "ramp_s": round(sch.ramp_s, 4), "start_pose_deg": sch.start_pose})
-            last = dict(sch.start_pose)
+            self._command(stop, clock, spool, log, t_first)
+        except MotorsLost as exc:
+            self.abort(str(exc), stop, clock)
+        except Exception as exc:  # noqa: BLE001 - a bus error while moving: stop, then say why
+            self.abort(f"CAN: {type(exc).__name__}: {exc}", stop, clock)
+        finally:
+            self._wind_down(stop, clock, spool, log)
+        log_error = self.log_error
+        if spool.error is not None:
+            raise spool.error
+        if log_error is not None:
+            raise StorageError(log_error.errno or 5, f"{self.logger_name}: {log_error.strerror or log_error}")
+
+    def _arm(self, stop, clock) -> dict | None:
+        """Prepare the motors and read the pose again; None when that failed or the arm has moved
+        since the pose was checked (the run is then ended, with the reason, and nothing has moved)."""
+        try:
+            self.outcome.update(self.joints.arm())
+            if stop.is_set():
+                raise MotorsLost("the run ended while the motors were being prepared")
+            # the pose again, now: the arm may have been moved by hand while the operator read the summary
+            pose = self.joints.read_pose()
+        except Exception as exc:  # noqa: BLE001 - nothing has moved; the run ends with the reason
+            if not stop.is_set():     # (a Ctrl-C while arming is the recorder's reason, not this)
+                self.abort(f"the motors could not be prepared: {exc}", stop, clock)
+            return None
+        drift = max(abs(pose[j] - self.schedule.start_pose[j]) for j in JOINTS)
+        if drift > self.s.tracking_limit_deg:
+            self.abort(f"the arm moved {drift:.3g}° after its pose was read (before the confirmation); "
+                       "nothing was moved", stop, clock)
+            return None
+        return pose
+
+    def _command(self, stop, clock, spool, log: _CommandLog, t_first: float) -> None:
+        """The command loop, one period per pass: check the last command's answers, send the next.
+        Everything it touches per period exists before it starts (no allocation beyond a row and
+        its targets); its counters reach ``log`` when it ends, however it ends."""
+        sch, s = self.schedule, self.s
+        T = s.period_s
+        t0 = -clock(0.0)               # the recording clock's origin on time.monotonic()
+        speeds = {j: s.limits[j].max_speed_dps for j in JOINTS}
+        missed, worst, scheduled, sent = log.missed, log.worst, log.scheduled, log.sent
+        pending = None
+        skipped = 0
+        k = 0
+        last = dict(sch.start_pose)
+        try:
             while not stop.is_set():
                 t_k = t_first + k * T
                 delay = t0 + t_k - time.monotonic()
@@ -217,46 +245,58 @@ class JointsDrive(JointsCan):
                 pending = (t_sent, targets)
                 self.state.last = f"{phase} θ2 {targets['theta2']:.2f}° θ3 {targets['theta3']:.2f}°"
                 k += 1
-        except MotorsLost as exc:
-            self.abort(str(exc), stop, clock)
-        except Exception as exc:  # noqa: BLE001 - a bus error while moving: stop, then say why
-            self.abort(f"CAN: {type(exc).__name__}: {exc}", stop, clock)
         finally:
-            self.interrupted = self.interrupted or self.moving
-            self._stop_all(clock)                         # first the motors, whatever happened
-            unconfirmed = []
-            try:   # always: even a run that ended while arming may have enabled a drive
-                unconfirmed = self.joints.stop_unconfirmed()
-            except Exception as exc:  # noqa: BLE001
-                unconfirmed = list(JOINTS)
-                self.outcome["stop_check_failed"] = f"{type(exc).__name__}: {exc}"
-            if unconfirmed:
-                self.outcome["stop_unconfirmed"] = unconfirmed
-            if pending is not None:                        # the last command's row, whatever answered it
-                try:
-                    fb = self.joints.take()
-                except Exception:  # noqa: BLE001 - a drive fault: the row without its answer
-                    fb = {}
-                spool.put(self._row(pending, fb))
+            log.pending, log.skipped = pending, skipped
+
+    def _wind_down(self, stop, clock, spool, log: _CommandLog) -> None:
+        """Whatever ended the run: stop every motor first, then the last command's row, the drives'
+        protection put back, and ``outcome``'s final state and statistics."""
+        self.interrupted = self.interrupted or self.moving
+        self._stop_all(clock)                         # first the motors, whatever happened
+        unconfirmed = []
+        try:   # always: even a run that ended while arming may have enabled a drive
+            unconfirmed = self.joints.stop_unconfirmed()
+        except Exception as exc:  # noqa: BLE001
+            unconfirmed = list(JOINTS)
+            self.outcome["stop_check_failed"] = f"{type(exc).__name__}: {exc}"
+        if unconfirmed:
+            self.outcome["stop_unconfirmed"] = unconfirmed
+        if log.pending is not None:                    # the last command's row, whatever answered it
             try:
-                self.outcome["finish"] = self.joints.finish(keep_protection=unconfirmed)
-            except Exception as exc:  # noqa: BLE001
-                self.outcome["finish"] = {"failed": f"{type(exc).__name__}: {exc}"}
-            state = ("aborted" if self.interrupted else "completed" if sent else "not started")
-            self.outcome.update({"state": state,
-                                 "reason": self.abort_reason, "skipped_periods": skipped,
-                                 "max_tracking_error_deg": {j: round(v, 4) for j, v in worst.items()},
-                                 "jitter": jitter_stats(np.frombuffer(scheduled), np.frombuffer(sent)),
-                                 "frames_sent": self.joints.sent})
-            spool.close()
-            stop.set()   # the cancel watcher's wait ends too
-        log_error = self.log_error
-        if spool.error is not None:
-            raise spool.error
-        if log_error is not None:
-            raise StorageError(log_error.errno or 5, f"{self.logger_name}: {log_error.strerror or log_error}")
+                fb = self.joints.take()
+            except Exception:  # noqa: BLE001 - a drive fault: the row without its answer
+                fb = {}
+            spool.put(self._row(log.pending, fb))
+        try:
+            self.outcome["finish"] = self.joints.finish(keep_protection=unconfirmed)
+        except Exception as exc:  # noqa: BLE001
+            self.outcome["finish"] = {"failed": f"{type(exc).__name__}: {exc}"}
+        state = ("aborted" if self.interrupted else "completed" if log.sent else "not started")
+        self.outcome.update({"state": state,
+                             "reason": self.abort_reason, "skipped_periods": log.skipped,
+                             "max_tracking_error_deg": {j: round(v, 4) for j, v in log.worst.items()},
+                             "jitter": jitter_stats(np.frombuffer(log.scheduled), np.frombuffer(log.sent)),
+                             "frames_sent": self.joints.sent})
+        spool.close()
+        stop.set()   # the cancel watcher's wait ends too
 
     def _row(self, pending, fb) -> tuple:
         t_sent, targets = pending
         meas = [fb[j][1] if j in fb and fb[j][2] and math.isfinite(fb[j][1]) else None for j in JOINTS]
         return tuple([t_sent] + meas + [targets[j] for j in JOINTS])
+
+
+class _CommandLog:
+    """What the command loop leaves for the end of the run: per command its scheduled and sent
+    instants, per joint the unanswered commands in a row and the worst tracking error, the command
+    still waiting for its answers and the periods skipped after host stalls. Made before the first
+    command, so the loop allocates nothing for it."""
+
+    __slots__ = ("missed", "pending", "scheduled", "sent", "skipped", "worst")
+
+    def __init__(self):
+        self.scheduled, self.sent = array("d"), array("d")
+        self.missed = {j: 0 for j in JOINTS}
+        self.worst = {j: 0.0 for j in JOINTS}
+        self.pending = None
+        self.skipped = 0

@@ -1,12 +1,14 @@
 """What a plan may ask of the joints: each joint's limits and the drive's settings from the rig profile, and the plan check made before any port opens (angles, speeds, accelerations on the command grid; docs/driving.md)."""
 from __future__ import annotations
+
 import math
 from dataclasses import dataclass
 from pathlib import Path
+
 import numpy as np
+
 from olident.errors import ProfileError, RecordError
 from olident.protocols.cia402 import interpolation_period
-
 
 JOINTS = ("theta2", "theta3")
 

@@ -1,11 +1,14 @@
 """MyActuator RMD motors driven over CAN (Servo Motor Control Protocol V4.2; 0x88 only to V2/V3 motors): arm, command, read, stop and restore, each checked against the motor's echo."""
 from __future__ import annotations
+
 import math
 import threading
 import time
+
 import can
+
+from olident.acquisition.joints.plan import JOINTS, DriveSettings, MotorsLost
 from olident.protocols import rmd as can_joints
-from olident.acquisition.joints.plan import DriveSettings, JOINTS, MotorsLost
 
 
 class RmdJoints:

@@ -1,11 +1,13 @@
 """When each command goes out: the ramp from the pose read to the plan's start, the plan on the grid t = kT from its start, the last pose held; and how late the commands went."""
 from __future__ import annotations
+
 import math
 from dataclasses import dataclass, field
-import numpy as np
-from olident.acquisition.joints.plan import DriveSettings, JOINTS, PlanRefused, command_profile
-from olident.model.trajectory import plan_motion_end
 
+import numpy as np
+
+from olident.acquisition.joints.plan import JOINTS, DriveSettings, PlanRefused, command_profile
+from olident.model.trajectory import plan_motion_end
 
 LEAD_S = 0.1   # from the drive's first command (the start pose, held) to the ramp's start
 
