@@ -10,6 +10,7 @@
   new package cannot escape them; CI runs ``lint-imports`` on them.
 """
 import ast
+import functools
 import re
 import tomllib
 from pathlib import Path
@@ -38,6 +39,15 @@ def modules(pkg: Path = PKG, root: Path = ROOT) -> dict[str, Path]:
     return {module_name(f, root): f for f in sorted(pkg.rglob("*.py"))}
 
 
+def parsed(path: Path) -> ast.Module:
+    return _parse(path.read_text())
+
+
+@functools.lru_cache(maxsize=None)
+def _parse(text: str) -> ast.Module:   # read-only trees, shared by the tests that walk the package
+    return ast.parse(text)
+
+
 def _resolve(mod: str, is_pkg: bool, node: ast.ImportFrom) -> str:
     if not node.level:
         return node.module or ""
@@ -51,7 +61,7 @@ def imports(mods: dict[str, Path], root_name: str = "olident"):
     root itself."""
     out = []
     for mod, f in mods.items():
-        tree = ast.parse(f.read_text())
+        tree = parsed(f)
         top = {id(n) for n in tree.body} | {id(n) for n in ast.walk(tree)
                                             if isinstance(n, (ast.Import, ast.ImportFrom)) and _at_top(tree, n)}
         for n in ast.walk(tree):
@@ -188,6 +198,11 @@ def _functions(mods):
                 yield mod, ".".join(qual), n
 
 
+@functools.lru_cache(maxsize=1)
+def package_functions() -> tuple:
+    return tuple(_functions(modules()))
+
+
 def parameters(fn: ast.FunctionDef) -> int:
     a = fn.args
     names = [x.arg for x in a.posonlyargs + a.args + a.kwonlyargs]
@@ -197,13 +212,13 @@ def parameters(fn: ast.FunctionDef) -> int:
 
 
 def test_no_function_over_120_lines():
-    long = [f"{m}.{q}: {n.end_lineno - n.lineno + 1} lines" for m, q, n in _functions(modules())
+    long = [f"{m}.{q}: {n.end_lineno - n.lineno + 1} lines" for m, q, n in package_functions()
             if n.end_lineno - n.lineno + 1 > MAX_LINES]
     assert long == []
 
 
 def test_no_more_than_8_parameters_outside_the_public_api():
-    many = [f"{m}.{q}: {parameters(n)}" for m, q, n in _functions(modules())
+    many = [f"{m}.{q}: {parameters(n)}" for m, q, n in package_functions()
             if parameters(n) > MAX_PARAMS and f"{m}.{q}" not in PUBLIC]
     assert many == []
 
@@ -224,7 +239,7 @@ def _write(src: str) -> Path:
 
 def test_the_public_api_exemptions_exist():
     # a renamed public function would otherwise leave a stale exemption behind
-    found = {f"{m}.{q}" for m, q, _ in _functions(modules())}
+    found = {f"{m}.{q}" for m, q, _ in package_functions()}
     assert PUBLIC <= found
 
 
@@ -286,3 +301,20 @@ def test_lint_imports_keeps_every_contract(monkeypatch):
     from importlinter.cli import lint_imports
     monkeypatch.chdir(ROOT)
     assert lint_imports(config_filename=str(ROOT / "pyproject.toml"), no_cache=True) == 0
+
+
+def test_the_architecture_pictures_the_layers_the_contract_holds():
+    # the picture on docs/architecture.md, top to bottom, is pyproject's layers contract
+    text = (ROOT / "docs" / "architecture.md").read_text()
+    picture = re.search(r"## Layers\n\n```text\n(.*?)```", text, re.S).group(1).split("\n")
+    cfg = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["importlinter"]
+    layers = next(c for c in cfg["contracts"] if c["type"] == "layers")["layers"]
+    rows = []
+    for layer in layers:
+        members = [m.strip() for m in layer.split("|")]
+        at = [i for i, line in enumerate(picture)
+              if all(re.search(rf"(?<![\w.]){re.escape(m)}(?![\w.])", line[:36])
+                     for m in members)]   # the names are drawn on the left
+        assert at, f"the layer {layer!r} is not drawn"
+        rows.append(at[0])
+    assert rows == sorted(rows), "the picture's order is not the contract's"

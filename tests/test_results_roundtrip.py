@@ -142,6 +142,7 @@ STORED_REPORT = {
 }
 
 
+@pytest.mark.slow   # builds the PDF of the bundled trials (about 5 s); CI runs it with -m slow
 def test_a_report_round_trips(tmp_path):
     rep = olident.report(TRIALS, tmp_path / "r.pdf", line=Line())   # trials only: a few seconds
     doc = _through_json(rep.to_json())
