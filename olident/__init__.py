@@ -12,8 +12,10 @@ The Python API, one call per stage::
     olident.report(folders, "report.pdf")                        # a Report
     olident.record("runs/fv1", rig="sim", duration_s=10)         # a RecordedRun
 
-Every result has ``summary()`` (plain data, the JSON the CLI writes), ``report()`` (the text it
-prints), ``plot(ax=None)`` (a matplotlib Figure) and an HTML view for notebooks. Errors about
+Every result has ``summary()`` (plain data, the JSON the CLI writes), ``text_report()`` (the text it
+prints; ``fit_report()`` on fits, as lmfit names it; ``report()`` is the old name, kept for one
+release), ``to_json()`` and ``from_json()``, ``plot(ax=None)`` (a matplotlib Figure) and an HTML view
+for notebooks. Errors about
 inputs derive from ``OlidentError``.
 """
 from olident import rigs  # noqa: E402
@@ -27,7 +29,7 @@ from olident.identify.result import FitResult, Param  # noqa: E402
 from olident.io.recording import Signal, read_signal as read  # noqa: E402
 from olident.model.params import Arm, Line  # noqa: E402
 from olident.model.simulate import Simulation, simulate  # noqa: E402
-from olident.report.build import Report, report  # noqa: E402
+from olident.reporting.build import Report, report  # noqa: E402
 
 __all__ = ["__version__", "read", "fit", "fit_many", "simulate", "analyze", "report", "record",
            "Signal", "FitResult", "FitSet", "Param", "Simulation", "Analysis", "Report", "RecordedRun", "Line", "Arm",

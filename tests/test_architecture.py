@@ -24,7 +24,7 @@ def module_name(path: Path) -> str:
 
 def imported_modules(source: str, module: str, is_package: bool = False) -> set[str]:
     """Every module an ``import`` / ``from … import`` in ``source`` names, resolved to absolute names
-    (``from .. import cli`` inside ``olident.report.build`` is ``olident.cli``)."""
+    (``from .. import cli`` inside ``olident.reporting.build`` is ``olident.cli``)."""
     out = set()
     package = module.split(".") if is_package else module.split(".")[:-1]
     for node in ast.walk(ast.parse(source)):
@@ -65,15 +65,15 @@ def test_no_library_module_imports_the_command_line():
 
 def test_the_check_catches_a_reintroduced_report_to_cli_import(tmp_path, monkeypatch):
     # the rule would fail on the import that once made cli → commands.report → report.build → cli
-    src = (PKG / "report" / "build.py").read_text()
+    src = (PKG / "reporting" / "build.py").read_text()
     for line in ("from ..cli import fit_one", "from .. import cli", "import olident.commands.fit"):
-        assert "olident.cli" in " ".join(imported_modules(line, "olident.report.build")) or \
-            "olident.commands" in " ".join(imported_modules(line, "olident.report.build"))
-        fake = tmp_path / "olident" / "report" / "build.py"
+        assert "olident.cli" in " ".join(imported_modules(line, "olident.reporting.build")) or \
+            "olident.commands" in " ".join(imported_modules(line, "olident.reporting.build"))
+        fake = tmp_path / "olident" / "reporting" / "build.py"
         fake.parent.mkdir(parents=True, exist_ok=True)
         fake.write_text(src + "\n" + line + "\n")
         monkeypatch.setattr("tests.test_architecture.ROOT", tmp_path)
-        assert violations([fake]) and "olident.report.build imports olident." in violations([fake])[0]
+        assert violations([fake]) and "olident.reporting.build imports olident." in violations([fake])[0]
         monkeypatch.undo()
 
 

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from olident.errors import OlidentError
-from olident.identify.aggregate import aggregate
+from olident.identify.aggregation import aggregate
 from olident.identify.many import FitSet
 from olident.identify.pipeline import IdentifyOptions, identify
 from olident.identify.result import FitResult
@@ -118,10 +118,12 @@ def test_the_band_covers_the_truth():
 
 
 def test_fit_report_is_report(run):
-    assert run.fit_report() == run.report()
+    with pytest.warns(DeprecationWarning, match=r"FitResult.report\(\) is now FitResult.fit_report\(\)"):
+        assert run.fit_report() == run.report()
     fs = FitSet([run, run], [("bad.csv", "bad.csv: no decay")], None, 3.0, 0.02,
                 (("run", 0), ("error", 0), ("run", 1)))
-    assert fs.fit_report() == fs.report()
+    with pytest.warns(DeprecationWarning, match="FitSet.fit_report"):
+        assert fs.fit_report() == fs.report()
 
 
 def test_fitset_json_round_trip(run):
@@ -140,3 +142,60 @@ def test_options_and_unknown_keywords():
     assert a.summary() == b.summary()
     with pytest.raises(TypeError, match="mass_kilos"):
         identify(t, y, mass_kilos=2.0)
+
+
+# -- hostile input: every failure is an OlidentError (or TypeError for a wrong keyword) that says what
+
+
+def _mutations(doc: dict):
+    """Each top-level field of ``doc`` replaced by a value of the wrong kind."""
+    for key in doc:
+        for bad in ("x", [1], {"a": 1}, None, -1):
+            yield key, {**doc, key: bad}
+
+
+def test_from_json_refuses_what_it_cannot_use_with_the_stages_error(run, tmp_path):
+    deep = "[" * 100_000 + "]" * 100_000
+    for hostile in ("[]", "null", "3", "{not json", deep, tmp_path / "r.json", [1, 2]):
+        with pytest.raises(OlidentError, match="FitResult.from_json"):
+            FitResult.from_json(hostile)
+        if not isinstance(hostile, list):
+            with pytest.raises(OlidentError, match="FitSet.from_json"):
+                FitSet.from_json(hostile)
+    loaded = 0
+    for key, doc in _mutations(run.summary()):
+        try:
+            back = FitResult.from_json(doc)
+        except OlidentError:
+            continue
+        # what loads must be usable: the views a caller reaches for first do not crash
+        back.summary(), back.fit_report(), back.to_json()
+        loaded += 1
+    assert loaded > 0   # fields that may be null (signal, input …) still load
+
+
+def test_identify_checks_its_options_as_fit_does(run):
+    t, y = run.t, run.y
+    for kw, match in [({"mass_kg": -1}, "mass_kg"), ({"mass_kg": "x"}, "mass_kg"), ({"mass_sd_kg": -1}, "mass_sd_kg"),
+                      ({"modes": 3}, "modes"), ({"modes": "2"}, "modes"), ({"sag_m": 0}, "sag_m"),
+                      ({"drift": "yes"}, "drift"), ({"unit": 3}, "unit"), ({"start_s": float("nan")}, "start_s")]:
+        with pytest.raises(OlidentError, match=match):
+            identify(t, y, **kw)
+    with pytest.raises(TypeError, match="IdentifyOptions"):
+        identify(t, y, {"method": "nls"})
+    with pytest.raises(TypeError, match="bogus"):
+        identify(t, y, bogus=1)
+
+
+def test_eval_and_the_covariance_say_what_is_wrong(run):
+    for band in ("0.95", True, 1.5, -1, 0, 1, float("nan")):
+        with pytest.raises(OlidentError, match="band must be a confidence level"):
+            run.eval([1.0], band=band)
+    with pytest.raises(OlidentError, match="t must be times"):
+        run.eval("abc")
+    b = run.eval(float(run.window.start_s), band=0.9)
+    assert all(isinstance(x, np.ndarray) and x.shape == () for x in (b.value, b.lower, b.upper))
+    assert run.eval(np.array([])).size == 0
+    with pytest.raises(KeyError, match="it holds omega_n"):
+        run.covariance["bogus", "k"]
+    assert isinstance(run.params["k"].stderr, float) and type(run.params["k"].value) is float

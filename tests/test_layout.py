@@ -24,7 +24,7 @@ CLI_LAYER = ("olident.cli", "olident.commands", "olident.__main__")
 MAX_LINES, MAX_PARAMS = 120, 8
 # The public API (docs/api.md): the functions behind olident.* keep their keyword arguments.
 PUBLIC = {"olident.identify.fit.fit", "olident.identify.many.fit_many", "olident.model.simulate.simulate",
-          "olident.analysis.analyze.analyze", "olident.report.build.report", "olident.acquisition.record.record",
+          "olident.analysis.analyze.analyze", "olident.reporting.build.report", "olident.acquisition.record.record",
           "olident.io.recording.read_signal"}
 
 
@@ -318,3 +318,23 @@ def test_the_architecture_pictures_the_layers_the_contract_holds():
         assert at, f"the layer {layer!r} is not drawn"
         rows.append(at[0])
     assert rows == sorted(rows), "the picture's order is not the contract's"
+
+
+def test_no_name_in_a_package_hides_one_of_its_modules():
+    # `olident.report` the function once hid `olident/report/` the package: `import
+    # olident.report.build` failed, and `olident.identify.fit` gave a function where a reader
+    # expected the module
+    import importlib
+    import pkgutil
+    hidden = []
+    for mod, f in modules().items():
+        if f.name != "__init__.py":
+            continue
+        pkg = importlib.import_module(mod)
+        for info in pkgutil.iter_modules(pkg.__path__):
+            if info.name == "__main__":   # importing it runs the command line
+                continue
+            sub = importlib.import_module(f"{mod}.{info.name}")
+            if getattr(pkg, info.name) is not sub:
+                hidden.append(f"{mod}.{info.name}")
+    assert hidden == []

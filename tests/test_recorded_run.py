@@ -18,7 +18,8 @@ def test_a_short_simulated_recording_round_trips_through_json(tmp_path):
     assert back.summary() == r.summary()
     assert back.folder == r.folder and back.status == r.status
     assert RecordedRun.from_json(text).summary() == r.summary()   # its JSON text reads back too
-    assert back.text_report() == r.text_report() == r.report()   # report(): the former name, kept one release
+    with pytest.warns(DeprecationWarning, match="RecordedRun.text_report"):   # the former name, kept one release
+        assert back.text_report() == r.text_report() == r.report()
     assert f"{r.folder}: {r.status}" in r.text_report() and "imu.csv" in r.text_report()
 
 

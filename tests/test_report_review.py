@@ -90,7 +90,7 @@ def test_a_failed_build_leaves_the_earlier_report_whole(tmp_path, monkeypatch):
     out = tmp_path / "r.pdf"
     olident.report([SAMPLES[0]], out)
     before = out.read_bytes()
-    from olident.report import document
+    from olident.reporting import document
 
     def broken(path, placements):
         raise OSError(28, "No space left on device")

@@ -16,7 +16,8 @@ from olident.analysis.analyze import Analysis
 from olident.errors import AnalysisError, OlidentError, ReportError, SimulationError
 from olident.model.params import Line
 from olident.model.simulate import Simulation, StrategyMetrics
-from olident.report.build import REPORT, Report
+from olident.io.schemas import REPORT
+from olident.reporting.build import Report
 
 from .conftest import ROOT
 
@@ -48,7 +49,8 @@ def test_simulation_round_trips(simulation):
     loaded = Simulation.from_json(doc)
     assert loaded.summary() == simulation.summary()
     assert loaded.setup == simulation.setup
-    assert loaded.text_report() == simulation.text_report() == simulation.report()
+    with pytest.warns(DeprecationWarning, match="Simulation.text_report"):   # report(): the old name, one release
+        assert loaded.text_report() == simulation.text_report() == simulation.report()
     assert loaded._repr_html_() == simulation._repr_html_()
     assert all(isinstance(r, StrategyMetrics) for r in loaded.runs.values())
     assert Simulation.from_json(simulation.to_json()).summary() == simulation.summary()  # JSON text
@@ -94,7 +96,8 @@ def test_analysis_round_trips(analysis):
     loaded = Analysis.from_json(doc)
     assert loaded.summary() == analysis.summary()
     assert loaded.line == analysis.line and loaded.forcing == analysis.forcing
-    assert loaded.text_report() == analysis.text_report() == analysis.report()
+    with pytest.warns(DeprecationWarning, match="Analysis.text_report"):   # report(): the old name, one release
+        assert loaded.text_report() == analysis.text_report() == analysis.report()
     assert loaded._repr_html_() == analysis._repr_html_()
 
 
@@ -160,7 +163,8 @@ def test_a_stored_report_round_trips():
         {k: v for k, v in STORED_REPORT.items() if k != "olident_version"}
     again = Report.from_json(doc)
     assert again.summary() == rep.summary()
-    assert again.text_report() == rep.text_report() == rep.report()
+    with pytest.warns(DeprecationWarning, match="Report.text_report"):   # report(): the old name, one release
+        assert again.text_report() == rep.text_report() == rep.report()
     assert "absent: operator (absent)" in rep.text_report()
 
 
@@ -183,3 +187,43 @@ def test_report_refuses_another_document():
         Report.from_json({"schema": REPORT, "pdf": "r.pdf"})
     with pytest.raises(OlidentError):
         Report.from_json("[]")
+
+
+# -- hostile documents: refused when loading, with the stage's error, or usable once loaded
+
+
+def _mutations(doc: dict):
+    for key in doc:
+        for bad in ("x", [1], {"a": 1}, None, -1):
+            yield {**doc, key: bad}
+
+
+def _loads_usable_or_refuses(cls, error, doc):
+    try:
+        back = cls.from_json(doc)
+    except error as exc:
+        assert f"{cls.__name__}.from_json" in str(exc)
+        return False
+    back.summary(), back.text_report(), back.to_json()
+    return True
+
+
+def test_hostile_simulation_and_analysis_documents(simulation, analysis):
+    sim_doc = json.loads(simulation.to_json())
+    an_doc = json.loads(analysis.to_json())
+    for doc in _mutations(sim_doc):
+        _loads_usable_or_refuses(Simulation, SimulationError, doc)
+    for doc in _mutations(an_doc):
+        _loads_usable_or_refuses(Analysis, AnalysisError, doc)
+    # the two a reviewer found loading and then failing in text_report()
+    bad = json.loads(simulation.to_json())
+    bad["strategies"][next(iter(bad["strategies"]))]["f0_peak_N"] = "x"
+    assert not _loads_usable_or_refuses(Simulation, SimulationError, bad)
+    bad = json.loads(analysis.to_json())
+    bad["trials"][0] = {"a": 1}
+    assert not _loads_usable_or_refuses(Analysis, AnalysisError, bad)
+    deep = "[" * 100_000 + "]" * 100_000
+    for cls, error in ((Simulation, SimulationError), (Analysis, AnalysisError), (Report, ReportError)):
+        for hostile in (deep, "[]", "null", Path("x.json")):
+            with pytest.raises(error, match=f"{cls.__name__}.from_json"):
+                cls.from_json(hostile)

@@ -27,6 +27,7 @@ from olident.acquisition.joints.schedule import Schedule
 from olident.acquisition.recorder import Recorder
 from olident.acquisition.storage import StorageError
 from olident.common.checks import positive
+from olident.common.deprecation import renamed_report
 from olident.errors import InputError, ParameterError, RecordError
 from olident.io.recording import (
     CAN_CSV,
@@ -39,7 +40,7 @@ from olident.io.recording import (
     read_signal,
     write_csv,
 )
-from olident.io.schemas import RECORDED_RUN
+from olident.io.schemas import RECORDED_RUN, usable
 from olident.model.trajectory import plan_motion_end
 from olident.protocols.modbus_laser import LaserProfile
 from olident.sim.rig import SimRig
@@ -272,7 +273,7 @@ class RecordedRun:
         if bad:
             raise RecordError(f"a {RECORDED_RUN} document needs {', '.join(bad)} "
                               "(folder and status as text, run as an object)")
-        return cls(Path(doc["folder"]), doc["status"], dict(doc["run"]))
+        return usable(cls(Path(doc["folder"]), doc["status"], dict(doc["run"])), RecordError, "RecordedRun", RECORDED_RUN)
 
     def text_report(self) -> str:
         """What was recorded, stream by stream.
@@ -292,6 +293,7 @@ class RecordedRun:
 
     def report(self) -> str:
         """The text report: ``text_report()`` under its former name, kept for one release."""
+        renamed_report("RecordedRun", "text_report")
         return self.text_report()
 
     def plot(self, ax=None, signal: str | None = None):

@@ -14,11 +14,12 @@ from olident._version import __version__
 from olident.analysis.tables import analyze_trial, summarize
 from olident.analysis.trial import load_trial
 from olident.common.checks import positive
+from olident.common.deprecation import renamed_report
 from olident.common.figures import new_figure, save
 from olident.common.jsonsafe import plain
 from olident.errors import AnalysisError, ParameterError
 from olident.io.recording import output_folder, write_csv
-from olident.io.schemas import ANALYZE, result_document
+from olident.io.schemas import ANALYZE, result_document, usable
 from olident.model.forcing import MODELS as FORCING_MODELS
 from olident.model.params import Line
 from olident.model.simulate import line_of
@@ -96,11 +97,12 @@ class Analysis:
         doc = result_document(doc, ANALYZE, AnalysisError, "Analysis")
         try:
             ln = doc["line"]
-            return cls(Line(ln["k"], ln["c"], ln["mass"]), ln["source"], doc["forcing"],
-                       [dict(t) for t in doc["trials"]], dict(doc["strategies"]), dict(doc["improvement"]))
+            loaded = cls(Line(ln["k"], ln["c"], ln["mass"]), ln["source"], doc["forcing"],
+                         [dict(t) for t in doc["trials"]], dict(doc["strategies"]), dict(doc["improvement"]))
         except (KeyError, TypeError, ValueError, AttributeError) as exc:
             raise AnalysisError(f"Analysis.from_json: not a complete olident.analyze/1 document "
                                 f"({type(exc).__name__}: {exc})") from None
+        return usable(loaded, AnalysisError, "Analysis", ANALYZE)
 
     def text_report(self) -> str:
         """Tables 3 and 4 and the error budget, as ``olident analyze`` prints them.
@@ -113,6 +115,7 @@ class Analysis:
 
     def report(self) -> str:
         """Tables 3 and 4 and the error budget: ``text_report``, under its old name (kept for one release)."""
+        renamed_report("Analysis", "text_report")
         return self.text_report()
 
     def _series(self, what: str) -> None:

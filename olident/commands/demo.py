@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 
 from olident.commands.common import describe
-from olident.report.demo import demo
+from olident.reporting.demo import demo
 
 EXAMPLES = """\
 examples:

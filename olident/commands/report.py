@@ -6,7 +6,7 @@ import sys
 from pathlib import Path
 
 from olident.commands.common import describe
-from olident.report.build import report
+from olident.reporting.build import report
 
 EXAMPLES = """\
 examples:

@@ -1,4 +1,4 @@
-"""Free-vibration identification: ``fit`` (one record, ``fit.py``), ``fit_many`` (``many.py``), records
+"""Free-vibration identification: ``fit.fit`` (one record, ``fit.py``; ``olident.fit``), ``fit_many`` (``many.py``), records
 in worker processes or on a cluster (``batch.py``), decays in long logs (``events.py``); below them
 the array-level ``identify`` (``pipeline.py``) with its window, estimators, Cramér–Rao bound and the
 ``FitResult`` (``result.py``).
@@ -6,11 +6,10 @@ the array-level ``identify`` (``pipeline.py``) with its window, estimators, Cram
 Everything below ``fit.py`` works on numpy arrays and opens no file; ``fit``, ``batch`` and
 ``events`` read records through ``olident.io``.
 """
-from olident.identify.aggregate import aggregate
-from olident.identify.fit import fit
+from olident.identify.aggregation import aggregate
 from olident.identify.many import FitSet, fit_many
 from olident.identify.pipeline import IdentificationError, IdentifyOptions, identify
 from olident.identify.result import Band, Covariance, DecayModel, FitResult, Param, Window
 
-__all__ = ["fit", "fit_many", "identify", "IdentifyOptions", "aggregate", "IdentificationError", "FitResult",
+__all__ = ["fit_many", "identify", "IdentifyOptions", "aggregate", "IdentificationError", "FitResult",
            "FitSet", "Param", "Window", "Covariance", "DecayModel", "Band"]

@@ -10,7 +10,7 @@ import re
 
 from olident.common.figures import new_figure
 from olident.errors import InputError, ParameterError
-from olident.identify import aggregate
+from olident.identify.aggregation import aggregate
 from olident.identify.fit import fit_one
 from olident.io.formats import FORMATS
 from olident.io.recording import read_run_json

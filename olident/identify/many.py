@@ -8,15 +8,16 @@ from pathlib import Path
 from typing import Iterable, Sequence
 
 from olident._version import __version__
+from olident.common.deprecation import renamed_report
 from olident.errors import InputError, ParameterError
-from olident.identify.aggregate import aggregate
+from olident.identify.aggregation import aggregate
 from olident.identify.batch import in_processes, on_cluster
 from olident.identify.fit import check_options, fit_one
 from olident.identify.plots import amplitude_figure
 from olident.identify.result import FitResult
 from olident.identify.text import format_pm, format_runs, format_single
 from olident.io.formats import format_of
-from olident.io.schemas import FIT
+from olident.io.schemas import FIT, LOADED_ERRORS, usable
 
 
 @dataclass(frozen=True)
@@ -89,11 +90,21 @@ class FitSet:
         if isinstance(docs, (str, bytes, bytearray)):
             try:
                 docs = json.loads(docs)
-            except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-                raise InputError(f"not valid JSON ({exc})") from None
+            except (ValueError, RecursionError) as exc:
+                raise InputError(f"FitSet.from_json: not valid JSON ({exc})") from None
         docs = [docs] if isinstance(docs, dict) else docs
-        if not isinstance(docs, list) or not all(isinstance(d, dict) and d.get("schema") == FIT for d in docs):
-            raise InputError(f"not a list of {FIT} documents")
+        if not isinstance(docs, list) or not docs or not all(isinstance(d, dict) and d.get("schema") == FIT for d in docs):
+            raise InputError(f"FitSet.from_json: not a list of {FIT} documents (FitSet.to_json() or "
+                             "olident fit --json on several inputs)")
+        try:
+            loaded = cls._from_documents(docs)
+        except LOADED_ERRORS as exc:
+            raise InputError(f"FitSet.from_json: not a complete list of {FIT} documents "
+                             f"({type(exc).__name__}: {exc})") from None
+        return usable(loaded, InputError, "FitSet", FIT)
+
+    @classmethod
+    def _from_documents(cls, docs: list) -> "FitSet":
         runs, errors, order, agg, mass = [], [], [], None, None
         for d in docs:
             if d.get("kind") == "run":
@@ -130,6 +141,7 @@ class FitSet:
 
     def report(self, errors: bool = True) -> str:
         """The same as ``fit_report()``; kept for one release."""
+        renamed_report("FitSet", "fit_report")
         return self.fit_report(errors)
 
     def plot(self, ax=None):

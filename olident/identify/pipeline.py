@@ -12,8 +12,9 @@ from dataclasses import dataclass, field, fields, replace
 
 import numpy as np
 
+from olident.common.checks import is_number, positive
 from olident.constants import G
-from olident.errors import IdentificationError
+from olident.errors import IdentificationError, ParameterError
 from olident.identify import binning, decay, methods, nls, spectral, window
 from olident.identify.result import (
     UNITS,
@@ -78,6 +79,25 @@ class IdentifyOptions:
     hum: bool = True
     drift: bool = True
 
+    def __post_init__(self):
+        # identify() is called from arrays as well as through olident.fit: the same checks here
+        if self.modes not in (1, 2) or isinstance(self.modes, bool):
+            raise ParameterError(f"modes must be 1 or 2, not {self.modes!r}")
+        for name in ("mass_kg", "sag_m"):
+            positive(name, getattr(self, name))
+        for name in ("start_s", "end_s"):
+            v = getattr(self, name)
+            if v is not None and not (is_number(v) and math.isfinite(v)):
+                raise ParameterError(f"{name} must be a finite number of seconds or None, not {v!r}")
+        sd = self.mass_sd_kg
+        if not (is_number(sd) and math.isfinite(sd) and sd >= 0):
+            raise ParameterError(f"mass_sd_kg must be a finite number >= 0, not {sd!r}")
+        for name in ("diagnostics", "hum", "drift"):
+            if not isinstance(getattr(self, name), (bool, np.bool_)):
+                raise ParameterError(f"{name} must be True or False, not {getattr(self, name)!r}")
+        if not isinstance(self.method, str) or not isinstance(self.unit, str):
+            raise ParameterError(f"method and unit must be text, not {self.method!r} and {self.unit!r}")
+
     @classmethod
     def of(cls, options: "IdentifyOptions | None" = None, **overrides) -> "IdentifyOptions":
         """``options`` (default: all defaults) with ``overrides`` replacing some of its fields.
@@ -92,6 +112,9 @@ class IdentifyOptions:
         if unknown:
             raise TypeError(f"identify() got an unexpected keyword argument {unknown[0]!r} "
                             f"(the options are {', '.join(known)})")
+        if options is not None and not isinstance(options, cls):
+            raise TypeError(f"identify() options must be an IdentifyOptions (or keywords), not "
+                            f"{type(options).__name__}: identify(t, y, **{{...}}) takes a dict's items")
         base = cls() if options is None else options
         return replace(base, **overrides) if overrides else base
 

@@ -10,12 +10,14 @@ from typing import NamedTuple
 import numpy as np
 
 from olident._version import __version__
+from olident.common.checks import is_number
+from olident.common.deprecation import renamed_report
 from olident.common.jsonsafe import json_number as _num, plain
-from olident.errors import InputError, OlidentError
+from olident.errors import InputError, OlidentError, ParameterError
 from olident.identify import decay
 from olident.identify.plots import fit_figure
 from olident.identify.text import format_single, html_table
-from olident.io.schemas import FIT
+from olident.io.schemas import FIT, LOADED_ERRORS, result_document, usable
 
 UNITS = {"omega_n": "rad/s", "omega_d": "rad/s", "f_n": "Hz", "zeta": "1", "alpha": "1/s",
          "k": "N/m", "c": "N*s/m", "omega_n_2": "rad/s", "f_n_2": "Hz", "zeta_2": "1",
@@ -47,6 +49,10 @@ class Param:
     stderr: float
     unit: str
     determined: bool = True   # False: the record cannot fix this quantity (value and stderr NaN)
+
+    def __post_init__(self):   # plain floats, whatever numpy type the estimate came as
+        object.__setattr__(self, "value", float(self.value))
+        object.__setattr__(self, "stderr", float(self.stderr))
 
     def to_dict(self) -> dict:
         d = {"value": _num(self.value), "stderr": _num(self.stderr), "unit": self.unit}
@@ -189,6 +195,11 @@ class Covariance:
     matrix: np.ndarray = field(compare=False)
 
     def __getitem__(self, pair: tuple[str, str]) -> float:
+        """The entry of two quantities, ``cov["k", "c"]``; a KeyError names what it holds."""
+        missing = [n for n in pair if n not in self.names]
+        if missing:
+            why = " (k and c need a mass)" if set(missing) & {"k", "c"} else ""
+            raise KeyError(f"no {missing[0]!r} in this covariance{why}; it holds {', '.join(self.names)}")
         i, j = (self.names.index(n) for n in pair)
         return float(self.matrix[i, j])
 
@@ -407,6 +418,7 @@ class FitResult:
 
     def report(self) -> str:
         """The same as ``fit_report()``; kept for one release."""
+        renamed_report("FitResult", "fit_report")
         return self.fit_report()
 
     @property
@@ -439,13 +451,18 @@ class FitResult:
         """
         if self.model is None:
             raise OlidentError("this result holds no fitted model to evaluate")
+        try:
+            t = np.asarray(t, float)
+        except (TypeError, ValueError):
+            raise ParameterError(f"t must be times in seconds (a number or an array of them), not {t!r}") from None
+        if band is not None and not (is_number(band) and 0 < band < 1):
+            raise ParameterError(f"band must be a confidence level between 0 and 1 (0.95), not {band!r}")
         value = self.model(t)
         if band is None:
             return value
-        if not 0 < band < 1:
-            raise OlidentError(f"band must be a confidence level between 0 and 1, not {band!r}")
         half = NormalDist().inv_cdf(0.5 + 0.5 * band) * self.model.sd(t)
-        return Band(value, value - half, value + half, float(band))
+        value, half = np.asarray(value, float), np.asarray(half, float)
+        return Band(value, np.asarray(value - half), np.asarray(value + half), float(band))
 
     def to_json(self, indent: int | None = None) -> str:
         """The ``summary()`` document as a JSON string (the samples t, y and the fitted curve are not in it).
@@ -468,11 +485,12 @@ class FitResult:
         InputError
             Not a run document of ``olident.fit/1``.
         """
-        d = _document(doc)
-        if d.get("schema") != FIT or d.get("kind") != "run":
-            raise InputError(f"not an {FIT} run document (schema {d.get('schema')!r}, kind {d.get('kind')!r})")
+        d = result_document(doc, FIT, InputError, "FitResult")
+        if d.get("kind") != "run":
+            raise InputError(f"FitResult.from_json: not an {FIT} run document (kind {d.get('kind')!r}; "
+                             "FitSet.from_json reads several)")
         try:
-            return cls(
+            loaded = cls(
                 method=d["method"], params={k: Param.from_dict(p) for k, p in d["params"].items()},
                 crlb={k: _nan(v) for k, v in d["crlb"].items()}, window=Window.from_dict(d["window"]),
                 snr_db=_nan(d["snr_db"]), noise_sd=_nan(d["noise_sd"]), unit=d["unit"], n_samples=int(d["n_samples"]),
@@ -484,8 +502,9 @@ class FitResult:
                 signal=d.get("signal"), time_column=d.get("time_column"), time_unit=d.get("time_unit", "s"),
                 mass_kg=d.get("mass_kg"), mass_sd_kg=d.get("mass_sd_kg"),
                 covariance=Covariance.from_dict(d.get("covariance")), model=DecayModel.from_dict(d.get("model")))
-        except (KeyError, TypeError, ValueError) as exc:
-            raise InputError(f"an {FIT} run document olident cannot read ({type(exc).__name__}: {exc})") from None
+        except LOADED_ERRORS as exc:
+            raise InputError(f"FitResult.from_json: not a complete {FIT} run document ({type(exc).__name__}: {exc})") from None
+        return usable(loaded, InputError, "FitResult", FIT)
 
     def plot(self, ax=None, title: str | None = None):
         """The decay with its fit, residuals and envelope (only the first panel when ``ax`` is given).

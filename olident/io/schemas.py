@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 from pathlib import Path
 
 from olident.errors import InputError
@@ -265,6 +266,9 @@ def result_document(doc, schema: str, error: type, what: str) -> dict:
     -------
     dict
     """
+    if isinstance(doc, os.PathLike) or hasattr(doc, "read"):
+        raise error(f"{what}.from_json takes the document or its JSON text, not {type(doc).__name__}: "
+                    f"{what}.from_json(Path(p).read_text()) reads a file")
     if isinstance(doc, (str, bytes, bytearray)):
         try:
             doc = json.loads(doc)
@@ -275,3 +279,23 @@ def result_document(doc, schema: str, error: type, what: str) -> dict:
     if doc.get("schema") != schema:
         raise error(f"{what}.from_json: expected an {schema} document, got schema {doc.get('schema')!r}")
     return doc
+
+
+# What a loaded result is asked first; a document whose fields have the wrong types would load
+# and then fail in one of these, far from the cause.
+LOADED_ERRORS = (KeyError, TypeError, ValueError, AttributeError, IndexError, ZeroDivisionError, RecursionError)
+
+
+def usable(result, error: type, what: str, schema: str):
+    """``result`` after its ``summary()`` and ``text_report()`` have run, or the stage's ``error``.
+
+    ``from_json`` builds a result from fields it checks only in shape; this runs the two views
+    every caller uses, so a field of the wrong type (a string where a number was written, a list
+    where a table was) is refused when loading, with the document's schema named.
+    """
+    try:
+        result.summary()
+        result.text_report()
+    except LOADED_ERRORS as exc:
+        raise error(f"{what}.from_json: not a complete {schema} document ({type(exc).__name__}: {exc})") from None
+    return result

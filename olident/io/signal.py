@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
+from olident.common.deprecation import renamed_report
 from olident.common.figures import signal_figure
 from olident.errors import InputError
 
@@ -62,6 +63,7 @@ class Signal:
 
     def report(self) -> str:
         """The same as ``text_report()``; kept for one release."""
+        renamed_report("Signal", "text_report")
         return self.text_report()
 
     def text_report(self) -> str:

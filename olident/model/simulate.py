@@ -10,7 +10,7 @@ import html
 import json
 import math
 import tomllib
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -18,11 +18,13 @@ import numpy as np
 from olident import constants as C
 from olident._version import __version__
 from olident.common.checks import is_number as _number, positive as _positive
+from olident.common.deprecation import renamed_report
 from olident.common.figures import new_figure, save
 from olident.common.jsonsafe import plain
+from olident.common.options import with_overrides
 from olident.errors import ParameterError, SimulationError
 from olident.io.recording import output_folder, write_csv
-from olident.io.schemas import SIMULATE, line_from_fit, result_document
+from olident.io.schemas import SIMULATE, line_from_fit, result_document, usable
 from olident.model import coupled, forcing as forcing_mod, kinematics, span as span_mod
 from olident.model.params import Arm, Line
 
@@ -159,7 +161,7 @@ def make_setup(request: SetupRequest | None = None, /, **overrides) -> tuple[cou
     (olident.model.coupled.Setup, dict)
         The setup, and the line's source, the span and what was assumed for it.
     """
-    r = replace(request if request is not None else SetupRequest(), **overrides)
+    r = with_overrides(SetupRequest, request, overrides, "make_setup")
     line, k_N_m, c_Ns_m, mass_kg, forcing, span_m = r.line, r.k_N_m, r.c_Ns_m, r.mass_kg, r.forcing, r.span_m
     span_sag_m, duration_s, node_s, config = r.span_sag_m, r.duration_s, r.node_s, r.config
     if forcing not in forcing_mod.MODELS:
@@ -303,7 +305,7 @@ class Simulation:
         except (KeyError, TypeError, ValueError, AttributeError) as exc:
             raise SimulationError(f"Simulation.from_json: not a complete olident.simulate/1 document "
                                   f"({type(exc).__name__}: {exc})") from None
-        return cls(setup, runs, info)
+        return usable(cls(setup, runs, info), SimulationError, "Simulation", SIMULATE)
 
     def text_report(self) -> str:
         """The table ``olident simulate`` prints.
@@ -316,6 +318,7 @@ class Simulation:
 
     def report(self) -> str:
         """The table ``olident simulate`` prints: ``text_report``, under its old name (kept for one release)."""
+        renamed_report("Simulation", "text_report")
         return self.text_report()
 
     def _series(self, what: str) -> None:

@@ -8,10 +8,11 @@ of the weight coming off (a short burst at ``transient_hz``), white noise, int16
 """
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, replace
+from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from olident.common.options import with_overrides
 from olident.constants import PAPER_C_NS_M, PAPER_K_N_M, PAPER_MASS_KG, G
 from olident.io.recording import write_csv
 
@@ -122,7 +123,7 @@ def free_vibration_imu(conditions: ImuConditions | None = None, /, *, seed: int 
     dict with ``t_s`` (sample times, uneven), ``device_time_s`` (the sensor clock, ms resolution),
     ``acc_z_g``, and ``truth`` (a ``Truth``).
     """
-    c = replace(conditions if conditions is not None else ImuConditions(), **overrides)
+    c = with_overrides(ImuConditions, conditions, overrides, "free_vibration_imu")
     rng = np.random.default_rng(seed)
     truth = Truth(c.mass_kg, c.k_N_m, c.c_Ns_m)
     n = int(round(c.duration_s * c.fs_hz))
@@ -188,7 +189,7 @@ def decay(conditions: DecayConditions | None = None, /, *, seed: int = 0,
     **overrides
         Fields of ``DecayConditions`` replacing those of ``conditions``; an unknown name raises TypeError.
     """
-    c = replace(conditions if conditions is not None else DecayConditions(), **overrides)
+    c = with_overrides(DecayConditions, conditions, overrides, "decay")
     rng = np.random.default_rng(seed)
     t = np.arange(int(round(c.duration_s * c.fs_hz))) / c.fs_hz
     wn = 2 * np.pi * c.f_hz / np.sqrt(1 - c.zeta ** 2)
@@ -231,7 +232,7 @@ def nonlinear_decay(conditions: NonlinearDecayConditions | None = None, /, *, se
     """
     from scipy.integrate import solve_ivp
 
-    c = replace(conditions if conditions is not None else NonlinearDecayConditions(), **overrides)
+    c = with_overrides(NonlinearDecayConditions, conditions, overrides, "nonlinear_decay")
     t = np.arange(int(round(c.duration_s * c.fs_hz))) / c.fs_hz
     zeta, omega_n, quad, cubic = c.zeta, c.omega_n, c.quad, c.cubic
 
@@ -557,7 +558,7 @@ def daq_record(conditions: DaqConditions | None = None, /, *, seed: int = 0, **o
     -------
     DaqRecord
     """
-    c = replace(conditions if conditions is not None else DaqConditions(), **overrides)
+    c = with_overrides(DaqConditions, conditions, overrides, "daq_record")
     n = _check_daq(c)
     wn = 2 * np.pi * c.f_hz
     truth = DaqTruth(f_n=float(c.f_hz), omega_n=float(wn), zeta=float(c.zeta), alpha=float(c.zeta * wn),

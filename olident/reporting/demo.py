@@ -11,7 +11,7 @@ from olident.acquisition.record import record
 from olident.errors import ReportError
 from olident.io.recording import write_csv
 from olident.model import coupled
-from olident.report.build import report
+from olident.reporting.build import report
 
 MARKER = ".olident-demo"   # the work folder is emptied on a rerun only when the demo made it
 

@@ -18,14 +18,15 @@ from pathlib import Path
 import numpy as np
 
 from olident._version import __version__
+from olident.common.deprecation import renamed_report
 from olident.common.jsonsafe import plain
 from olident.errors import ParameterError, ReportError
 from olident.identify.plots import fit_figure
-from olident.io.schemas import REPORT, result_document
+from olident.io.schemas import REPORT, result_document, usable
 from olident.model import coupled
 from olident.model.simulate import Simulation
-from olident.report.document import PAPERS, Writer, decimals_for, drawable, kind_of_warning, number, source_date
-from olident.report.inputs import Gathered, gather
+from olident.reporting.document import PAPERS, Writer, decimals_for, drawable, kind_of_warning, number, source_date
+from olident.reporting.inputs import Gathered, gather
 
 METRIC_COLUMNS = (("max_mm", "max |e|"), ("mean_mm", "mean |e|"), ("rmse_mm", "RMSE"))
 PARAMS = (("omega_n", "ωn", "rad/s", 3), ("f_n", "fn", "Hz", 4), ("zeta", "ζ", "1", 5), ("k", "k", "N/m", 1),
@@ -540,15 +541,17 @@ class Report:
         """
         doc = result_document(doc, REPORT, ReportError, "Report")
         try:
-            return cls(Path(doc["pdf"]), list(doc["sections"]), [dict(i) for i in doc["inputs"]], int(doc["pages"]),
-                       [dict(q) for q in doc["provenance"]], None,
-                       dict(doc["verdicts"]) if doc.get("verdicts") is not None else None)
+            loaded = cls(Path(doc["pdf"]), list(doc["sections"]), [dict(i) for i in doc["inputs"]],
+                         int(doc["pages"]), [dict(q) for q in doc["provenance"]], None,
+                         dict(doc["verdicts"]) if doc.get("verdicts") is not None else None)
         except (KeyError, TypeError, ValueError, AttributeError) as exc:
             raise ReportError(f"Report.from_json: not a complete olident.report/1 document "
                               f"({type(exc).__name__}: {exc})") from None
+        return usable(loaded, ReportError, "Report", REPORT)
 
     def report(self) -> str:
         """A few lines naming the PDF: ``text_report``, under its old name (kept for one release)."""
+        renamed_report("Report", "text_report")
         return self.text_report()
 
     def text_report(self) -> str:

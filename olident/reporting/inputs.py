@@ -16,7 +16,7 @@ from pathlib import Path
 from olident import rigs
 from olident.analysis.analyze import analyze
 from olident.errors import OlidentError, ParameterError, ReportError
-from olident.identify import aggregate
+from olident.identify.aggregation import aggregate
 from olident.identify.fit import fit
 from olident.io.formats import FORMATS
 from olident.io.recording import InputError, read_run_json, regular_file
