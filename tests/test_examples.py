@@ -76,6 +76,7 @@ def test_script_prints_k_near_the_simulated_line(script_run):
     assert 0 < k_se < 10   # the mean of five runs of ≈3 N/m each
 
 
+@pytest.mark.slow   # shares the script run (7 s) of the two above; CI runs it with -m slow
 def test_script_writes_the_figures_the_fit_and_the_plans(script_run):
     _, out = script_run
     for name in ("zeta_vs_amplitude.png", "end_trajectories.png"):

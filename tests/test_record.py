@@ -112,6 +112,7 @@ def test_sigkill_leaves_readable_files_and_a_truthful_run_json(tmp_path):
     assert sig.t.size >= 250  # fsynced about once a second: at most the last second is at risk
 
 
+@pytest.mark.slow   # about 7 s; the drive tests (slow too) and the demo in CI record trials as well
 def test_trajectory_trial_from_the_simulated_rig(run_cli, tmp_path):
     import numpy as np
 

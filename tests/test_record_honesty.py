@@ -16,7 +16,7 @@ from olident.errors import RecordError
 from .test_record import start_recorder, wait_for_rows
 
 
-@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGHUP])
+@pytest.mark.parametrize("sig", [signal.SIGTERM, pytest.param(signal.SIGHUP, marks=pytest.mark.slow)])   # 4 s each
 def test_termination_signals_end_the_run_like_ctrl_c(tmp_path, sig):
     out = tmp_path / "r"
     proc = start_recorder(out)

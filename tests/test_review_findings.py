@@ -34,6 +34,7 @@ def test_decode_never_replaces_a_fifo_or_device_it_is_pointed_at(run_cli, tmp_pa
     assert keep.read_text() == "the user's own file"
 
 
+@pytest.mark.slow   # a 4 s recording in a subprocess; CI runs it with -m slow
 def test_a_second_signal_during_shutdown_does_not_leave_run_json_at_recording(tmp_path):
     out = tmp_path / "r"
     proc = start_recorder(out)
