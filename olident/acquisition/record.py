@@ -27,7 +27,8 @@ from olident.acquisition.joints.schedule import Schedule
 from olident.acquisition.recorder import Recorder
 from olident.acquisition.storage import StorageError
 from olident.common.checks import positive
-from olident.common.deprecation import renamed_report
+from olident.common.deprecation import RenamedReport
+from olident.common.jsonsafe import json_text, plain
 from olident.errors import InputError, ParameterError, RecordError
 from olident.io.recording import (
     CAN_CSV,
@@ -40,7 +41,7 @@ from olident.io.recording import (
     read_signal,
     write_csv,
 )
-from olident.io.schemas import RECORDED_RUN, usable
+from olident.io.schemas import RECORDED_RUN, loaded
 from olident.model.trajectory import plan_motion_end
 from olident.protocols.modbus_laser import LaserProfile
 from olident.sim.rig import SimRig
@@ -208,7 +209,7 @@ def _close(devices, sim) -> None:
 
 
 @dataclass(frozen=True)
-class RecordedRun:
+class RecordedRun(RenamedReport):
     """A finished recording: what ``record`` returns.
 
     Attributes
@@ -237,8 +238,9 @@ class RecordedRun:
             ``{"schema": "olident.recorded-run/1", "folder": str, "status": str, "run": dict}``:
             ``run`` is the Recording's run.json (``summary()``) as it was returned.
         """
-        return json.dumps({"schema": RECORDED_RUN, "folder": str(self.folder), "status": self.status,
-                           "run": self.run}, indent=indent, ensure_ascii=False)
+        # plain(): a non-finite number a run.json may hold is written as null, as olident writes JSON
+        return json_text({"schema": RECORDED_RUN, "folder": str(self.folder), "status": self.status,
+                          "run": plain(self.run)}, indent)
 
     @classmethod
     def from_json(cls, doc: dict | str) -> RecordedRun:
@@ -273,7 +275,8 @@ class RecordedRun:
         if bad:
             raise RecordError(f"a {RECORDED_RUN} document needs {', '.join(bad)} "
                               "(folder and status as text, run as an object)")
-        return usable(cls(Path(doc["folder"]), doc["status"], dict(doc["run"])), RecordError, "RecordedRun", RECORDED_RUN)
+        return loaded(lambda: cls(Path(doc["folder"]), doc["status"], dict(doc["run"])), RecordError, "RecordedRun",
+                      RECORDED_RUN)
 
     def text_report(self) -> str:
         """What was recorded, stream by stream.
@@ -290,11 +293,6 @@ class RecordedRun:
                              (f", {st['rate_hz']:.4g} Hz" if isinstance(st.get("rate_hz"), (int, float)) else "") +
                              (f", {st['errors']} errors" if st.get("errors") else ""))
         return "\n".join(lines)
-
-    def report(self) -> str:
-        """The text report: ``text_report()`` under its former name, kept for one release."""
-        renamed_report("RecordedRun", "text_report")
-        return self.text_report()
 
     def plot(self, ax=None, signal: str | None = None):
         """The recorded signal (default: the IMU's vertical axis, else the first laser) against time.

@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 import html
-import json
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterable
@@ -14,12 +13,12 @@ from olident._version import __version__
 from olident.analysis.tables import analyze_trial, summarize
 from olident.analysis.trial import load_trial
 from olident.common.checks import positive
-from olident.common.deprecation import renamed_report
+from olident.common.deprecation import RenamedReport
 from olident.common.figures import new_figure, save
-from olident.common.jsonsafe import plain
+from olident.common.jsonsafe import json_text, plain
 from olident.errors import AnalysisError, ParameterError
 from olident.io.recording import output_folder, write_csv
-from olident.io.schemas import ANALYZE, result_document, usable
+from olident.io.schemas import ANALYZE, loaded, result_document
 from olident.model.forcing import MODELS as FORCING_MODELS
 from olident.model.params import Line
 from olident.model.simulate import line_of
@@ -29,7 +28,7 @@ METRICS = (("max_mm", "max |e| mm"), ("mean_mm", "mean |e| mm"), ("rmse_mm", "RM
 
 
 @dataclass(frozen=True)
-class Analysis:
+class Analysis(RenamedReport):
     """Trials analysed: what ``analyze`` returns.
 
     Attributes
@@ -72,7 +71,7 @@ class Analysis:
         str
             The ``olident.analyze/1`` document of ``summary`` (the trials' time series left out).
         """
-        return json.dumps(self.summary(), indent=indent, ensure_ascii=False, allow_nan=False)
+        return json_text(self.summary(), indent)
 
     @classmethod
     def from_json(cls, doc) -> Analysis:
@@ -95,14 +94,10 @@ class Analysis:
             The document is not a complete ``olident.analyze/1`` one.
         """
         doc = result_document(doc, ANALYZE, AnalysisError, "Analysis")
-        try:
-            ln = doc["line"]
-            loaded = cls(Line(ln["k"], ln["c"], ln["mass"]), ln["source"], doc["forcing"],
-                         [dict(t) for t in doc["trials"]], dict(doc["strategies"]), dict(doc["improvement"]))
-        except (KeyError, TypeError, ValueError, AttributeError) as exc:
-            raise AnalysisError(f"Analysis.from_json: not a complete olident.analyze/1 document "
-                                f"({type(exc).__name__}: {exc})") from None
-        return usable(loaded, AnalysisError, "Analysis", ANALYZE)
+        ln = doc.get("line")
+        return loaded(lambda: cls(Line(ln["k"], ln["c"], ln["mass"]), ln["source"], doc["forcing"],
+                                  [dict(t) for t in doc["trials"]], dict(doc["strategies"]),
+                                  dict(doc["improvement"])), AnalysisError, "Analysis", ANALYZE)
 
     def text_report(self) -> str:
         """Tables 3 and 4 and the error budget, as ``olident analyze`` prints them.
@@ -112,11 +107,6 @@ class Analysis:
         str
         """
         return format_tables(self.summary())
-
-    def report(self) -> str:
-        """Tables 3 and 4 and the error budget: ``text_report``, under its old name (kept for one release)."""
-        renamed_report("Analysis", "text_report")
-        return self.text_report()
 
     def _series(self, what: str) -> None:
         if any("series" not in r for r in self.trials):

@@ -1,6 +1,7 @@
 """Plain, JSON-safe data from results: numpy scalars and arrays become numbers and lists, non-finite numbers become null (every JSON olident writes says so)."""
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
@@ -29,3 +30,9 @@ def plain(obj):
     if isinstance(obj, (float, np.floating)):
         return json_number(obj)
     return obj
+
+
+def json_text(doc, indent: int | None = None) -> str:
+    """``doc`` (already JSON-safe: see ``plain``) as the JSON text every ``to_json`` returns:
+    UTF-8 as it is, and no NaN (strict JSON; a NaN left in is a bug, and says so)."""
+    return json.dumps(doc, indent=indent, ensure_ascii=False, allow_nan=False)

@@ -19,8 +19,8 @@ def with_overrides(kind: type, given, overrides: dict, where: str):
         ``where``, the keyword and every field).
     """
     if given is not None and not isinstance(given, kind):
-        raise TypeError(f"{where}() takes a {kind.__name__} or keywords, not {type(given).__name__}"
-                        + (f" (pass a dict's items: {where}(**d))" if isinstance(given, dict) else ""))
+        raise TypeError(f"{where}() takes its settings as {kind.__name__} or as keywords, not {type(given).__name__}"
+                        + (" (pass a dict's items as keywords: **d)" if isinstance(given, dict) else ""))
     names = [f.name for f in fields(kind)]
     unknown = [k for k in overrides if k not in names]
     if unknown:

@@ -2,13 +2,13 @@
 from __future__ import annotations
 
 import html
-import json
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Iterable, Sequence
 
 from olident._version import __version__
-from olident.common.deprecation import renamed_report
+from olident.common.deprecation import RenamedReport
+from olident.common.jsonsafe import json_text
 from olident.errors import InputError, ParameterError
 from olident.identify.aggregation import aggregate
 from olident.identify.batch import in_processes, on_cluster
@@ -17,11 +17,11 @@ from olident.identify.plots import amplitude_figure
 from olident.identify.result import FitResult
 from olident.identify.text import format_pm, format_runs, format_single
 from olident.io.formats import format_of
-from olident.io.schemas import FIT, LOADED_ERRORS, usable
+from olident.io.schemas import FIT, json_data, loaded
 
 
 @dataclass(frozen=True)
-class FitSet:
+class FitSet(RenamedReport):
     """Several runs of one test, fitted, and their aggregate: what ``fit_many`` returns.
 
     Attributes
@@ -36,6 +36,7 @@ class FitSet:
     mass_kg, mass_sd_kg : float or None
         The mass shared by every run (None when they differ) and its uncertainty.
     """
+    _TEXT_METHOD = "fit_report"   # report(), the old name, calls it
     runs: list[FitResult]
     errors: list[tuple[str, str]] = field(default_factory=list)
     aggregate: dict | None = None
@@ -73,7 +74,7 @@ class FitSet:
         -------
         str
         """
-        return json.dumps(self.documents(), indent=indent, ensure_ascii=False, allow_nan=False)
+        return json_text(self.documents(), indent)
 
     @classmethod
     def from_json(cls, docs: "str | bytes | list") -> "FitSet":
@@ -87,21 +88,12 @@ class FitSet:
         InputError
             Not a list of ``olident.fit/1`` documents.
         """
-        if isinstance(docs, (str, bytes, bytearray)):
-            try:
-                docs = json.loads(docs)
-            except (ValueError, RecursionError) as exc:
-                raise InputError(f"FitSet.from_json: not valid JSON ({exc})") from None
+        docs = json_data(docs, InputError, "FitSet")
         docs = [docs] if isinstance(docs, dict) else docs
         if not isinstance(docs, list) or not docs or not all(isinstance(d, dict) and d.get("schema") == FIT for d in docs):
             raise InputError(f"FitSet.from_json: not a list of {FIT} documents (FitSet.to_json() or "
                              "olident fit --json on several inputs)")
-        try:
-            loaded = cls._from_documents(docs)
-        except LOADED_ERRORS as exc:
-            raise InputError(f"FitSet.from_json: not a complete list of {FIT} documents "
-                             f"({type(exc).__name__}: {exc})") from None
-        return usable(loaded, InputError, "FitSet", FIT)
+        return loaded(lambda: cls._from_documents(docs), InputError, "FitSet", FIT)
 
     @classmethod
     def _from_documents(cls, docs: list) -> "FitSet":
@@ -137,11 +129,6 @@ class FitSet:
 
     def text_report(self, errors: bool = True) -> str:
         """The same as ``fit_report()``: every result's text is ``text_report()``."""
-        return self.fit_report(errors)
-
-    def report(self, errors: bool = True) -> str:
-        """The same as ``fit_report()``; kept for one release."""
-        renamed_report("FitSet", "fit_report")
         return self.fit_report(errors)
 
     def plot(self, ax=None):

@@ -8,11 +8,12 @@ from __future__ import annotations
 
 import logging
 import math
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from olident.common.checks import is_number, positive
+from olident.common.options import with_overrides
 from olident.constants import G
 from olident.errors import IdentificationError, ParameterError
 from olident.identify import binning, decay, methods, nls, spectral, window
@@ -107,16 +108,7 @@ class IdentifyOptions:
         TypeError
             An override names no field (the message names it).
         """
-        known = [f.name for f in fields(cls)]
-        unknown = [k for k in overrides if k not in known]
-        if unknown:
-            raise TypeError(f"identify() got an unexpected keyword argument {unknown[0]!r} "
-                            f"(the options are {', '.join(known)})")
-        if options is not None and not isinstance(options, cls):
-            raise TypeError(f"identify() options must be an IdentifyOptions (or keywords), not "
-                            f"{type(options).__name__}: identify(t, y, **{{...}}) takes a dict's items")
-        base = cls() if options is None else options
-        return replace(base, **overrides) if overrides else base
+        return with_overrides(cls, options, overrides, "identify")
 
 
 @dataclass
@@ -454,10 +446,16 @@ def _parameters(s: _State, est: methods.Estimate, inflate: float, sigma: float):
     """The reported parameters, their bound, why ζ is not given (when it is not), their covariance."""
     mass, mass_sd = s.opts.mass_kg, s.opts.mass_sd_kg
     cov2 = est.cov * inflate ** 2
-    q = decay.modal_quantities(est.alpha, est.omega_d, cov2)
-    params = {name: Param(v, sd, UNITS[name]) for name, (v, sd) in q.items()}
-    wn, sd_wn = q["omega_n"]
-    al, sd_al = q["alpha"]
+    # one delta method for the whole table: each stderr is the root of the covariance's diagonal,
+    # k = m·ωn² and c = 2·m·α with the mass sd in it (independent of the fit)
+    names, matrix = decay.modal_covariance(est.alpha, est.omega_d, cov2, mass, mass_sd)
+    sd = dict(zip(names, np.sqrt(np.clip(np.diag(matrix), 0.0, None))))
+    values = {name: v for name, (_, v) in decay.modal_gradients(est.alpha, est.omega_d).items()}
+    wn = values["omega_n"]
+    al, sd_al = values["alpha"], sd["alpha"]
+    if mass is not None:
+        values.update(k=mass * wn ** 2, c=2 * mass * al)
+    params = {name: Param(values[name], sd[name], UNITS[name]) for name in names}
     b = s.win.b
     theta_raw = decay.ungain(est.theta, b.width, b.q)
     bound = decay.crlb(s.win.tau, theta_raw, sigma, degree=s.degree, span=s.fit.span, lines=s.fit.lines)
@@ -466,13 +464,8 @@ def _parameters(s: _State, est: methods.Estimate, inflate: float, sigma: float):
     if undetermined is not None:
         for name in ("zeta", "alpha"):
             params[name] = Param(float("nan"), float("nan"), UNITS[name], determined=False)
-    if mass is not None:
-        # k = m·ωn², c = 2·m·α; the mass sd enters in quadrature with the fit's.
-        params["k"] = Param(mass * wn ** 2, np.hypot(wn ** 2 * mass_sd, 2 * mass * wn * sd_wn), UNITS["k"])
-        if undetermined is None:
-            params["c"] = Param(2 * mass * al, np.hypot(2 * al * mass_sd, 2 * mass * sd_al), UNITS["c"])
-        else:
-            params["c"] = Param(float("nan"), float("nan"), UNITS["c"], determined=False)
+    if mass is not None and undetermined is not None:
+        params["c"] = Param(float("nan"), float("nan"), UNITS["c"], determined=False)
     if s.second is not None:
         for name in ("omega_n", "f_n", "zeta"):
             v, sd = s.second["quantities"][name]
@@ -480,7 +473,6 @@ def _parameters(s: _State, est: methods.Estimate, inflate: float, sigma: float):
     if mass is not None:  # the fit's own limit for k and c, with the mass taken as exact
         bound["k"] = 2 * mass * wn * bound["omega_n"]
         bound["c"] = 2 * mass * bound["alpha"]
-    names, matrix = decay.modal_covariance(est.alpha, est.omega_d, cov2, mass, mass_sd)
     cov = Covariance(names, matrix).without([n for n, p in params.items() if not p.determined])
     return params, bound, undetermined, cov
 

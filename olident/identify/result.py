@@ -11,13 +11,13 @@ import numpy as np
 
 from olident._version import __version__
 from olident.common.checks import is_number
-from olident.common.deprecation import renamed_report
-from olident.common.jsonsafe import json_number as _num, plain
+from olident.common.deprecation import RenamedReport
+from olident.common.jsonsafe import json_number as _num, json_text, plain
 from olident.errors import InputError, OlidentError, ParameterError
 from olident.identify import decay
 from olident.identify.plots import fit_figure
 from olident.identify.text import format_single, html_table
-from olident.io.schemas import FIT, LOADED_ERRORS, result_document, usable
+from olident.io.schemas import FIT, loaded, result_document
 
 UNITS = {"omega_n": "rad/s", "omega_d": "rad/s", "f_n": "Hz", "zeta": "1", "alpha": "1/s",
          "k": "N/m", "c": "N*s/m", "omega_n_2": "rad/s", "f_n_2": "Hz", "zeta_2": "1",
@@ -325,7 +325,7 @@ class Window:
 
 
 @dataclass(frozen=True)
-class FitResult:
+class FitResult(RenamedReport):
     """One identified free decay: what ``olident.fit`` returns.
 
     Times are on the input's own time axis, in seconds.
@@ -360,6 +360,7 @@ class FitResult:
         The samples kept for the fit and the fitted curve on the window's samples; for plots, not
         in the JSON (None on a result loaded with ``from_json``).
     """
+    _TEXT_METHOD = "fit_report"   # report(), the old name, calls it
     method: str
     params: dict[str, Param]
     crlb: dict[str, float]
@@ -416,11 +417,6 @@ class FitResult:
         """The same as ``fit_report()``: every result's text is ``text_report()``."""
         return self.fit_report()
 
-    def report(self) -> str:
-        """The same as ``fit_report()``; kept for one release."""
-        renamed_report("FitResult", "fit_report")
-        return self.fit_report()
-
     @property
     def correlation(self) -> Covariance | None:
         """The correlation matrix of the reported parameters (``covariance`` normalised; diagonal 1)."""
@@ -471,7 +467,7 @@ class FitResult:
         -------
         str
         """
-        return json.dumps(self.summary(), indent=indent, ensure_ascii=False, allow_nan=False)
+        return json_text(self.summary(), indent)
 
     @classmethod
     def from_json(cls, doc: "str | bytes | dict") -> "FitResult":
@@ -489,8 +485,7 @@ class FitResult:
         if d.get("kind") != "run":
             raise InputError(f"FitResult.from_json: not an {FIT} run document (kind {d.get('kind')!r}; "
                              "FitSet.from_json reads several)")
-        try:
-            loaded = cls(
+        return loaded(lambda: cls(
                 method=d["method"], params={k: Param.from_dict(p) for k, p in d["params"].items()},
                 crlb={k: _nan(v) for k, v in d["crlb"].items()}, window=Window.from_dict(d["window"]),
                 snr_db=_nan(d["snr_db"]), noise_sd=_nan(d["noise_sd"]), unit=d["unit"], n_samples=int(d["n_samples"]),
@@ -501,10 +496,8 @@ class FitResult:
                 undetermined=Undetermined.from_dict(d.get("undetermined")), input=d.get("input"),
                 signal=d.get("signal"), time_column=d.get("time_column"), time_unit=d.get("time_unit", "s"),
                 mass_kg=d.get("mass_kg"), mass_sd_kg=d.get("mass_sd_kg"),
-                covariance=Covariance.from_dict(d.get("covariance")), model=DecayModel.from_dict(d.get("model")))
-        except LOADED_ERRORS as exc:
-            raise InputError(f"FitResult.from_json: not a complete {FIT} run document ({type(exc).__name__}: {exc})") from None
-        return usable(loaded, InputError, "FitResult", FIT)
+                covariance=Covariance.from_dict(d.get("covariance")), model=DecayModel.from_dict(d.get("model"))),
+            InputError, "FitResult", FIT)
 
     def plot(self, ax=None, title: str | None = None):
         """The decay with its fit, residuals and envelope (only the first panel when ``ax`` is given).

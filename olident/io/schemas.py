@@ -248,6 +248,20 @@ def validate(doc, schema: dict, where: str, error=InputError) -> None:
         raise error(f"{where}: {bad}: not a finite number")
 
 
+def json_data(doc, error: type, what: str):
+    """``doc`` parsed when it is JSON text (str or bytes), as it is otherwise; a path or an open
+    file is refused (``from_json`` takes the document, not where it is)."""
+    if isinstance(doc, os.PathLike) or hasattr(doc, "read"):
+        raise error(f"{what}.from_json takes the document or its JSON text, not {type(doc).__name__}: "
+                    f"{what}.from_json(Path(p).read_text()) reads a file")
+    if isinstance(doc, (str, bytes, bytearray)):
+        try:
+            return json.loads(doc)
+        except (ValueError, RecursionError) as exc:
+            raise error(f"{what}.from_json: not valid JSON ({exc})") from None
+    return doc
+
+
 def result_document(doc, schema: str, error: type, what: str) -> dict:
     """A result's JSON document (a dict, or its JSON text) checked to name ``schema``.
 
@@ -266,14 +280,7 @@ def result_document(doc, schema: str, error: type, what: str) -> dict:
     -------
     dict
     """
-    if isinstance(doc, os.PathLike) or hasattr(doc, "read"):
-        raise error(f"{what}.from_json takes the document or its JSON text, not {type(doc).__name__}: "
-                    f"{what}.from_json(Path(p).read_text()) reads a file")
-    if isinstance(doc, (str, bytes, bytearray)):
-        try:
-            doc = json.loads(doc)
-        except (ValueError, RecursionError) as exc:
-            raise error(f"{what}.from_json: not valid JSON ({exc})") from None
+    doc = json_data(doc, error, what)
     if not isinstance(doc, dict):
         raise error(f"{what}.from_json: expected an {schema} document (a JSON object), got {type(doc).__name__}")
     if doc.get("schema") != schema:
@@ -286,16 +293,21 @@ def result_document(doc, schema: str, error: type, what: str) -> dict:
 LOADED_ERRORS = (KeyError, TypeError, ValueError, AttributeError, IndexError, ZeroDivisionError, RecursionError)
 
 
-def usable(result, error: type, what: str, schema: str):
-    """``result`` after its ``summary()`` and ``text_report()`` have run, or the stage's ``error``.
+def loaded(build, error: type, what: str, schema: str):
+    """The result ``build()`` makes from a parsed document, after its ``summary()`` and
+    ``text_report()`` have run; anything failing on the way is the stage's ``error``.
 
-    ``from_json`` builds a result from fields it checks only in shape; this runs the two views
-    every caller uses, so a field of the wrong type (a string where a number was written, a list
-    where a table was) is refused when loading, with the document's schema named.
+    Every ``from_json`` ends here: its fields are checked only in shape as they are built, and
+    running the two views every caller uses refuses a field of the wrong type (a string where a
+    number was written, a list where a table was) when loading, with the document's schema named.
+    The stage's own error raised inside already says what is wrong and passes unchanged.
     """
     try:
+        result = build()
         result.summary()
         result.text_report()
+    except error:
+        raise
     except LOADED_ERRORS as exc:
         raise error(f"{what}.from_json: not a complete {schema} document ({type(exc).__name__}: {exc})") from None
     return result

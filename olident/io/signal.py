@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from olident.common.deprecation import renamed_report
+from olident.common.deprecation import RenamedReport
 from olident.common.figures import signal_figure
 from olident.errors import InputError
 
@@ -24,7 +24,7 @@ UNIT_SUFFIXES = {"g": "g", "mm": "mm", "m": "m", "s": "s", "deg": "deg", "dps": 
 
 
 @dataclass(frozen=True)
-class Signal:
+class Signal(RenamedReport):
     """One time series picked from an input, with what is known about the test: what ``olident.read`` returns.
 
     Attributes
@@ -60,11 +60,6 @@ class Signal:
                 "start_s": float(self.t[0]) if n else None, "end_s": float(self.t[-1]) if n else None,
                 "median_rate_hz": float(1 / np.median(np.diff(self.t))) if n > 1 else None,
                 "meta": dict(self.meta), "warnings": list(self.warnings)}
-
-    def report(self) -> str:
-        """The same as ``text_report()``; kept for one release."""
-        renamed_report("Signal", "text_report")
-        return self.text_report()
 
     def text_report(self) -> str:
         """A few lines saying what was read."""

@@ -7,7 +7,6 @@ runs the strategies and presents the result.
 from __future__ import annotations
 
 import html
-import json
 import math
 import tomllib
 from dataclasses import asdict, dataclass, field
@@ -18,13 +17,13 @@ import numpy as np
 from olident import constants as C
 from olident._version import __version__
 from olident.common.checks import is_number as _number, positive as _positive
-from olident.common.deprecation import renamed_report
+from olident.common.deprecation import RenamedReport
 from olident.common.figures import new_figure, save
-from olident.common.jsonsafe import plain
+from olident.common.jsonsafe import json_text, plain
 from olident.common.options import with_overrides
 from olident.errors import ParameterError, SimulationError
 from olident.io.recording import output_folder, write_csv
-from olident.io.schemas import SIMULATE, line_from_fit, result_document, usable
+from olident.io.schemas import SIMULATE, line_from_fit, loaded, result_document
 from olident.model import coupled, forcing as forcing_mod, kinematics, span as span_mod
 from olident.model.params import Arm, Line
 
@@ -228,7 +227,7 @@ class StrategyMetrics:
 
 
 @dataclass(frozen=True)
-class Simulation:
+class Simulation(RenamedReport):
     """The coupled model over one or more strategies: what ``simulate`` returns.
 
     Attributes
@@ -269,7 +268,7 @@ class Simulation:
             model's ``Setup`` (angles in rad), so that a loaded result gives the same summary.
             The time series are left out.
         """
-        return json.dumps({**self.summary(), "setup": plain(asdict(self.setup))}, indent=indent, ensure_ascii=False, allow_nan=False)
+        return json_text({**self.summary(), "setup": plain(asdict(self.setup))}, indent)
 
     @classmethod
     def from_json(cls, doc) -> Simulation:
@@ -296,16 +295,13 @@ class Simulation:
         if not isinstance(doc.get("setup"), dict):
             raise SimulationError("Simulation.from_json: the olident.simulate/1 document has no 'setup' (olident "
                                   "simulate --json writes the summary only; keep Simulation.to_json())")
-        try:
+        def build():
             st = doc["setup"]
             setup = coupled.Setup(**{**st, "arm": Arm(**st["arm"]), "line": Line(**st["line"]),
                                      "start": tuple(st["start"]), "end": tuple(st["end"])})
             runs = {str(n): StrategyMetrics(str(n), dict(m)) for n, m in doc["strategies"].items()}
-            info = {"source": doc["line"]["source"], **doc["span"]}
-        except (KeyError, TypeError, ValueError, AttributeError) as exc:
-            raise SimulationError(f"Simulation.from_json: not a complete olident.simulate/1 document "
-                                  f"({type(exc).__name__}: {exc})") from None
-        return usable(cls(setup, runs, info), SimulationError, "Simulation", SIMULATE)
+            return cls(setup, runs, {"source": doc["line"]["source"], **doc["span"]})
+        return loaded(build, SimulationError, "Simulation", SIMULATE)
 
     def text_report(self) -> str:
         """The table ``olident simulate`` prints.
@@ -315,11 +311,6 @@ class Simulation:
         str
         """
         return format_table(self.summary())
-
-    def report(self) -> str:
-        """The table ``olident simulate`` prints: ``text_report``, under its old name (kept for one release)."""
-        renamed_report("Simulation", "text_report")
-        return self.text_report()
 
     def _series(self, what: str) -> None:
         if not all(isinstance(r, coupled.Run) for r in self.runs.values()):

@@ -10,7 +10,6 @@ says what is missing and how to supply it.
 from __future__ import annotations
 
 import html
-import json
 import platform
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -18,11 +17,11 @@ from pathlib import Path
 import numpy as np
 
 from olident._version import __version__
-from olident.common.deprecation import renamed_report
-from olident.common.jsonsafe import plain
+from olident.common.deprecation import RenamedReport
+from olident.common.jsonsafe import json_text, plain
 from olident.errors import ParameterError, ReportError
 from olident.identify.plots import fit_figure
-from olident.io.schemas import REPORT, result_document, usable
+from olident.io.schemas import REPORT, loaded, result_document
 from olident.model import coupled
 from olident.model.simulate import Simulation
 from olident.reporting.document import PAPERS, Writer, decimals_for, drawable, kind_of_warning, number, source_date
@@ -474,7 +473,7 @@ def write_pdf(g: Gathered, out: Path, paper: str = "a4", title: str = "olident r
 
 
 @dataclass(frozen=True)
-class Report:
+class Report(RenamedReport):
     """A written PDF report: what ``report`` returns.
 
     Attributes
@@ -517,7 +516,7 @@ class Report:
             ``summary`` under the schema ``olident.report/1`` and the olident version (the gathered
             inputs, the figures' data, are left out: the PDF holds them).
         """
-        return json.dumps({"schema": REPORT, "olident_version": __version__, **self.summary()}, indent=indent, ensure_ascii=False, allow_nan=False)
+        return json_text({"schema": REPORT, "olident_version": __version__, **self.summary()}, indent)
 
     @classmethod
     def from_json(cls, doc) -> Report:
@@ -540,19 +539,10 @@ class Report:
             The document is not a complete ``olident.report/1`` one.
         """
         doc = result_document(doc, REPORT, ReportError, "Report")
-        try:
-            loaded = cls(Path(doc["pdf"]), list(doc["sections"]), [dict(i) for i in doc["inputs"]],
-                         int(doc["pages"]), [dict(q) for q in doc["provenance"]], None,
-                         dict(doc["verdicts"]) if doc.get("verdicts") is not None else None)
-        except (KeyError, TypeError, ValueError, AttributeError) as exc:
-            raise ReportError(f"Report.from_json: not a complete olident.report/1 document "
-                              f"({type(exc).__name__}: {exc})") from None
-        return usable(loaded, ReportError, "Report", REPORT)
-
-    def report(self) -> str:
-        """A few lines naming the PDF: ``text_report``, under its old name (kept for one release)."""
-        renamed_report("Report", "text_report")
-        return self.text_report()
+        return loaded(lambda: cls(Path(doc["pdf"]), list(doc["sections"]), [dict(i) for i in doc["inputs"]],
+                                  int(doc["pages"]), [dict(q) for q in doc["provenance"]], None,
+                                  dict(doc["verdicts"]) if doc.get("verdicts") is not None else None),
+                      ReportError, "Report", REPORT)
 
     def text_report(self) -> str:
         """A few lines naming the PDF, its sections and inputs.
