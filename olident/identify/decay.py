@@ -47,6 +47,26 @@ def jacobian(tau: np.ndarray, theta: np.ndarray) -> np.ndarray:
     return J
 
 
+def model_and_jacobian(tau: np.ndarray, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``model`` and ``jacobian`` at once, each exponential and cosine evaluated once for both."""
+    J = np.empty((tau.size, theta.size))
+    y = np.full_like(tau, theta[-1], dtype=float)
+    for m in range(n_modes(theta)):
+        a, b, alpha, w = theta[N_PER_MODE * m:N_PER_MODE * (m + 1)]
+        e = np.exp(-alpha * tau)
+        c = e * np.cos(w * tau)
+        s = e * np.sin(w * tau)
+        v = a * c + b * s
+        y += v
+        i = N_PER_MODE * m
+        J[:, i] = c
+        J[:, i + 1] = s
+        J[:, i + 2] = -tau * v
+        J[:, i + 3] = tau * (b * c - a * s)
+    J[:, -1] = 1.0
+    return y, J
+
+
 def poly_columns(tau: np.ndarray, degree: int, span: float, lines=()) -> np.ndarray:
     """Legendre polynomials P1…P_degree of u = 2τ/span − 1, then cos and sin of each steady line.
 

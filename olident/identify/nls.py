@@ -120,6 +120,140 @@ def fit_theta(tau: np.ndarray, y: np.ndarray, theta0: np.ndarray, fixed_offset: 
                   v[nth:], span, lines)
 
 
+def polish(tau: np.ndarray, y: np.ndarray, theta0: np.ndarray, fixed_offset: bool = False,
+           weights: np.ndarray | None = None, max_iter: int = 12) -> NLSFit:
+    """The fit of ``fit_theta`` from a start already near the optimum (a neighbouring window's).
+
+    The checks refit dozens of windows that overlap the main fit; each starts within a few standard
+    errors of its own optimum, where Gauss–Newton converges in two or three steps. Here those steps
+    are taken directly (one evaluation of model and Jacobian each, a p×p solve), stopping when the
+    step's length in standard errors (its Mahalanobis norm, √(gᵀΔ)/σ̂) is below 10⁻⁶. A step that
+    raises the cost, or no convergence in ``max_iter`` steps, hands the window to ``fit_theta``
+    (Levenberg–Marquardt), so the optimum is the same either way. No polynomial offset or lines here.
+    """
+    th = np.array(theta0, float)
+    nth = th.size
+    nfree = nth - 1 if fixed_offset else nth
+    if tau.size <= nfree:
+        raise ValueError(f"{tau.size} samples cannot fix {nfree} parameters")
+    if not np.all(np.isfinite(th)):
+        raise ValueError("the start of the fit is not finite")
+    sw = np.sqrt(weights) if weights is not None else None
+    dof = max(tau.size - nfree, 1)
+    cost = np.inf
+    with np.errstate(all="ignore"):     # a diverging step shows as a non-finite cost, handled below
+        for it in range(max_iter):
+            m, J = decay.model_and_jacobian(tau, th)
+            r = y - m
+            if sw is not None:
+                r, J = r * sw, J * sw[:, None]
+            new_cost = float(r @ r)
+            if not new_cost <= cost * (1 + 1e-12):
+                break                              # uphill or not finite: let Levenberg–Marquardt judge
+            cost = new_cost
+            Jf = J[:, :nfree]
+            A, g = Jf.T @ Jf, Jf.T @ r
+            try:
+                step = np.linalg.solve(A, g)
+            except np.linalg.LinAlgError:
+                break
+            if float(g @ step) <= 1e-12 * cost / dof:
+                try:
+                    cov = np.linalg.inv(A) * (cost / dof)
+                except np.linalg.LinAlgError:
+                    break
+                full = np.zeros((nth, nth))
+                full[:nfree, :nfree] = cov
+                for k in range(decay.n_modes(th)):   # a cosine is even in ω: keep ω ≥ 0 (b changes sign)
+                    if th[4 * k + 3] < 0:
+                        th[4 * k + 3], th[4 * k + 1] = -th[4 * k + 3], -th[4 * k + 1]
+                return NLSFit(th, full, float(np.sqrt(cost / dof)), True, it + 1)
+            th[:nfree] += step
+    return fit_theta(tau, y, np.asarray(theta0, float), fixed_offset=fixed_offset, weights=weights)
+
+
+def polish_windows(tau: np.ndarray, y: np.ndarray, spans: list[tuple[float, float]], thetas: list[np.ndarray],
+                   weights: np.ndarray | None = None, fixed_offset: bool = True,
+                   max_iter: int = 12) -> list[NLSFit | None]:
+    """``polish`` of many windows at once: one damped cosine and an offset (fixed or free) per span.
+
+    The amplitude check fits dozens of short windows; one at a time each pays numpy's per-call cost
+    a dozen times over for a few hundred samples. Here they are stacked (each padded to the longest
+    with samples of zero weight) and every Gauss–Newton step is taken for all of them in one set of
+    array operations. Each window's step, stopping rule and result are those of ``polish`` on its
+    own samples (τ from the span's start); a window that goes uphill, or has not converged after
+    ``max_iter`` steps, is fitted on its own by ``polish``. None for a window that cannot be fitted
+    (too few samples, a singular problem).
+    """
+    lo = np.array([a for a, _ in spans], float)
+    hi = np.array([b for _, b in spans], float)
+    i0 = np.searchsorted(tau, lo, "left")
+    i1 = np.searchsorted(tau, hi, "right")
+    counts = i1 - i0
+    out: list[NLSFit | None] = [None] * len(spans)
+    if not spans or counts.max() <= (4 if fixed_offset else 5):
+        return out
+    L = int(counts.max())
+    idx = i0[:, None] + np.arange(L)[None, :]
+    inside = idx < i1[:, None]
+    idx = np.minimum(idx, tau.size - 1)
+    tl = np.where(inside, tau[idx] - lo[:, None], 0.0)
+    sw = inside * (np.sqrt(weights[idx]) if weights is not None else 1.0)
+    th = np.array([np.asarray(t, float) for t in thetas])           # W × 5, offset last
+    p = 4 if fixed_offset else 5                                     # free parameters
+    yy = y[idx] * sw
+    dof = np.maximum(counts - p, 1)
+    cost = np.full(len(spans), np.inf)
+    active = counts > p
+    done = np.zeros(len(spans), bool)
+    with np.errstate(all="ignore"):
+        for _ in range(max_iter):
+            a, b, al, w = (th[:, k:k + 1] for k in range(4))
+            e = np.exp(-al * tl)
+            c, s = e * np.cos(w * tl), e * np.sin(w * tl)
+            v = a * c + b * s
+            r = yy - (v + th[:, 4:5]) * sw
+            cols = [c, s, -tl * v, tl * (b * c - a * s)] + ([] if fixed_offset else [np.ones_like(tl)])
+            J = np.stack(cols, axis=2) * sw[:, :, None]
+            new = np.sum(r * r, axis=1)
+            uphill = ~(new <= cost * (1 + 1e-12))
+            active &= ~uphill                  # handed to polish below
+            cost = np.where(active, new, cost)
+            Jt = J.transpose(0, 2, 1)
+            A = Jt @ J                               # batched products: BLAS, unlike einsum here
+            g = (Jt @ r[:, :, None])[:, :, 0]
+            A[~active] = np.eye(p)
+            try:
+                step = np.linalg.solve(A, g[:, :, None])[:, :, 0]
+            except np.linalg.LinAlgError:     # one singular window: each on its own
+                break
+            conv = active & (np.sum(g * step, axis=1) <= 1e-12 * cost / dof)
+            for i in np.flatnonzero(conv):
+                try:
+                    cov = np.linalg.inv(A[i]) * (cost[i] / dof[i])
+                except np.linalg.LinAlgError:
+                    continue
+                full = np.zeros((5, 5))
+                full[:p, :p] = cov
+                t = th[i].copy()
+                if t[3] < 0:       # a cosine is even in ω: keep ω ≥ 0 (b changes sign)
+                    t[3], t[1] = -t[3], -t[1]
+                out[i] = NLSFit(t, full, float(np.sqrt(cost[i] / dof[i])), True, 0)
+                done[i] = True
+            active &= ~conv
+            if not active.any():
+                break
+            th[active, :p] += step[active]
+    for i in np.flatnonzero(~done & (counts > p)):
+        sel = slice(i0[i], i1[i])
+        try:
+            out[i] = polish(tau[sel] - lo[i], y[sel], np.asarray(thetas[i], float), fixed_offset=fixed_offset,
+                            weights=None if weights is None else weights[sel])
+        except (ValueError, np.linalg.LinAlgError):
+            out[i] = None
+    return out
+
+
 def initial_poles(tau: np.ndarray, y: np.ndarray, modes: int = 1,
                   f_hint: float | None = None) -> list[list[tuple[float, float]]]:
     """Candidate pole sets [(alpha, omega), …] for the start of the fit, best guess first."""

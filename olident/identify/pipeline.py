@@ -619,16 +619,29 @@ def _drift_degree(b: binning.Binned, fit: nls.NLSFit, warnings: list[str]) -> in
     """
     from scipy.special import fdtrc  # F survival function (scipy.stats is slow to import)
 
-    poles = [(float(fit.theta[2]), float(fit.theta[3]))]
+    al, w = float(fit.theta[2]), float(fit.theta[3])
     span = float(b.tau[-1]) or 1.0
     n = b.tau.size
-    _, _, rss = decay.linear_amplitudes(b.tau, b.y, poles, 0, span, b.w, full=True)
+    # the nested models share their columns (cos, sin, 1, P1…P5): one QR of them all gives every
+    # degree's residual sum of squares, the full model's plus the squared components of Qᵀy it
+    # leaves out (sums of small terms: no cancellation at a high SNR)
+    e = np.exp(-al * b.tau)
+    X = np.column_stack([e * np.cos(w * b.tau), e * np.sin(w * b.tau), np.ones_like(b.tau),
+                         decay.poly_columns(b.tau, MAX_DEGREE, span)])
+    sw = np.sqrt(b.w) if b.w is not None else np.ones_like(b.tau)
+    yw = b.y * sw
+    Q = np.linalg.qr(X * sw[:, None], mode="reduced")[0]
+    qty = Q.T @ yw
+    r = yw - Q @ qty
+    tail = np.concatenate([np.cumsum((qty ** 2)[::-1])[::-1], [0.0]])
+    rss_of = float(r @ r) + tail                                  # rss_of[k]: the first k columns
+    rss = float(rss_of[3])
     degree = 0
     for d in range(1, MAX_DEGREE + 1):
         p = 3 + d + 2  # a, b, offset, drift terms, and the two poles
         if n - p < 10:
             break
-        _, _, rss_d = decay.linear_amplitudes(b.tau, b.y, poles, d, span, b.w, full=True)
+        rss_d = float(rss_of[3 + d])
         if rss_d <= 0 or rss <= rss_d:
             continue
         F = (rss - rss_d) / (d - degree) / (rss_d / (n - p))
@@ -905,14 +918,6 @@ def _shifted_start(theta, shift):
     return th
 
 
-def _sub_fit(tau, y, fit, lo, hi, fixed_offset=False, weights=None):
-    sel = (tau >= lo) & (tau <= hi)
-    th0 = _shifted_start(fit.theta[[0, 1, 2, 3, -1]], lo)
-    sub = nls.fit_theta(tau[sel] - lo, y[sel], th0, fixed_offset=fixed_offset,
-                        weights=None if weights is None else weights[sel])
-    return sub, int(sel.sum())
-
-
 @dataclass(frozen=True)
 class Blocks:
     """How samples were binned: per-block weights (the counts, None: raw samples) and samples per block."""
@@ -943,13 +948,15 @@ def amplitude_dependence(tau, y, fit, t0, unit, warnings, max_cycles=4.0, blocks
     cycles = max(cycles, t_useful / period / 20.0)
     step = cycles / 2
     rows = []
+    spans = []
     lo = 0.0
     while lo + cycles * period <= t_useful + 1e-9:
-        hi = lo + cycles * period
-        try:
-            sub, n = _sub_fit(tau, y, fit, lo, hi, fixed_offset=True, weights=weights)
-        except (ValueError, np.linalg.LinAlgError):
-            lo += step * period
+        spans.append((lo, lo + cycles * period))
+        lo += step * period
+    th0 = fit.theta[[0, 1, 2, 3, -1]]
+    subs = nls.polish_windows(tau, y, spans, [_shifted_start(th0, a) for a, _ in spans], weights=weights)
+    for (lo, hi), sub in zip(spans, subs):
+        if sub is None:
             continue
         qq = decay.modal_quantities(float(sub.theta[2]), float(sub.theta[3]), sub.cov[2:4, 2:4])
         gain = abs(decay.block_gain(float(sub.theta[2]), float(sub.theta[3]), width, q))
@@ -957,7 +964,6 @@ def amplitude_dependence(tau, y, fit, t0, unit, warnings, max_cycles=4.0, blocks
         rows.append({"t_mid_s": t0 + 0.5 * (lo + hi), "amplitude": float(amp_mid),
                      "omega_n": qq["omega_n"][0], "omega_n_stderr": qq["omega_n"][1],
                      "zeta": qq["zeta"][0], "zeta_stderr": qq["zeta"][1]})
-        lo += step * period
     # Most of the information lies between the start amplitude and A0/√10 (90 % of Σ envelope²).
     rng = [float(amp0 / np.sqrt(10)), float(amp0)]
     out = {"unit": unit, "window_cycles": cycles, "windows": rows, "amplitude_range": rng,
@@ -1007,16 +1013,17 @@ def start_sweep(tau, y, fit, t0, warnings, step_cycles=0.5, n_steps=6, weights=N
     period = 2 * np.pi / w
     q0 = decay.modal_quantities(al, w, fit.cov[2:4, 2:4])
     rows, zmax = [], 0.0
-    for i in range(n_steps + 1):
-        lo = i * step_cycles * period
-        if tau[-1] - lo < MIN_WINDOW_CYCLES * period:
-            break
+    starts = [i * step_cycles * period for i in range(n_steps + 1)]
+    starts = [lo for lo in starts if tau[-1] - lo >= MIN_WINDOW_CYCLES * period]
+    th0 = fit.theta[[0, 1, 2, 3, -1]]
+    subs = nls.polish_windows(tau, y, [(lo, float(tau[-1])) for lo in starts[1:]],
+                              [_shifted_start(th0, lo) for lo in starts[1:]], weights=weights, fixed_offset=False)
+    for i, lo in enumerate(starts):
         if i == 0:
             q = q0
         else:
-            try:
-                sub, _ = _sub_fit(tau, y, fit, lo, tau[-1], weights=weights)
-            except (ValueError, np.linalg.LinAlgError):
+            sub = subs[i - 1]
+            if sub is None:
                 continue
             q = decay.modal_quantities(float(sub.theta[2]), float(sub.theta[3]), sub.cov[2:4, 2:4])
             for name in ("omega_n", "zeta"):

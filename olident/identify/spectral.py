@@ -98,10 +98,13 @@ def matrix_pencil(y: np.ndarray, dt: float, order: int = 7) -> list[tuple[float,
         return []
     Y = np.lib.stride_tricks.sliding_window_view(y, L + 1)
     # the signal subspace (the leading right singular vectors of Y) from the eigenvectors of YᵀY: a
-    # quarter of the SVD's work, and exact enough for the few large singular values it keeps
-    evals, evecs = np.linalg.eigh(Y.T @ Y)
-    m = min(order, evecs.shape[1])
-    V = evecs[:, ::-1][:, :m]
+    # quarter of the SVD's work, and exact enough for the few large singular values it keeps;
+    # only those are computed (LAPACK's subset driver)
+    from scipy.linalg import eigh  # start-up: scipy.linalg comes with scipy.optimize, which fits need
+
+    m = min(order, L + 1)
+    evecs = eigh(Y.T @ Y, subset_by_index=[L + 1 - m, L], driver="evr")[1]
+    V = evecs[:, ::-1]
     z = np.linalg.eigvals(np.linalg.pinv(V[:-1]) @ V[1:])
     z = z[np.abs(z) > 1e-12]
     Z = np.vander(z, n, increasing=True).T  # n × m Vandermonde

@@ -31,9 +31,33 @@ def _detrended(yu: np.ndarray) -> np.ndarray:
     # step and a cubic trend out first
     x = spectral.remove_step(yu)
     if x.size > 16:
-        u = np.linspace(-1.0, 1.0, x.size)
-        x = x - np.polynomial.legendre.legval(u, np.polynomial.legendre.legfit(u, x, 3))
+        # Legendre columns on [-1, 1] are near-orthogonal: the normal equations of a cubic are
+        # well conditioned, and cost a fraction of legfit's SVD on a long record
+        V = np.polynomial.legendre.legvander(np.linspace(-1.0, 1.0, x.size), 3)
+        x = x - V @ np.linalg.solve(V.T @ V, V.T @ x)
     return x
+
+
+def butter_sos(order: int, freqs, btype: str, fs: float) -> np.ndarray:
+    """scipy.signal.butter's design as second-order sections, one conjugate pole pair each.
+
+    The same filter as ``butter(..., output="sos")``: its zeros, poles and gain, with the sections
+    formed directly (poles in conjugate pairs, the real zeros two by two), which for these low
+    orders costs a fifth of ``zpk2sos``'s general pairing.
+    """
+    z, p, k = sps.butter(order, freqs, btype=btype, fs=fs, output="zpk")
+    upper = p[p.imag > 0]
+    real = np.sort(p[p.imag == 0].real)
+    if 2 * upper.size + real.size != p.size or real.size % 2 or np.any(np.abs(z.imag) > 1e-12) \
+            or z.size != p.size:
+        return sps.zpk2sos(z, p, k)      # a shape the direct pairing does not cover
+    zr = np.sort(z.real)
+    dens = [[1.0, -2.0 * q.real, abs(q) ** 2] for q in upper] + \
+        [[1.0, -(a + b), a * b] for a, b in zip(real[0::2], real[1::2])]
+    nums = [[1.0, -(a + b), a * b] for a, b in zip(zr[0::2], zr[1::2])]
+    sos = np.array([n + d for n, d in zip(nums, dens)])
+    sos[0, :3] *= k
+    return sos
 
 
 def dominant_line(t: np.ndarray, y: np.ndarray, despike_first: bool = True
@@ -75,7 +99,7 @@ def transient_fraction(x: np.ndarray, dt: float, f: float) -> float:
     lo, hi = f / 1.25, min(f * 1.25, 0.95 * nyq)
     if not lo < hi:
         return 0.0
-    sos = sps.butter(2, [lo, hi], btype="bandpass", fs=1.0 / dt, output="sos")
+    sos = butter_sos(2, [lo, hi], "bandpass", 1.0 / dt)
     e = sps.sosfiltfilt(sos, x, padtype="even") ** 2
     total = float(e.sum())
     if not total > 0:
@@ -146,8 +170,11 @@ def band_noise_power(x: np.ndarray, dt: float, f0: float, sos, median_power: flo
     if side.sum() < 8:
         return median_power
     density = float(np.median(p[side]) / np.log(2.0))
-    _, h = sps.sosfreqz(sos, worN=2048, fs=1.0 / dt)
-    enbw = float(np.mean(np.abs(h) ** 2))             # share of white-noise power the filter passes
+    # share of white-noise power the filter passes: Σh² of its impulse response (Parseval), taken
+    # over 64 periods of its centre, where a band of ±60 % has long decayed
+    impulse = np.zeros(min(n, 64 * int(np.ceil(1.0 / (f0 * dt))) + 64))
+    impulse[0] = 1.0
+    enbw = float(np.sum(sps.sosfilt(sos, impulse) ** 2))
     return min(median_power, density * enbw)
 
 
@@ -159,7 +186,7 @@ def find_onset(t: np.ndarray, y: np.ndarray) -> Onset:
     period = 1.0 / f0
     nyq = 0.5 / dt
     lo, hi = f0 / 1.6, min(f0 * 1.6, 0.95 * nyq)
-    sos = sps.butter(2, [lo, hi], btype="bandpass", fs=1.0 / dt, output="sos")
+    sos = butter_sos(2, [lo, hi], "bandpass", 1.0 / dt)
     x = yu - np.median(yu)
     band = sps.sosfiltfilt(sos, x, padtype="even")
     # The release is looked for in a causal band-pass: its response never comes before its input,
@@ -168,8 +195,9 @@ def find_onset(t: np.ndarray, y: np.ndarray) -> Onset:
     # CUSUM on the raw samples then puts the release where the variance changes.
     per = max(1, int(round(period / dt)))
     # start the filter settled on the level of the first quarter period (not on the first
-    # sample alone, whose noise would ring through the first periods like a release would)
-    causal = sps.sosfilt(sos, x, zi=sps.sosfilt_zi(sos) * float(np.mean(x[:max(1, per // 4)])))[0]
+    # sample alone, whose noise would ring through the first periods like a release would); a
+    # band-pass passes no constant, so that is the zero state on the record less that level
+    causal = sps.sosfilt(sos, x - float(np.mean(x[:max(1, per // 4)])))
     excess = causal ** 2 - 4.0 * band_noise_power(x, dt, f0, sos, float(np.median(causal ** 2)))
     # the filter settles at the record's start: let half a period there count for nothing
     edge = max(1, per // 2)
@@ -192,7 +220,7 @@ def find_onset(t: np.ndarray, y: np.ndarray) -> Onset:
     # may still be acting there: it cannot be told from a record that starts mid-decay)
     transient = 0.5 * period
     if 2.5 * f0 < 0.9 * nyq:
-        sos_hp = sps.butter(2, 2.5 * f0, btype="highpass", fs=1.0 / dt, output="sos")
+        sos_hp = butter_sos(2, 2.5 * f0, "highpass", 1.0 / dt)
         hp = np.abs(sps.sosfiltfilt(sos_hp, yu))
         hpe = uniform_filter1d(hp, max(1, per // 2), mode="nearest")
         hfloor = 3.0 * np.median(hpe)

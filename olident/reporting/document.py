@@ -9,6 +9,7 @@ inputs. matplotlib's figures go in as vector drawings (SVG read by svglib), not 
 from __future__ import annotations
 
 import io
+import math
 import os
 import re
 from pathlib import Path
@@ -273,7 +274,7 @@ class Writer:
             data.append([Paragraph(esc(h), ParagraphStyle("hr", parent=self.st["head"], alignment=2 if numeric[i] else 0))
                          for i, h in enumerate(header)])
         first = len(data)
-        for r in rows:
+        for r in uniform_columns(rows, numeric):
             data.append([esc(v) if numeric[i] else Paragraph(esc(v), self.st["cell"]) for i, v in enumerate(r)])
         t = Table(data, colWidths=col, repeatRows=first, hAlign="LEFT")
         style = [("FONT", (0, 0), (-1, -1), FONT, 7.6), ("VALIGN", (0, 0), (-1, -1), "TOP"),
@@ -347,14 +348,55 @@ class Writer:
         return pages[-1]
 
 
+class Num(str):
+    """A table cell's number as text, keeping its value and decimals so that ``Writer.table`` can
+    give its whole column one format."""
+    value: float
+    decimals: int
+
+
+MAX_FIXED_DECIMALS = 6   # a column needing more (or holding a value ≥ 10⁷) is all in e-notation
+
+
+def _fixed_decimals(v: float, decimals: int) -> int:
+    """Decimals that show ``v`` to at least two significant digits, ``decimals`` at least."""
+    if v == 0 or abs(v) >= 0.5 * 10.0 ** -decimals:
+        return decimals
+    return max(decimals, 1 - math.floor(math.log10(abs(v))))
+
+
 def number(v, decimals: int) -> str:
     """A number to fixed decimals (the table's column alignment relies on it); "—" for none. Beyond
-    what fixed decimals can show (≥ 10⁷, or non-zero but below the last decimal) in e-notation."""
+    what fixed decimals can show (≥ 10⁷, or below 10⁻⁶) in e-notation; a small value gets the
+    decimals that show it to two significant digits."""
     if v is None or (isinstance(v, float) and v != v):
         return "—"
-    if abs(v) >= 1e7 or (v != 0 and abs(v) < 0.5 * 10.0 ** -decimals):
-        return f"{v:.3e}"
-    return f"{v:.{decimals}f}"
+    d = _fixed_decimals(v, decimals)
+    return number_cell(f"{v:.3e}" if abs(v) >= 1e7 or d > MAX_FIXED_DECIMALS else f"{v:.{d}f}", float(v), decimals)
+
+
+def uniform_columns(rows: list[list], numeric: list[bool]) -> list[list]:
+    """Every numeric column in one format: fixed decimals, or e-notation for all its numbers when
+    any of them needs it (no ``0.02`` above ``3.665e-03``)."""
+    rows = [list(r) for r in rows]
+    for i, is_num in enumerate(numeric):
+        cells = [r[i] for r in rows if is_num and i < len(r) and isinstance(r[i], Num)]
+        if not cells:
+            continue
+        sci = any(abs(c.value) >= 1e7 or _fixed_decimals(c.value, c.decimals) > MAX_FIXED_DECIMALS
+                  for c in cells if math.isfinite(c.value))
+        for r in rows:
+            c = r[i] if i < len(r) else None
+            if isinstance(c, Num) and math.isfinite(c.value):
+                text = f"{c.value:.3e}" if sci else f"{c.value:.{_fixed_decimals(c.value, c.decimals)}f}"
+                r[i] = number_cell(text, c.value, c.decimals)
+    return rows
+
+
+def number_cell(text: str, value: float, decimals: int) -> Num:
+    cell = Num(text)
+    cell.value, cell.decimals = value, decimals
+    return cell
 
 
 def decimals_for(uncertainty, default: int) -> int:
