@@ -47,6 +47,30 @@ for p in paths:
 print(len(paths) / (time.perf_counter() - t))
 """
 
+# The issue's yardstick: a plain loop of scipy's curve_fit over the same records in one process
+# (pandas reads each file; the window starts at the largest deviation from the median, the start is
+# the FFT peak), no checks, no table. Divided by the cores, it is what a bare script would cost.
+CURVE_FIT_LOOP = r"""
+import glob, sys, time
+import numpy as np, pandas as pd
+from scipy.optimize import curve_fit
+model = lambda x, A, a, w, p, d: A * np.exp(-a * x) * np.cos(w * x + p) + d
+paths = sorted(glob.glob(sys.argv[1] + "/*.csv"))
+t0 = time.perf_counter()
+for path in paths:
+    f = pd.read_csv(path)
+    t, y = f.iloc[:, 0].to_numpy(), f.iloc[:, 1].to_numpy()
+    i0 = int(np.argmax(np.abs(y - np.median(y))))
+    tw, yw = t[i0:] - t[i0], y[i0:]
+    spec = np.abs(np.fft.rfft(yw - yw.mean()))
+    w0 = 2 * np.pi * np.fft.rfftfreq(yw.size, float(np.median(np.diff(tw))))[1 + np.argmax(spec[1:])]
+    try:
+        curve_fit(model, tw, yw, p0=[np.ptp(yw) / 2, 0.05 * w0, w0, 0.0, yw.mean()])
+    except RuntimeError:
+        pass
+print(time.perf_counter() - t0)
+"""
+
 
 def main() -> None:
     ap = argparse.ArgumentParser()
@@ -82,6 +106,12 @@ def main() -> None:
         one = a.records / walls[1]
         print(f"baseline (default BLAS threads, one process, 100 records): {base:.1f} records/s; "
               f"--jobs 1 runs at {one / base:.2f}× that, --jobs 2 at {a.records / walls[2] / base:.2f}×")
+        loop = float(subprocess.run([sys.executable, "-c", CURVE_FIT_LOOP, str(recs)], capture_output=True,
+                                    text=True, check=True).stdout)
+        cores = len(os.sched_getaffinity(0))
+        print(f"\n| records | olident fit --jobs 2 (s) | curve_fit loop (s) | loop / {cores} cores (s) | ratio |")
+        print("|---|---|---|---|---|")
+        print(f"| {a.records} | {walls[2]:.1f} | {loop:.1f} | {loop / cores:.1f} | {walls[2] / (loop / cores):.1f} |")
         os.sync()
         if a.log_hours > 0:
             events_log(d, a.log_hours)

@@ -37,6 +37,36 @@ def test_the_table_of_a_parallel_batch_equals_the_per_file_fits(tmp_path, run_cl
         assert row["n_warnings"] == len(r.warnings) and row["signal"] == r.signal
 
 
+def test_the_table_written_row_by_row_is_the_table_written_at_once(tmp_path, run_cli):
+    """The CLI's table goes to disk as records are fitted; its bytes are those of write_table on the
+    finished batch (pandas, %.10g, empty for none), a refused record's row included."""
+    bad = tmp_path / "bad.csv"
+    bad.write_text("t_s,acc_z_g\n0,1\n0.005,1\n")
+    inputs = [SAMPLES[0], bad, SAMPLES[1]]
+    code, _, _ = run_cli("fit", *inputs, "--table", tmp_path / "rows.csv")
+    assert code == 1
+    batch.write_table(batch.table_rows(olident.fit_many(inputs)), tmp_path / "once.csv")
+    assert (tmp_path / "rows.csv").read_bytes() == (tmp_path / "once.csv").read_bytes()
+
+
+def test_an_interrupted_batch_keeps_the_rows_fitted_so_far(tmp_path, run_cli, monkeypatch):
+    """Ctrl-C during the third record: exit 130, and the table holds the first two rows (not a
+    hidden .part file, not nothing)."""
+    real, calls = batch.table_row, []
+
+    def row_then_interrupt(kind, value, label):
+        calls.append(label)
+        if len(calls) == 3:
+            raise KeyboardInterrupt
+        return real(kind, value, label)
+    monkeypatch.setattr(batch, "table_row", row_then_interrupt)
+    code, _, err = run_cli("fit", *SAMPLES[:4], "--table", tmp_path / "t.csv")
+    assert code == 130 and "the 2 of 4 record(s) fitted so far" in err
+    lines = (tmp_path / "t.csv").read_text().splitlines()
+    assert len(lines) == 3 and lines[1].startswith(str(SAMPLES[0])) and lines[2].startswith(str(SAMPLES[1]))
+    assert not list(tmp_path.glob(".*.part"))
+
+
 def test_worker_processes_give_the_one_process_result_in_input_order():
     paths = [*SAMPLES, *SAMPLES[:2]]   # repeated records are separate entries
     one = olident.fit_many(paths, mass_kg=6.6, jobs=1)

@@ -13,8 +13,10 @@ from olident.io.schemas import ANALYZE as SCHEMA
 
 EXAMPLES = """\
 examples:
+  olident data --copy data                                # the sample data, into ./data
   olident analyze data/trajectory/*                       # Tables 3 and 4 for the bundled trials
-  olident analyze trial1 trial2 --line fit.json --json
+  olident fit data/free-vibration/*.csv --mass 6.6 --json > fit.json   # the line, identified
+  olident analyze data/trajectory/adjust2-1 data/trajectory/adjust2-2 --line fit.json --json
   olident analyze data/trajectory/* --out analysis/       # aligned series (CSV) and figures
 """
 

@@ -10,9 +10,10 @@ from olident.protocols import witmotion
 
 EXAMPLES = """\
 examples:
-  nc -u -l 1399 > capture.bin        # record the WT901WIFI's UDP stream, then:
-  olident decode --format wt901wifi capture.bin --out imu.csv
-  olident decode --format wt901 serial.bin --rate 100 --out imu.csv
+  olident data --copy data           # the sample data, with two captures, into ./data
+  olident decode --format wt901wifi data/formats/wt901wifi.bin --out imu.csv
+  olident decode --format wt901 data/formats/wt901-serial.bin --rate 100 --out imu-serial.csv
+  # a capture of your own WT901WIFI's UDP stream: nc -u -l 1399 > capture.bin
 """
 
 

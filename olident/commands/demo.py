@@ -10,8 +10,8 @@ from olident.commands.common import describe
 
 EXAMPLES = """\
 examples:
-  olident demo                         # about a minute; ends by printing where the PDF is
-  olident demo --out reports/demo.pdf --work /tmp/olident-demo
+  olident demo                         # about a minute and a half; ends by printing where the PDF is
+  olident demo --out reports/demo.pdf --work demo-work   # keep the recordings and plans in ./demo-work
 """
 
 

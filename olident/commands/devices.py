@@ -11,9 +11,9 @@ from olident.commands.common import describe
 EXAMPLES = """\
 examples:
   olident devices                                   # serial ports, CAN interfaces, 3 s of UDP 1399
-  olident devices --bind 192.168.4.2 --listen 5     # listen on the sensor's network only
   olident devices --write-profile my-rig.toml       # a profile drafted from what was found
   olident devices --listen 0 --json                 # no UDP, machine-readable
+  olident devices --bind 192.168.4.2 --listen 5     # listen on the sensor's network only (hardware)
 """
 
 

@@ -15,17 +15,18 @@ from olident.io.schemas import FIT as FIT_SCHEMA
 log = logging.getLogger("olident")
 
 FIT_EXAMPLES = """\
-examples:
+examples (each runs as written in an empty folder, after the first):
+  olident data --copy data                 # the sample data, into ./data
   olident fit data/free-vibration/*.csv --mass 6.6
   olident fit data/free-vibration/run1.csv --mass 6.6 --mass-sd 0.05 --sag 0.09 --plot fit.png
-  olident fit data/seismometer/Q2_20.txt --json
-  olident fit log.csv --time 0 --signal 3 --start 2.1 --end 9 --method logdec
-  olident fit daq.csv --time-unit ms --signal accel_g      # kHz DAQ record, stamps in ms
-  olident fit drift.csv --offset constant --no-hum         # switch the drift and hum handling off
-  olident fit test.tdms --signal Accel/Z --mass 12          # NI TDMS: GROUP/CHANNEL, time from wf_increment
-  olident fit pluck.mat --signal acc --time t               # MATLAB v5 or v7.3; also .lvm .h5 .parquet .wav
-  olident fit campaign/ --mass 6.6 --table campaign.csv --group-by experiment.load_kg   # a folder, every core
-  olident fit monitor-24h.csv --events --mass 6.6 --table events.csv                    # decays in a long log
+  olident fit data/seismometer/Q2_20.txt --json > fit.json
+  olident fit data/free-vibration/run1.csv --time 0 --signal 2 --start 1.3 --end 5 --method logdec   # columns by number
+  olident fit data/formats/daq-ms.csv --time-unit ms --signal accel_g       # kHz DAQ record, stamps in ms
+  olident fit data/free-vibration/run2.csv --offset constant --no-hum       # the drift and hum handling off
+  olident fit data/formats/decay.tdms --signal Accel/Z --mass 12             # NI TDMS: GROUP/CHANNEL, time from wf_increment
+  olident fit data/formats/pluck.mat --signal acc --time t                   # MATLAB v5 or v7.3; also .lvm .h5 .parquet .wav
+  olident fit data/free-vibration/ --mass 6.6 --table campaign.csv --jobs 2  # every record of a folder, on 2 cores
+  olident fit data/formats/monitor.csv --events --mass 6.6 --table events.csv   # every free decay in a long log
 """
 
 
@@ -110,18 +111,34 @@ def cmd_fit(args) -> int:
         batch.check_group_key(args.group_by)
     if args.events:
         return _events(args, inputs, jobs)
-    with _progress(len(inputs)) as progress:
-        fs = fit_many(inputs, progress=progress, jobs=jobs, scheduler=scheduler, time=args.time,
-                      signal=args.signal, skip_rows=args.skip_rows, time_unit=args.time_unit, method=args.method,
-                      modes=args.modes, start_s=args.start, end_s=args.end, mass_kg=args.mass,
-                      mass_sd_kg=args.mass_sd, sag_m=args.sag, diagnostics=not args.no_diagnostics,
-                      hum=not args.no_hum, offset=args.offset, fmt=args.fmt)
+    table = _table_writer(args.table, batch)
+    try:
+        with _progress(len(inputs)) as progress:
+            fs = fit_many(inputs, progress=progress, jobs=jobs, scheduler=scheduler, time=args.time,
+                          signal=args.signal, skip_rows=args.skip_rows, time_unit=args.time_unit,
+                          method=args.method, modes=args.modes, start_s=args.start, end_s=args.end,
+                          mass_kg=args.mass, mass_sd_kg=args.mass_sd, sag_m=args.sag,
+                          diagnostics=not args.no_diagnostics, hum=not args.no_hum, offset=args.offset,
+                          fmt=args.fmt, on_result=None if table is None else
+                          (lambda kind, value, label: table.add(batch.table_row(kind, value, label))))
+    except KeyboardInterrupt:
+        if table is not None and table.n and table.ext == ".csv":   # the rows done are kept
+            table.close()
+            print(f"olident fit: interrupted; the table holds the {table.n} of {len(inputs)} record(s) "
+                  f"fitted so far: {args.table}", file=sys.stderr)
+        elif table is not None:
+            table.discard()
+        raise
+    except BaseException:
+        if table is not None:
+            table.discard()
+        raise
     for _, msg in fs.errors:
         print(f"olident fit: error: {flagify(msg)}", file=sys.stderr)
     grouped = batch.groups(fs, args.group_by) if args.group_by else None
-    if args.table is not None:
+    if table is not None:
         try:
-            batch.write_table(batch.table_rows(fs), args.table)
+            table.close()
         except OSError as exc:
             raise ParameterError(f"--table {args.table}: cannot write it ({exc.strerror or exc})") from None
         print(f"olident fit: table of {len(inputs)} record(s) written to {args.table}", file=sys.stderr)
@@ -151,6 +168,16 @@ def cmd_fit(args) -> int:
         print(f"olident fit: {len(fs.errors)} of {len(inputs)} input(s) could not be fitted", file=sys.stderr)
         return 1
     return 0
+
+
+def _table_writer(path, batch):
+    """The --table, opened before the first record (rows go in as they are fitted); None without one."""
+    if path is None:
+        return None
+    try:
+        return batch.TableWriter(path)
+    except OSError as exc:
+        raise ParameterError(f"--table {path}: cannot write it ({exc.strerror or exc})") from None
 
 
 def _events(args, inputs, jobs) -> int:

@@ -12,13 +12,14 @@ from olident.errors import ParameterError
 
 EXAMPLES = """\
 examples:
-  olident record --rig sim --experiment free-vibration --duration 10 --out data/run1
-  olident record --rig my-rig.toml --duration 60 --load-kg 6.6 --sag-m 0.09 --out runs/fv1
-  olident rigs --copy bench-2m my-rig.toml   # a lab's own profile, to edit first
+  olident record --rig sim --experiment free-vibration --duration 10 --out data/run1   # the simulated rig
   olident fit data/run1                # then identify the line from it
-  olident record --rig my-rig.toml --experiment trajectory --plan adjust2.csv --dry-run --out runs/dry1
-  olident record --rig my-rig.toml --experiment trajectory --plan adjust2.csv --drive --out runs/t1
-                                       # checks the plan, reads the start pose, asks, then moves the arm
+  olident simulate --forcing newton --out plans/       # trajectory plans, then a dry run on the simulated rig:
+  olident record --rig sim --experiment trajectory --plan plans/adjust2.csv --duration 7 --dry-run --out runs/dry1
+  olident rigs --copy bench-2m my-rig.toml   # a lab's own profile, to edit first (ports, geometry), then:
+  olident record --rig my-rig.toml --duration 60 --load-kg 6.6 --sag-m 0.09 --out runs/fv1   # (hardware)
+  olident record --rig my-rig.toml --experiment trajectory --plan plans/adjust2.csv --drive --out runs/t1
+                                       # (hardware) checks the plan, reads the start pose, asks, then moves the arm
 """
 DEFAULT_RIG = rigs.DEFAULT
 FLAG_NAMES = {"sag_m": "--sag-m"}   # this command's spelling of the library's parameters

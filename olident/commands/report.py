@@ -9,9 +9,11 @@ from olident.commands.common import describe
 
 EXAMPLES = """\
 examples:
+  olident data --copy data             # the sample data, into ./data
   olident report data/trajectory/* data/free-vibration/*.csv --mass 6.6 --sag 0.09 --out reports/bench.pdf
-  olident report runs/fv1 runs/fv2 runs/trial-* --out reports/lab.pdf      # masses and geometry from run.json
-  olident report runs/trial-* --line fit.json --paper letter --title "Span 3, 12 kg"
+  olident report data/trajectory/adjust2-* --out reports/adjust2.pdf      # masses and geometry from run.json
+  olident fit data/free-vibration/*.csv --mass 6.6 --json > fit.json
+  olident report data/trajectory/* --line fit.json --paper letter --title "Span 3, 12 kg" --out reports/span3.pdf
 """
 
 

@@ -14,7 +14,7 @@ examples:
   olident rigs                                   # the bundled profiles
   olident rigs --copy bench-2m my-rig.toml       # an editable copy: set the ports, geometry, masses
   olident rigs --show sim                        # print a profile
-  olident record --rig my-rig.toml --duration 60 --out runs/fv1
+  olident record --rig my-rig.toml --duration 60 --out runs/fv1   # (hardware)
 """
 
 

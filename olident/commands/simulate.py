@@ -15,6 +15,7 @@ EXAMPLES = """\
 examples:
   olident simulate                                   # the paper's 2 m case, all strategies, paper forcing
   olident simulate --forcing newton                  # the physically consistent forcing
+  olident fit "$(olident data --path free-vibration/run1.csv)" --mass 6.6 --json > fit.json
   olident simulate --line fit.json --strategy adjust2 --json
   olident simulate --k 6468 --c 12.54 --mass 6.6 --out sim/   # CSV plans and PNG figures
   olident simulate --span 10 --forcing newton

@@ -5,7 +5,9 @@ once installed, so that every example runs from any folder.
   k = 6468 N/m, c = 12.54 N·s/m), the IMU's vertical acceleration at 200 Hz;
 - ``seismometer/Q1.txt …``: four real decays of a pendulum seismometer (MIT licence, see its
   ``SOURCE.md`` and ``LICENSE``);
-- ``trajectory/STRATEGY-K/``: six simulated trajectory trials (Recording folders).
+- ``trajectory/STRATEGY-K/``: six simulated trajectory trials (Recording folders);
+- ``formats/``: simulated records as other tools write them (a TDMS and a MAT file, a CSV with
+  stamps in ms, a ten-minute monitoring log), one per ``olident fit --help`` example.
 
 ``path("free-vibration/run1.csv")`` is one of them, ``names()`` lists them and ``copy(dest)``
 copies them all (``olident data --copy DIR``). README.md in this folder says how each was made.
@@ -19,8 +21,10 @@ from olident.errors import InputError, ParameterError
 
 GROUPS = {"free-vibration": "simulated free decays of the paper's bench (6.6 kg, 200 Hz IMU)",
           "seismometer": "real pendulum-seismometer decays, 10 Hz (MIT licence)",
-          "trajectory": "simulated trajectory trials, two per strategy (Recording folders)"}
+          "trajectory": "simulated trajectory trials, two per strategy (Recording folders)",
+          "formats": "simulated records in other formats: TDMS, MAT, ms stamps, a long log, WitMotion captures"}
 _NOT_SAMPLES = {"__init__.py", "__pycache__"}
+RECORD_SUFFIXES = (".csv", ".txt", ".tdms", ".mat", ".bin")
 
 
 def root() -> Path:
@@ -49,7 +53,7 @@ def names() -> list[str]:
     out = []
     for group in GROUPS:
         for p in sorted((root() / group).iterdir()):
-            if p.is_dir() or p.suffix in (".csv", ".txt"):
+            if p.is_dir() or p.suffix in RECORD_SUFFIXES:
                 out.append(f"{group}/{p.name}")
     return out
 

@@ -24,10 +24,12 @@ def default_jobs() -> int:
         return max(1, os.cpu_count() or 1)
 
 
-def in_processes(jobs: int, sources, labels, options, progress) -> list:
+def in_processes(jobs: int, sources, labels, options, progress, on_result=None) -> list:
     """Each record in one of ``jobs`` worker processes (joblib's loky: workers that never re-run the
-    caller's script, unlike multiprocessing's spawn and forkserver); at most 2 × jobs records are
-    dispatched ahead, so memory stays bounded by the workers."""
+    caller's script, unlike multiprocessing's spawn and forkserver, and that stay up for the next
+    batch); a worker reads the record itself (only its path is sent), at most 2 × jobs records are
+    dispatched ahead, so memory stays bounded by the workers. ``on_result(kind, value, label)`` is
+    called for each record in input order as its result comes back."""
     from joblib import Parallel, delayed
 
     out: list = []
@@ -35,6 +37,8 @@ def in_processes(jobs: int, sources, labels, options, progress) -> list:
     try:
         for i, result in enumerate(run(delayed(fit_one)(s, lab, options) for s, lab in zip(sources, labels))):
             out.append(result)
+            if on_result is not None:
+                on_result(result[0], result[1], labels[i])
             if progress is not None:
                 progress(i + 1, len(sources), sources[i])
     except Exception as exc:  # noqa: BLE001 - a worker killed (out of memory, a signal): say so per record
@@ -114,25 +118,90 @@ TABLE_COLUMNS = (("input", "signal", "window_start_s", "window_end_s")
                  + ("snr_db", "n_warnings", "error"))
 
 
+def table_row(kind: str, value, label: str) -> dict:
+    """One input's row: its fit (``kind`` "run", ``value`` the FitResult; SI units: rad/s, 1, Hz,
+    N/m, N·s/m), or its error (``kind`` "error", ``value`` the message)."""
+    row = dict.fromkeys(TABLE_COLUMNS)
+    if kind == "error":
+        row["input"], row["error"] = label, value
+        return row
+    r = value
+    row.update(input=r.input, signal=r.signal, window_start_s=r.window.start_s,
+               window_end_s=r.window.end_s, snr_db=r.snr_db, n_warnings=len(r.warnings), error="")
+    for q in QUANTITIES:
+        p = r.params.get(q)
+        if p is not None and getattr(p, "determined", True):
+            row[q], row[f"{q}_stderr"] = p.value, p.stderr
+            row[f"{q}_crlb"] = (r.crlb or {}).get(q)
+    return row
+
+
 def table_rows(fs) -> list[dict]:
-    """One row per input, in input order: its fit (SI units: rad/s, 1, Hz, N/m, N·s/m), or its error."""
-    rows = []
+    """One row per input, in input order (``table_row`` of each)."""
     order = fs.order or tuple(("run", i) for i in range(len(fs.runs)))
-    for kind, i in order:
-        row = dict.fromkeys(TABLE_COLUMNS)
-        if kind == "error":
-            row["input"], row["error"] = fs.errors[i]
-        else:
-            r = fs.runs[i]
-            row.update(input=r.input, signal=r.signal, window_start_s=r.window.start_s,
-                       window_end_s=r.window.end_s, snr_db=r.snr_db, n_warnings=len(r.warnings), error="")
-            for q in QUANTITIES:
-                p = r.params.get(q)
-                if p is not None and getattr(p, "determined", True):
-                    row[q], row[f"{q}_stderr"] = p.value, p.stderr
-                    row[f"{q}_crlb"] = (r.crlb or {}).get(q)
-        rows.append(row)
-    return rows
+    return [table_row("error", fs.errors[i][1], fs.errors[i][0]) if kind == "error" else
+            table_row("run", fs.runs[i], "") for kind, i in order]
+
+
+class TableWriter:
+    """The ``--table`` of a batch, written as its rows arrive: a ``.csv`` row by row (into a hidden
+    ``.part`` file that becomes the table when the batch ends, or when it is interrupted, with the
+    rows done so far), a ``.parquet`` at the end. The CSV is the one ``write_table`` writes."""
+
+    def __init__(self, path):
+        from pathlib import Path
+
+        self.path = Path(path)
+        self.ext = self.path.suffix.lower()
+        if self.ext not in (".csv", ".parquet"):
+            raise ParameterError(f"table: {self.path} must end in .csv or .parquet")
+        self.rows: list[dict] = []
+        self.n = 0
+        self._file = None
+        self.part = self.path.with_name(f".{self.path.name}.part")
+        if self.ext == ".csv":
+            import csv
+
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            self._file = self.part.open("w", newline="", encoding="utf-8")
+            self._csv = csv.writer(self._file, lineterminator="\n")
+            self._csv.writerow(TABLE_COLUMNS)
+
+    def add(self, row: dict) -> None:
+        self.n += 1
+        if self._file is None:
+            self.rows.append(row)
+            return
+        self._csv.writerow([_cell(c, row.get(c)) for c in TABLE_COLUMNS])
+        self._file.flush()     # a row on disk as soon as it is known: a crash keeps the rows done
+
+    def close(self) -> int:
+        """The table in its place; returns the rows written."""
+        if self._file is None:
+            write_table(self.rows, self.path)
+            return self.n
+        self._file.close()
+        self.part.replace(self.path)
+        return self.n
+
+    def discard(self) -> None:
+        if self._file is not None:
+            self._file.close()
+            self.part.unlink(missing_ok=True)
+
+
+def _cell(column: str, v) -> str:
+    """A CSV cell as ``write_table``'s pandas writes it: floats by %.10g, none as empty."""
+    if v is None or (isinstance(v, float) and v != v):
+        return ""
+    if column in ("input", "signal", "error"):
+        return str(v)
+    if column == "n_warnings":
+        return str(int(v))
+    try:
+        return "%.10g" % float(v)
+    except (TypeError, ValueError):
+        return ""
 
 
 def write_table(rows: list[dict], path) -> None:

@@ -156,7 +156,7 @@ class FitSet(RenamedReport):
 
 
 def fit_many(sources: Iterable, *, progress=None, jobs: int = 1, scheduler: str | None = None,
-             **options) -> FitSet:
+             on_result=None, **options) -> FitSet:
     """Fit several records of one test and aggregate them.
 
     Parameters
@@ -172,6 +172,10 @@ def fit_many(sources: Iterable, *, progress=None, jobs: int = 1, scheduler: str 
     scheduler : str, optional
         The address of a Dask distributed scheduler (``tcp://host:8786``): the records are fitted on
         its workers instead (``pip install 'olident[cluster]'``). Results are the same as locally.
+    on_result : callable, optional
+        Called as ``on_result(kind, value, label)`` for each record in input order as soon as it
+        and every record before it are done: ``kind`` "run" with the FitResult, or "error" with
+        the message (a table written row by row: ``batch.TableWriter``).
     **options
         Passed to ``fit`` for every record (``mass_kg``, ``method`` …).
 
@@ -195,12 +199,17 @@ def fit_many(sources: Iterable, *, progress=None, jobs: int = 1, scheduler: str 
         progress(0, len(sources), None)
     if scheduler is not None:
         outcomes = on_cluster(scheduler, sources, labels_, options, progress)
+        for (kind, value), label in zip(outcomes, labels_):   # finished in any order: in order here
+            if on_result is not None:
+                on_result(kind, value, label)
     elif jobs > 1 and len(sources) > 1:
-        outcomes = in_processes(min(jobs, len(sources)), sources, labels_, options, progress)
+        outcomes = in_processes(min(jobs, len(sources)), sources, labels_, options, progress, on_result)
     else:
         outcomes = []
         for i, (src, label) in enumerate(zip(sources, labels_)):
             outcomes.append(fit_one(src, label, options))
+            if on_result is not None:
+                on_result(*outcomes[-1], label)
             if progress is not None:
                 progress(i + 1, len(sources), src)
     runs, errors, order = [], [], []
