@@ -85,6 +85,73 @@ def test_no_glyph_lies_outside_the_margins(bundled, tmp_path):
                     assert c["top"] >= MARGIN - 0.5 and c["bottom"] <= page.height - MARGIN + 0.5, (pdf.name, page.page_number, c["text"])
 
 
+def _frame_content(page):
+    """(top, bottom) of what the page holds inside its text frame: glyphs, rules and the figures'
+    drawing, not the running header and footer in the margins."""
+    from olident.reporting.document import FRAME
+    top, bottom = FRAME["top"], page.height - FRAME["bottom"]
+    objs = [o for o in page.chars + page.lines + page.rects + page.curves
+            if o["top"] >= top - 1 and o["bottom"] <= bottom + 1]
+    return top, bottom, max((o["bottom"] for o in objs), default=top)
+
+
+def test_no_page_but_the_last_is_left_half_empty(bundled):
+    """A figure or table that does not fit the rest of a page moves on, but never leaves more than
+    half of the page's frame blank behind it (a figure shrinks to end the page instead; a heading's
+    page break asks for a quarter)."""
+    with pdfplumber.open(bundled.path) as doc:
+        for page in doc.pages[:-1]:
+            top, bottom, lowest = _frame_content(page)
+            assert lowest - top >= 0.5 * (bottom - top), (page.page_number, round((lowest - top) / (bottom - top), 2))
+
+
+def test_a_figure_that_nearly_fits_ends_its_page_instead_of_leaving_it_half_empty(tmp_path):
+    """Text down to 45 % of the page, then a figure asked at 55 % of it with its caption: shrunk
+    (to no less than 60 %) it ends the first page; at its full size it would leave that page more
+    than half empty."""
+    import matplotlib.pyplot as plt
+    from reportlab.lib.pagesizes import A4
+
+    from olident.reporting.document import Writer
+    w = Writer(A4, "test")
+    for i in range(13):
+        w.para(f"Line {i}: " + "words that fill the line of a paragraph, " * 3)
+    fig, ax = plt.subplots(figsize=(7, 5))
+    ax.plot([0, 1], [0, 1])
+    w.figure(fig, "A figure of 55 % of the page.", height_frac=0.55)
+    w.heading("After")
+    w.para("The text after the figure.")
+    pages = w.build(tmp_path / "f.pdf", "t")
+    plt.close(fig)
+    with pdfplumber.open(tmp_path / "f.pdf") as doc:
+        top, bottom, lowest = _frame_content(doc.pages[0])
+        assert lowest - top >= 0.8 * (bottom - top), round((lowest - top) / (bottom - top), 2)
+        assert pages == 2 and "The text after the figure." in doc.pages[1].extract_text()
+
+
+def test_no_heading_ends_a_page(bundled):
+    """A section's heading stands on the page of its first table, figure or paragraph."""
+    headings = {t for t in bundled.sections}
+    with pdfplumber.open(bundled.path) as doc:
+        for page in doc.pages[:-1]:
+            lines = [" ".join(r) for r in rows_of(bundled.path, page.page_number - 1)]
+            body = [ln for ln in lines if not ln.startswith("olident report —") and "page " not in ln]
+            last = body[-1] if body else ""
+            assert not any(last.replace(" ", "") == h.replace(" ", "") for h in headings), (page.page_number, last)
+
+
+def test_a_tables_number_columns_have_one_format(bundled):
+    """Fixed decimals down a column of one quantity (the same decimals for all its cells, so the
+    points line up), or e-notation for all of it when one cell needs it; never both."""
+    from olident.reporting.document import number, uniform_columns
+    rows = [[number(0.02, 2)], [number(0.003665, 2)], [number(None, 2)], [number(12.5, 2)]]
+    assert [r[0] for r in uniform_columns(rows, [True])] == ["0.0200", "0.0037", "—", "12.5000"]
+    rows = [[number(0.02, 2)], [number(3.2e-9, 2)]]
+    assert [r[0] for r in uniform_columns(rows, [True])] == ["2.000e-02", "3.200e-09"]
+    rows = [[number(31.3, 4)], [number(0.0303, 5)]]        # two quantities, each its own decimals
+    assert [r[0] for r in uniform_columns(rows, [True])] == ["31.3000", "0.03030"]
+
+
 def test_every_font_is_embedded(bundled):
     reader = pypdf.PdfReader(bundled.path)
     seen = 0

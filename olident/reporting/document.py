@@ -168,21 +168,66 @@ class Figure(Flowable):
     fonts embedded). Converting through SVG (svglib) was 20× slower on figures with many markers.
     """
 
-    def __init__(self, fig, width: float, max_height: float, placements: list):
+    MIN_SHRINK = 0.6   # a figure may shrink to 60 % of its size to end a page rather than leave it half empty
+
+    def __init__(self, fig, width: float, max_height: float, placements: list, reserve: float = 0.0):
         super().__init__()
         self.fig = fig
         w_in, h_in = fig.get_size_inches()
         self.fig_w, self.fig_h = 72.0 * w_in, 72.0 * h_in
-        self.scale = min(width / self.fig_w, max_height / self.fig_h)
+        self.full_scale = min(width / self.fig_w, max_height / self.fig_h)
+        self.scale = self.full_scale
         self.width, self.height = self.fig_w * self.scale, self.fig_h * self.scale
         self.placements = placements
+        self.reserve = reserve      # the caption's height below it
 
     def wrap(self, aw, ah):
+        # at its full size when it fits; smaller (never below MIN_SHRINK) when that lets it and its
+        # caption end the page instead of moving to the next one and leaving this one half empty
+        self.scale = self.full_scale
+        room = ah - self.reserve
+        full = self.fig_h * self.full_scale
+        if full > room >= self.MIN_SHRINK * full:
+            self.scale = self.full_scale * room / full
+        self.width, self.height = self.fig_w * self.scale, self.fig_h * self.scale
         return self.width, self.height
 
     def draw(self):
         x, y = self.canv.absolutePosition(0, 0)
-        self.placements.append((self.canv.getPageNumber(), x, y, self))
+        self.placements.append((self.canv.getPageNumber(), x, y, self, self.scale))
+
+
+class FigureBlock(Flowable):
+    """A ``Figure`` and its caption as one flowable, which knows the room left on the page.
+
+    A KeepTogether measures its content against an unbounded height, so a figure inside one can
+    never shrink to end a page; this block is given the page's real remaining height and passes it
+    on (the figure shrinks to at most ``Figure.MIN_SHRINK`` of its size so that it and its caption
+    fit, else the block moves to the next page whole)."""
+
+    def __init__(self, figure: Figure, caption: Paragraph):
+        super().__init__()
+        self.figure, self.caption = figure, caption
+
+    def _caption_height(self, aw, ah) -> float:
+        return self.caption.wrap(aw, ah)[1] + self.caption.getSpaceBefore()
+
+    def min_height(self, aw) -> float:
+        return Figure.MIN_SHRINK * self.figure.fig_h * self.figure.full_scale + self._caption_height(aw, 1e6)
+
+    def wrap(self, aw, ah):
+        ch = self._caption_height(aw, ah)
+        self.figure.reserve = ch
+        _, fh = self.figure.wrap(aw, ah)
+        self.width, self.height, self._ch = aw, fh + ch, ch
+        return self.width, self.height
+
+    def getSpaceAfter(self):
+        return self.caption.getSpaceAfter()
+
+    def draw(self):
+        self.figure.drawOn(self.canv, (self.width - self.figure.width) / 2, self._ch)
+        self.caption.drawOn(self.canv, 0, 0)
 
 
 def place_figures(out: Path, placements: list) -> None:
@@ -199,12 +244,12 @@ def place_figures(out: Path, placements: list) -> None:
     buf = io.BytesIO()
     with matplotlib.rc_context({"pdf.fonttype": 42}), \
             PdfPages(buf, metadata={"CreationDate": None, "ModDate": None, "Creator": None, "Producer": None}) as pages:
-        for _, _, _, fig in placements:
+        for _, _, _, fig, _ in placements:
             pages.savefig(fig.fig)
     figures = PdfReader(buf)
     writer = PdfWriter(clone_from=PdfReader(str(out)))
-    for i, (page, x, y, fig) in enumerate(placements):
-        writer.pages[page - 1].merge_transformed_page(figures.pages[i], Transformation().scale(fig.scale).translate(x, y))
+    for i, (page, x, y, _, scale) in enumerate(placements):   # the scale it was drawn at
+        writer.pages[page - 1].merge_transformed_page(figures.pages[i], Transformation().scale(scale).translate(x, y))
     tmp = out.with_name(out.name + ".part")
     with open(tmp, "wb") as fh:
         writer.write(fh)
@@ -227,6 +272,7 @@ class Writer:
         self.figures = 0
         self.outline: list[str] = []
         self.placements: list = []
+        self._lead: list = []        # headings waiting for the item they head
 
     # -- text --------------------------------------------------------------------------------------
     def heading(self, text: str, level: int = 0, number: str | None = None) -> None:
@@ -242,19 +288,32 @@ class Writer:
         p = Paragraph(esc(label), self.st["h1" if level == 0 else "h2"])
         p._outline = (level, label)
         self.outline.append(label)
-        self.story.append(p)
+        # kept with what follows it (ReportLab's keepWithNext does not reach into the KeepTogether
+        # of a table or figure, so a heading could end a page alone): it waits for the next item
+        self._lead.append(p)
+
+    def _emit(self, items: list, together: bool = True) -> None:
+        """Add ``items`` to the story, kept on one page when ``together``, with any heading waiting."""
+        if self._lead:
+            items, together, self._lead = self._lead + items, True, []
+        if together and len(items) > 1:
+            self.story.append(KeepTogether(items))
+        else:
+            self.story += items
 
     def para(self, text: str, style: str = "body", markup: bool = False) -> None:
-        self.story.append(Paragraph(text if markup else esc(text), self.st[style]))
+        self._emit([Paragraph(text if markup else esc(text), self.st[style])])
 
     def bullets(self, items: list[str], style: str = "body") -> None:
         for it in items:
-            self.story.append(Paragraph(esc(it), self.st[style], bulletText="•"))
+            self._emit([Paragraph(esc(it), self.st[style], bulletText="•")])
 
     def space(self, h_mm: float = 3) -> None:
-        self.story.append(Spacer(1, h_mm * mm))
+        if not self._lead:
+            self.story.append(Spacer(1, h_mm * mm))
 
     def page_break(self) -> None:
+        self._emit([])
         self.story.append(PageBreak())
 
     # -- tables ------------------------------------------------------------------------------------
@@ -286,22 +345,29 @@ class Writer:
         style += [("ALIGN", (i, first), (i, -1), "RIGHT") for i in range(n) if numeric[i]]
         t.setStyle(TableStyle(style))
         cap = Paragraph(f"<b>Table {self.tables}.</b> {esc(caption)}", self.st["caption"])
-        if len(rows) < 25:
-            self.story.append(KeepTogether([cap, t]))
-        else:   # long tables split across pages, their header repeated
-            self.story += [cap, t]
+        # a long table splits across pages, its header repeated
+        self._emit([cap, t], together=len(rows) < 25)
         self.space(2)
         return self.tables
 
     # -- figures -----------------------------------------------------------------------------------
     def figure(self, fig, caption: str, height_frac: float = 0.55) -> int:
         self.figures += 1
-        f = Figure(fig, self.width, self.height * height_frac, self.placements)
         cap = Paragraph(f"<b>Figure {self.figures}.</b> {esc(caption)}", self.st["caption"])
-        self.story.append(KeepTogether([f, cap]))
+        block = FigureBlock(Figure(fig, self.width, self.height * height_frac, self.placements), cap)
+        if self._lead:   # the heading where the block, shrunk if need be, fits below it
+            lead_h = sum(p.wrap(self.width, self.height)[1] + p.getSpaceBefore() + p.getSpaceAfter()
+                         for p in self._lead)
+            self.story.append(CondPageBreak(lead_h + block.min_height(self.width)))
+            for p in self._lead:   # ReportLab would bind it to the block in a KeepTogether, which cannot shrink it
+                p.keepWithNext = 0
+            self.story += self._lead
+            self._lead = []
+        self.story.append(block)
         return self.figures
 
     def contents(self) -> None:
+        self._emit([])
         toc = TableOfContents()
         toc.levelStyles = [ParagraphStyle("toc0", parent=self.st["body"], fontName=FONT + "-Bold", fontSize=10,
                                           leftIndent=0, firstLineIndent=0, spaceBefore=4, leading=13),
@@ -316,6 +382,9 @@ class Writer:
 
     def build(self, out: Path, title: str) -> int:
         """Write the PDF; returns its page count."""
+        if self._lead:                     # a heading with nothing after it still appears
+            self.story += self._lead
+            self._lead = []
         doc = _Doc(out, self.pagesize, title)
         header = self.header
 
@@ -383,12 +452,17 @@ def uniform_columns(rows: list[list], numeric: list[bool]) -> list[list]:
         cells = [r[i] for r in rows if is_num and i < len(r) and isinstance(r[i], Num)]
         if not cells:
             continue
-        sci = any(abs(c.value) >= 1e7 or _fixed_decimals(c.value, c.decimals) > MAX_FIXED_DECIMALS
-                  for c in cells if math.isfinite(c.value))
+        finite = [c for c in cells if math.isfinite(c.value)]
+        sci = any(abs(c.value) >= 1e7 or _fixed_decimals(c.value, c.decimals) > MAX_FIXED_DECIMALS for c in finite)
+        # cells asked for the same decimals (one quantity down the column) share the most any needs,
+        # so that their decimal points line up; a column of several quantities keeps each one's
+        shared: dict[int, int] = {}
+        for c in finite:
+            shared[c.decimals] = max(shared.get(c.decimals, 0), _fixed_decimals(c.value, c.decimals))
         for r in rows:
             c = r[i] if i < len(r) else None
             if isinstance(c, Num) and math.isfinite(c.value):
-                text = f"{c.value:.3e}" if sci else f"{c.value:.{_fixed_decimals(c.value, c.decimals)}f}"
+                text = f"{c.value:.3e}" if sci else f"{c.value:.{shared[c.decimals]}f}"
                 r[i] = number_cell(text, c.value, c.decimals)
     return rows
 
