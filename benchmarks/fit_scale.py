@@ -74,8 +74,16 @@ def child(n: int, folder: str, repeat: int, what: str) -> dict:
     out["read_s"], sig = _best(lambda: read_signal(path), repeat)
     t, y = sig.t, sig.y
     out["window_s"], _ = _best(lambda: window.find_onset(t, y), repeat)
-    out["fit_s"], _ = _best(lambda: identify(t, y, diagnostics=False, hum=False, drift=False), repeat)
-    out["all_checks_s"], res = _best(lambda: identify(t, y), repeat)
+    identify(t, y)     # warm: the first call pays lazy imports and caches, not the fit
+    from olident.identify.fit import one_blas_thread
+
+    def bare():
+        with one_blas_thread():
+            return identify(t, y, diagnostics=False, hum=False, drift=False)
+    out["fit_s"], _ = _best(bare, repeat)
+    import olident
+    # what a user calls: olident.fit on the arrays, every check on (one BLAS thread, as it always runs)
+    out["all_checks_s"], res = _best(lambda: olident.fit((t, y)), repeat)
     out["checks_s"] = out["all_checks_s"] - out["fit_s"]
     out["periodogram_s"], _ = _best(lambda: spectral.periodogram(t, y), repeat)
 
@@ -130,14 +138,14 @@ def main() -> int:
                   f"window {row['window_s']:.3f}, fit {row['fit_s']:.3f}, checks {row['checks_s']:.3f}, "
                   f"periodogram {row['periodogram_s']:.4f}; curve_fit {row['curve_fit_s']:.3f} s", flush=True)
     cols = ["cli_s", "read_s", "window_s", "fit_s", "checks_s", "periodogram_s", "curve_fit_s"]
-    print("\n| N | process wall (s) | CLI fit (s) | peak RSS (MB) | read | window | fit | checks | periodogram "
-          "| curve_fit | CLI / curve_fit |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|")
+    print("\n| N | process wall (s) | CLI fit (s) | peak RSS (MB) | read | window | fit | checks | fit with all checks "
+          "| curve_fit | all checks / curve_fit | process / curve_fit |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         print(f"| {r['n']:,} | {r['process_s']:.2f} | {r['cli_s']:.3f} | {r['peak_rss_mb']:.0f} | {r['read_s']:.3f} | "
-              f"{r['window_s']:.3f} | "
-              f"{r['fit_s']:.3f} | {max(r['checks_s'], 0):.3f} | {r['periodogram_s']:.4f} | {r['curve_fit_s']:.3f} | "
-              f"{r['cli_s'] / r['curve_fit_s']:.1f} |")
+              f"{r['window_s']:.3f} | {r['fit_s']:.3f} | {max(r['checks_s'], 0):.3f} | {r['all_checks_s']:.4f} | "
+              f"{r['curve_fit_s']:.4f} | {r['all_checks_s'] / r['curve_fit_s']:.1f} | "
+              f"{r['process_s'] / r['curve_fit_s']:.1f} |")
     ns = [r["n"] for r in rows]
     print("\ngrowth exponent b (time ∝ N^b, N ≥ 10⁴): " + ", ".join(
         f"{c[:-2]} {exponent(ns, [max(r[c], 1e-6) for r in rows]):.2f}" for c in cols))

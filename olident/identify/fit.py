@@ -71,11 +71,19 @@ def check_options(**options) -> None:
         raise ParameterError(f"end_s {end_s:g} must be after start_s {start_s:g}")
 
 
+_BLAS = []   # threadpoolctl's controller, made at the first fit (numpy's and scipy's BLAS loaded by then)
+
+
 def one_blas_thread():
     """A fit's matrices are tall and thin (N × a few parameters): BLAS threads only contend, on
-    this machine 2–6× slower than one thread (benchmarks/fit_batch.py), worse beside other work."""
-    from threadpoolctl import threadpool_limits
-    return threadpool_limits(limits=1, user_api="blas")
+    this machine 2–6× slower than one thread (benchmarks/fit_batch.py), worse beside other work.
+
+    One controller serves every fit: ``threadpool_limits`` scans the loaded libraries each time it
+    is called (2–3 ms, a tenth of a small fit), the controller's ``limit`` only sets the count."""
+    if not _BLAS:
+        from threadpoolctl import ThreadpoolController
+        _BLAS.append(ThreadpoolController())
+    return _BLAS[0].limit(limits=1, user_api="blas")
 
 
 def _as_signal(source, time, signal, skip_rows, time_unit, unit, fmt=None) -> Signal:

@@ -9,8 +9,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from scipy import fft as sp_fft
-from scipy import signal as sps
-from scipy.integrate import solve_ivp
 
 from olident.choices import METHODS  # noqa: F401 - their home is olident.choices; re-exported here
 from olident.identify import decay, nls, spectral
@@ -88,6 +86,8 @@ def estimate_logdec(tau, y, f_hz, noise_sd) -> Estimate:
     20 % low at 30 dB. Only heights above 15 noise sd are used (at 6 sd the bundled runs still
     gave c 2 % low).
     """
+    from scipy import signal as sps  # start-up: only the logdec method needs its peak finder
+
     dist = max(1, int(0.6 * 0.5 / (f_hz * np.median(np.diff(tau)))))
     prom = 4 * noise_sd  # a noise wiggle inside a trough is no peak
     pk, _ = sps.find_peaks(y, distance=dist, prominence=prom)
@@ -134,6 +134,8 @@ def estimate_hilbert(tau, y, f_hz, offset, noise_sd) -> Estimate:
     ~30× wider than the decay rate, so the envelope keeps its slope), trim one period at each
     end against edge effects, and regress only where the envelope stands 3 band-noise sd above zero.
     """
+    from scipy import signal as sps  # start-up: loaded by the method that needs it
+
     tu, yu, dt = spectral.uniform(tau, y - offset)
     nyq = 0.5 / dt
     lo, hi = 0.6 * f_hz, min(1.4 * f_hz, 0.95 * nyq)
@@ -180,6 +182,8 @@ def estimate_ode(tau, y, start: Estimate, weights=None) -> Estimate:
     p.add("v0", value=-alpha * a + w * b)
     p.add("offset", value=d)
     scale = max(abs(a), abs(b), 1e-12)
+
+    from scipy.integrate import solve_ivp  # start-up: only the ode method integrates
 
     def simulate(pv):
         K1, K2 = pv["K1"].value, pv["K2"].value
