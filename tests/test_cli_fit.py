@@ -210,6 +210,8 @@ def test_help_starts_with_a_copy_paste_example(run_cli):
     code, out, _ = run_cli("fit", "--help")
     assert code == 0
     body = out.split("\n\n", 1)[1]
-    assert body.startswith("examples:\n  olident fit data/free-vibration/*.csv --mass 6.6")
+    first = body.splitlines()[:3]      # the heading, the sample data copied, the first fit
+    assert first[0].startswith("examples") and first[1].split("#")[0].strip() == "olident data --copy data"
+    assert first[2].strip() == "olident fit data/free-vibration/*.csv --mass 6.6"
     code, out, _ = run_cli("--help")
     assert "olident fit data/free-vibration/*.csv" in out

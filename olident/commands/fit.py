@@ -95,16 +95,25 @@ def cmd_fit(args) -> int:
     import os
 
     # the stages load only when a command runs, so that the parser (and --help) is instant
+    from olident.common.workers import default_jobs, warm_workers  # start-up: light, before the stage
+    from olident.io.inputs import expand_inputs  # start-up: light, before the stage
+
+    inputs = expand_inputs(args.inputs)
+    # by default workers only pay off beyond a handful of records: starting them costs about a second
+    jobs = (default_jobs() if len(inputs) >= 16 or args.events else 1) if args.jobs is None else args.jobs
+    scheduler = args.scheduler or os.environ.get("DASK_SCHEDULER_ADDRESS") or None
+    # the workers start importing the stage now, beside this process's own imports below
+    # (as many as the batch will use: fit_many runs min(jobs, records); a --jobs it refuses warms none)
+    n_workers = min(jobs, len(inputs))
+    warm = warm_workers(n_workers, "olident.identify.fit") if 1 < n_workers <= 64 and scheduler is None \
+        and not args.events else None
+
     from olident.common.figures import save  # start-up
     from olident.common.jsonsafe import plain  # start-up
     from olident.identify import batch  # start-up
     from olident.identify.many import fit_many  # start-up
-
-
-    inputs = batch.expand_inputs(args.inputs)
-    # by default workers only pay off beyond a handful of records: starting them costs about a second
-    jobs = (batch.default_jobs() if len(inputs) >= 16 or args.events else 1) if args.jobs is None else args.jobs
-    scheduler = args.scheduler or os.environ.get("DASK_SCHEDULER_ADDRESS") or None
+    if warm is not None:
+        warm.join()
     if args.table is not None:   # checked before hours of fitting, not after
         batch.writable_table(args.table)
     if args.group_by is not None:

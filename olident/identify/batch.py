@@ -9,19 +9,12 @@ import os
 import re
 
 from olident.common.figures import new_figure
+from olident.common.workers import default_jobs  # noqa: F401 - re-exported: batch.default_jobs
 from olident.errors import InputError, ParameterError
 from olident.identify.aggregation import aggregate
 from olident.identify.fit import fit_one
-from olident.io.formats import FORMATS
+from olident.io.inputs import expand_inputs  # noqa: F401 - re-exported: batch.expand_inputs
 from olident.io.recording import read_run_json
-
-
-def default_jobs() -> int:
-    """The cores this process may use."""
-    try:
-        return max(1, len(os.sched_getaffinity(0)))
-    except AttributeError:   # not Linux
-        return max(1, os.cpu_count() or 1)
 
 
 def in_processes(jobs: int, sources, labels, options, progress, on_result=None) -> list:
@@ -77,37 +70,6 @@ def on_cluster(address: str, sources, labels, options, progress) -> list:
         return out
     finally:
         client.close()
-
-
-# -- the inputs: files, folders, globs ---------------------------------------------------------------
-
-def expand_inputs(items) -> list[str]:
-    """Files as given; a Recording folder (it has run.json) as one record; any other folder as the
-    record files inside it (any depth, sorted, hidden ones skipped); a glob pattern as its matches."""
-    import glob
-    from pathlib import Path
-
-    suffixes = {e for exts in FORMATS.values() for e in exts}
-    out: list[str] = []
-    for item in items:
-        s = str(item)
-        p = Path(s)
-        if not p.exists() and any(c in s for c in "*?["):
-            matches = sorted(glob.glob(s, recursive=True))
-            if not matches:
-                raise InputError(f"{s}: the pattern matches no file")
-            out += expand_inputs(matches)
-        elif p.is_dir() and not (p / "run.json").exists():
-            found = sorted(str(f) for f in p.rglob("*") if f.is_file() and f.suffix.lower() in suffixes
-                           and not any(part.startswith(".") for part in f.relative_to(p).parts))
-            recs = sorted({str(f.parent) for f in p.rglob("run.json")})
-            inside = [f for f in found if not any(f.startswith(r + "/") for r in recs)]
-            if not inside and not recs:
-                raise InputError(f"{s}: a folder with no record file ({', '.join(sorted(suffixes))}) and no Recording")
-            out += recs + inside
-        else:
-            out.append(s)
-    return out
 
 
 # -- the table: one row per record, fixed columns ----------------------------------------------------

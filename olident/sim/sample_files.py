@@ -18,19 +18,20 @@ example, so that those run as written after ``olident data --copy data``:
 """
 from __future__ import annotations
 
+import struct
 import sys
 from pathlib import Path
 
 import numpy as np
 
+from olident.io.recording import write_csv
+from olident.protocols.witmotion import ACC_G, ANGLE_DEG, GYRO_DPS, encode_packet, encode_wifi_frame
 from olident.sim.synthetic import daq_record
 
 
 def daq_ms(folder: Path) -> Path:
     rec = daq_record(fs_hz=1000.0, duration_s=4.0, f_hz=6.0, zeta=0.02, lead_s=0.5, release="tap",
                      quantity="acceleration", amplitude=0.5, hum_hz=50.0, hum_rel=0.5, snr_db=35.0, seed=11)
-    from olident.io.recording import write_csv  # start-up: pandas only when files are written
-
     return write_csv(folder / "daq-ms.csv", {"time": rec.t * 1e3, "accel_g": rec.y}, float_format="%.7g")
 
 
@@ -55,6 +56,11 @@ def mat(folder: Path) -> Path:
                      amplitude=2.0, snr_db=35.0, seed=13)
     path = folder / "pluck.mat"
     savemat(str(path), {"t": rec.t[:, None], "acc": rec.y[:, None]}, do_compression=True)
+    # the header's first 116 bytes are free text that scipy stamps with the time of writing: a fixed
+    # text instead, so that the file is the same on every run (readers look only at bytes 124-127)
+    raw = bytearray(path.read_bytes())
+    raw[:116] = b"MATLAB 5.0 MAT-file, written by olident.sim.sample_files".ljust(116)
+    path.write_bytes(bytes(raw))
     return path
 
 
@@ -69,8 +75,6 @@ def monitor(folder: Path) -> Path:
         on = t >= s0
         tau = t[on] - s0
         y[on] += a * np.exp(-zeta * wn * tau) * np.cos(2 * np.pi * f * np.sqrt(1 - zeta ** 2) * tau)
-    from olident.io.recording import write_csv  # start-up: pandas only when files are written
-
     return write_csv(folder / "monitor.csv", {"t_s": t, "y_mm": y}, float_format="%.6g")
 
 
@@ -86,8 +90,6 @@ def _imu_motion(rate_hz: float = 100.0, seconds: float = 3.0):
 
 
 def wifi_capture(folder: Path) -> Path:
-    from olident.protocols.witmotion import encode_wifi_frame
-
     t, acc_z, pitch = _imu_motion()
     frames = []
     for ti, az, p in zip(t, acc_z, pitch):
@@ -100,10 +102,6 @@ def wifi_capture(folder: Path) -> Path:
 
 
 def serial_capture(folder: Path) -> Path:
-    import struct
-
-    from olident.protocols.witmotion import ACC_G, ANGLE_DEG, GYRO_DPS, encode_packet
-
     t, acc_z, pitch = _imu_motion()
     out = bytearray()
     for ti, az, p in zip(t, acc_z, pitch):
