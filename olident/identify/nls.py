@@ -18,7 +18,7 @@ from scipy.optimize import leastsq
 
 from olident.identify import decay, spectral
 
-MAX_PENCIL = 600         # samples given to the matrix pencil (its SVD is cubic in this)
+MAX_PENCIL = 300         # samples given to the matrix pencil (its eigenproblem is cubic in this; 300 block means give starts in the same basin as 600 did)
 CONTINUATION_CYCLES = 40  # first stretch of a long window, then ×4 per step
 
 
