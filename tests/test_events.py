@@ -122,6 +122,23 @@ def test_a_pluck_just_before_a_chunk_edge_and_a_quiet_first_chunk(tmp_path, monk
     check_found(got["events"], starts, cut=set())
 
 
+@pytest.mark.parametrize("edge_s", [0.05, 0.3, 0.55])
+def test_a_pluck_in_the_last_block_of_a_chunk_is_carried_into_the_next(tmp_path, monkeypatch, edge_s):
+    """The excitation still rising in a chunk's last one-period block (a pluck a fraction of a period
+    before the edge): its decay is in the next chunk. Found there as in the whole log, never an
+    index past the chunk's end (which a day-long log at a million rows a chunk met)."""
+    monkeypatch.setattr(ev, "CHUNK_ROWS", 50_000)                 # 1000 s at 50 Hz a chunk
+    starts = [400.0, 1000.0 - edge_s, 1600.0]
+    t, y = make_log(starts, hours=0.6)
+    p = tmp_path / "log.csv"
+    write_csv(p, {"t_s": t, "acc_z_g": y}, float_format="%.7f")
+    got = ev.scan(p)
+    check_found(got["events"], starts, cut=set())
+    whole = ev.scan_arrays(t, y)["events"]
+    # the chunk's blocks start elsewhere than the whole log's: the start may move by one block (a period)
+    assert len(whole) == 3 and all(abs(a.start_s - b.start_s) <= 1 / F for a, b in zip(got["events"], whole))
+
+
 def test_a_noise_burst_is_not_reported_as_a_decay(tmp_path):
     t, y = make_log([300.0, 900.0], hours=0.4)
     rng = np.random.default_rng(9)

@@ -198,7 +198,12 @@ def find_events(t: np.ndarray, y: np.ndarray, *, period_s: float | None = None, 
         while peak + 1 < nb and rms[peak + 1] > rms[peak]:
             peak += 1
         start = peak + 1
-        end, ended, low, m = None, None, rms[min(start, nb - 1)], start
+        if start >= nb:   # still rising at the stretch's end: its free decay, if any, is in the next one
+            if open_end and not unseen:
+                i0 = peak * b
+                events.append(Event(float(t[i0]), float(t[-1]), float(np.sqrt(2) * rms[peak]), "log end"))
+            break
+        end, ended, low, m = None, None, rms[start], start
         while m < nb:
             if rms[m] <= off:
                 end, ended = m, "noise"
