@@ -6,7 +6,8 @@ Run by hand (not by CI):  python benchmarks/fit_scale.py [--sizes 1e3,1e4,1e5,3e
 Each size runs in a fresh Python process (so its peak resident memory is its own) on a DAQ-like
 record from olident.sim.synthetic.daq_record: a 5 Hz line, ζ = 0.01, a 1 s quiet lead, step release,
 40 dB, sampled at 5 kHz (10 s at N/10 Hz for the records shorter than 50,000 samples). It
-prints, per size, the full CLI fit (`olident fit FILE --json`, all checks on, reading included),
+prints, per size, the whole `olident fit FILE --json` process (best of 3), the CLI fit timed inside a process
+(all checks on, reading included),
 the stages on their own (reading the CSV, release and window, the fit without checks, the checks,
 the full-record periodogram), the whole process's wall time (interpreter start and imports, about
 1 s, included), and scipy.optimize.curve_fit on the same samples from an FFT start
@@ -126,12 +127,17 @@ def main() -> int:
             rec = record(n)
             write_csv(os.path.join(folder, f"rec{n}.csv"), {"t_s": rec.t, "y_mm": rec.y}, float_format="%.9g")
             row = {}
-            for what in ("cli", "stages"):
+            # the whole process, as a user runs it (interpreter, imports, reading, fit, JSON): best of 3
+            walls = []
+            for _ in range(3):
                 t0 = time.perf_counter()
+                subprocess.run([sys.executable, "-m", "olident", "fit", os.path.join(folder, f"rec{n}.csv"), "--json"],
+                               capture_output=True, check=True, cwd=os.path.join(HERE, ".."))
+                walls.append(time.perf_counter() - t0)
+            row["process_s"] = min(walls)
+            for what in ("cli", "stages"):
                 p = subprocess.run([sys.executable, __file__, "--child", str(n), folder, what,
                                     "--repeat", str(a.repeat)], capture_output=True, text=True, check=True)
-                if what == "cli":  # the whole process: interpreter, imports, reading, fit, JSON
-                    row["process_s"] = time.perf_counter() - t0
                 row.update(json.loads(p.stdout.strip().splitlines()[-1]))
             rows.append(row)
             print(f"N = {n:>9,}: CLI {row['cli_s']:.3f} s, {row['peak_rss_mb']:.0f} MB peak; read {row['read_s']:.3f}, "
