@@ -15,7 +15,7 @@ import sys
 from olident._version import __version__
 from olident.commands import COMMANDS
 from olident.commands.common import flagify
-from olident.errors import OlidentError, ParameterError
+from olident.errors import OlidentError, ParameterError, bounded
 
 log = logging.getLogger("olident")
 
@@ -92,19 +92,23 @@ def _run(parser, args) -> int:
     try:
         rc = args.func(args)
     except ParameterError as exc:     # an option out of range: a usage error, exit 2
-        parser.exit(2, f"olident {args.command}: error: {flagify(str(exc), names)}\n")
+        parser.exit(2, f"olident {args.command}: error: {bounded(flagify(str(exc), names))}\n")
     except OlidentError as exc:
-        print(f"olident {args.command}: error: {flagify(str(exc), names)}", file=sys.stderr)
+        print(f"olident {args.command}: error: {bounded(flagify(str(exc), names))}", file=sys.stderr)
         return 1
     except BrokenPipeError:  # the reader (head, less) closed stdout: nothing more to say
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
     except OSError as exc:   # a path the file system refuses (a folder for a file, a full disk, no permission)
         where = f"{exc.filename}: " if exc.filename else ""
-        print(f"olident {args.command}: error: {where}{exc.strerror or exc}", file=sys.stderr)
+        print(f"olident {args.command}: error: {bounded(f'{where}{exc.strerror or exc}')}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:
         return interrupted(f"olident {args.command}")
+    except MemoryError:      # an input larger than this machine holds: say so, not a traceback
+        print(f"olident {args.command}: error: not enough memory for this input; give a shorter record "
+              "or stretch, or use a machine with more memory", file=sys.stderr)
+        return 1
     except ImportError:
         if _sigints:   # an extension's start-up (pybind11: "initialization failed") turned the Ctrl-C into this
             return interrupted(f"olident {args.command}")

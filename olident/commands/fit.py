@@ -9,7 +9,7 @@ from pathlib import Path
 
 from olident.choices import FORMATS, METHODS
 from olident.commands.common import describe, flagify
-from olident.errors import OlidentError, ParameterError
+from olident.errors import OlidentError, ParameterError, bounded
 from olident.io.schemas import FIT as FIT_SCHEMA
 
 log = logging.getLogger("olident")
@@ -82,6 +82,9 @@ def add_parser(sub) -> None:
     g.add_argument("--events", action="store_true",
                    help="INPUT is a long log: find every free decay in it (read a chunk at a time), fit each, "
                         "and give the event table and ζ, ωn against amplitude")
+    g.add_argument("--max-samples", type=int, metavar="N",
+                   help="the most samples a record may declare before it is read (default: what this machine's "
+                        "available memory holds for a fit, about 1 per 200 bytes)")
     g = fit.add_argument_group("batch")
     g.add_argument("--jobs", type=int, metavar="N",
                    help="worker processes (default: this machine's cores from 16 records on, else 1)")
@@ -95,6 +98,27 @@ def cmd_fit(args) -> int:
     import os
 
     # the stages load only when a command runs, so that the parser (and --help) is instant
+    if args.max_samples is None:
+        return _fit(args)
+    # through the environment, so that worker processes see it too; as it was again afterwards (the
+    # command may run inside a longer-lived process: a notebook, the tests)
+    from olident.io.budget import ENV  # start-up: light
+    if args.max_samples < 1:
+        raise ParameterError(f"--max-samples must be 1 or more, not {args.max_samples}")
+    before = os.environ.get(ENV)
+    os.environ[ENV] = str(args.max_samples)
+    try:
+        return _fit(args)
+    finally:
+        if before is None:
+            os.environ.pop(ENV, None)
+        else:
+            os.environ[ENV] = before
+
+
+def _fit(args) -> int:
+    import os
+
     from olident.common.workers import default_jobs, warm_workers  # start-up: light, before the stage
     from olident.io.inputs import expand_inputs  # start-up: light, before the stage
 
@@ -143,7 +167,7 @@ def cmd_fit(args) -> int:
             table.discard()
         raise
     for _, msg in fs.errors:
-        print(f"olident fit: error: {flagify(msg)}", file=sys.stderr)
+        print(f"olident fit: error: {bounded(flagify(msg))}", file=sys.stderr)
     grouped = batch.groups(fs, args.group_by) if args.group_by else None
     if table is not None:
         try:
@@ -203,7 +227,7 @@ def _events(args, inputs, jobs) -> int:
                                           mass_sd_kg=args.mass_sd, diagnostics=not args.no_diagnostics,
                                           hum=not args.no_hum, offset=args.offset))
         except OlidentError as exc:
-            print(f"olident fit: error: {flagify(str(exc))}", file=sys.stderr)
+            print(f"olident fit: error: {bounded(flagify(str(exc)))}", file=sys.stderr)
             failed += 1
     rows = [r for d in docs for r in d["events"]]
     if args.table is not None and docs:

@@ -18,3 +18,13 @@ def positive(name: str, v):
     if v is not None and not (is_number(v) and math.isfinite(v) and v > 0):
         raise ParameterError(f"{name} must be a positive number (finite, > 0), not {v!r}")
     return v
+
+
+def within(name: str, v, lo: float, hi: float, unit: str):
+    """``v`` unchanged when None or a finite number in [lo, hi]; otherwise a ParameterError naming
+    ``name`` and the physical range (a value a lab cannot mean, 1e308 kg, is refused, not computed
+    into an overflow that blanks the results)."""
+    positive(name, v)
+    if v is not None and not lo <= v <= hi:
+        raise ParameterError(f"{name} must lie between {lo:g} and {hi:g} {unit}, not {float(v):.6g}")
+    return v

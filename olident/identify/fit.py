@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from olident.common.checks import is_number as _number, positive as _positive
+from olident.common.checks import is_number as _number, within
 from olident.errors import InputError, OlidentError, ParameterError
 from olident.identify.methods import METHODS
 from olident.identify.pipeline import identify
@@ -26,6 +26,8 @@ OFFSETS = ("auto", "constant")
 Source = "str | Path | Signal | tuple[np.ndarray, np.ndarray]"
 
 
+MASS_RANGE_KG = (1e-6, 1e6)   # a milligram to a thousand tonnes: anything a bench can weigh
+SAG_RANGE_M = (1e-9, 1e3)
 CHECKED = {"mass_kg": None, "mass_sd_kg": 0.0, "sag_m": None, "method": "nls", "modes": 1, "start_s": None,
            "end_s": None, "offset": "auto", "skip_rows": None}   # the options check_options knows, defaults
 
@@ -52,8 +54,8 @@ def check_options(**options) -> None:
     o = {**CHECKED, **options}
     mass_kg, mass_sd_kg, sag_m, method, modes = o["mass_kg"], o["mass_sd_kg"], o["sag_m"], o["method"], o["modes"]
     start_s, end_s, offset, skip_rows = o["start_s"], o["end_s"], o["offset"], o["skip_rows"]
-    _positive("mass_kg", mass_kg)
-    _positive("sag_m", sag_m)
+    within("mass_kg", mass_kg, MASS_RANGE_KG[0], MASS_RANGE_KG[1], "kg")
+    within("sag_m", sag_m, SAG_RANGE_M[0], SAG_RANGE_M[1], "m")
     if not (_number(mass_sd_kg) and math.isfinite(mass_sd_kg) and mass_sd_kg >= 0):
         raise ParameterError(f"mass_sd_kg must be a finite number, 0 or more, not {mass_sd_kg!r}")
     if method not in METHODS:
@@ -208,6 +210,9 @@ def fit_one(src, label: str, options: dict) -> tuple[str, object]:
     except OlidentError as exc:
         msg = str(exc)
         return "error", msg if msg.startswith(label) else f"{label}: {msg}"
+    except MemoryError:   # a record larger than this machine holds: the input, not a bug
+        return "error", (f"{label}: not enough memory to read and fit it; fit a stretch of it (start_s, "
+                         "end_s) or use a machine with more memory")
     except Exception as exc:  # a bug of ours: say so plainly, keep going with the other records
         log.debug("internal error on %s", label, exc_info=True)
         return "error", (f"{label}: internal error ({type(exc).__name__}: {exc}); please report it "

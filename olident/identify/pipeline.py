@@ -249,8 +249,11 @@ def _clean(t: np.ndarray, y: np.ndarray, opts: IdentifyOptions) -> _State:
     warnings: list[str] = []
     clipped = window.clipped_mask(y)
     if clipped.any():
+        share = float(clipped.mean())
+        hard = (f"; {share:.0%} of the record is on them: what is left is mostly the swings between the "
+                "rails, and the estimates may be biased (record again with a wider range)") if share >= 0.2 else ""
         warnings.append(f"{int(clipped.sum())} samples sit on the signal's rails (saturated at "
-                        f"{y[clipped].min():g}…{y[clipped].max():g} {unit}); they are left out of the fit")
+                        f"{y[clipped].min():g}…{y[clipped].max():g} {unit}); they are left out of the fit{hard}")
         t, y = t[~clipped], y[~clipped]
     spikes = window.gross_spikes(y)
     n_glitch, first_glitch = int(spikes.sum()), None

@@ -297,5 +297,14 @@ def clipped_mask(y: np.ndarray) -> np.ndarray:
         at = np.abs(y - extreme) <= 1e-9 * span
         if at.sum() >= 3 and np.any(at[1:] & at[:-1]):
             mask |= at
-    # a record that sits mostly on its extremes (a step, a square wave) is not a clipped decay
-    return mask if mask.mean() < 0.25 else np.zeros(y.size, bool)
+    # A record that sits mostly on its extremes is a step, or a decay clipped hard: a clipped decay
+    # swings from one rail to the other again and again (three runs on each at least), a step does not
+    if mask.mean() >= 0.25 and min(_runs(np.abs(y - y.max()) <= 1e-9 * span),
+                                    _runs(np.abs(y - y.min()) <= 1e-9 * span)) < 3:
+        return np.zeros(y.size, bool)
+    return mask
+
+
+def _runs(at: np.ndarray) -> int:
+    """How many separate runs of True ``at`` holds."""
+    return int(np.count_nonzero(at[1:] & ~at[:-1]) + (1 if at.size and at[0] else 0))

@@ -24,7 +24,8 @@ from typing import Callable
 import numpy as np
 
 from olident.choices import FORMATS  # noqa: F401 - their home is olident.choices; re-exported here
-from olident.errors import InputError, ParameterError
+from olident.errors import InputError, ParameterError, shown
+from olident.io import budget
 from olident.io.signal import choose_columns, regular_file, validated_signal
 
 _TIME_NAMES = re.compile(r"(?i)^(t|time|t_s|time_s|t_ms|t_us|time_ms|x_value|timestamp|zeit)$")
@@ -38,7 +39,7 @@ def format_of(path: Path, fmt: str | None = None) -> str:
     """The format of ``path``: ``fmt`` when given, else from the extension (CSV for unknown ones)."""
     if fmt is not None:
         if fmt not in FORMATS:
-            raise ParameterError(f"format must be one of {', '.join(FORMATS)}, not {fmt!r}")
+            raise ParameterError(f"format must be one of {', '.join(FORMATS)}, not {shown(fmt)}")
         return fmt
     ext = path.suffix.lower()
     return next((f for f, exts in FORMATS.items() if ext in exts), "csv")
@@ -54,6 +55,13 @@ class Channels:
     siblings: Callable[[str], list[str]] | None = None   # channels that could be its time (same group)
     timebase: Callable[[str, int], np.ndarray | None] | None = None   # overrides sampling (LVM segments)
     warnings: list = field(default_factory=list)
+    declared: Callable[[str], int] | None = None   # values a channel's header declares, before reading it
+
+    def get_checked(self, name: str) -> np.ndarray:
+        """The channel's values, after its declared size is checked against the budget."""
+        if self.declared is not None:
+            budget.check(self.label, f"channel {shown(name)}", int(self.declared(name)))
+        return self.get(name)
 
     def listing(self) -> str:
         shown = ", ".join(repr(n) for n in self.names[:MAX_LISTED])
@@ -72,7 +80,7 @@ class Channels:
             return name
         if re.fullmatch(r"\d+", str(name)) and int(name) < len(self.names):
             return self.names[int(name)]
-        raise InputError(f"{self.label}: no channel {name!r}; the file holds {self.listing()}")
+        raise InputError(f"{self.label}: no channel {shown(name)}; the file holds {self.listing()}")
 
 
 def read(path: Path, fmt: str, time: str | None, signal: str | None, time_unit: str | None):
@@ -87,10 +95,12 @@ def read(path: Path, fmt: str, time: str | None, signal: str | None, time_unit: 
         return validated_signal(label, 2, t, y, (tcol, ycol), [], None, time_unit)
     ch = {"lvm": _lvm, "tdms": _tdms, "mat": _mat, "hdf5": _hdf5, "wav": _wav}[fmt](path, label)
     ycol = ch.pick(signal)
-    y = _as_float(ch.get(ycol), label, ycol)
+    with _guard(label, fmt.upper() + " data"):    # the data itself (a corrupt chunk, a truncated segment)
+        y = _as_float(ch.get_checked(ycol), label, ycol)
     if time is not None:
         tcol = ch.pick(time, "time")
-        t = _as_float(ch.get(tcol), label, tcol)
+        with _guard(label, fmt.upper() + " data"):
+            t = _as_float(ch.get_checked(tcol), label, tcol)
     else:
         # the channel's own sampling first (wf_increment, a dt/fs attribute), then a time channel beside it
         t = ch.timebase(ycol, y.size) if ch.timebase else _regular(ch, ycol, y.size, label)
@@ -99,13 +109,14 @@ def read(path: Path, fmt: str, time: str | None, signal: str | None, time_unit: 
             tcol = next((n for n in (ch.siblings(ycol) if ch.siblings else [])
                          if _TIME_NAMES.match(n.rsplit("/", 1)[-1])), None)
             if tcol is None:
-                raise InputError(f"{label}: channel {ycol!r} carries no sampling interval and no time channel "
+                raise InputError(f"{label}: channel {shown(ycol)} carries no sampling interval and no time channel "
                                  f"lies beside it; give the time channel with time= (from {ch.listing()})")
-            t = _as_float(ch.get(tcol), label, tcol)
+            with _guard(label, fmt.upper() + " data"):
+                t = _as_float(ch.get_checked(tcol), label, tcol)
         else:
             time_unit = time_unit or "s"
     if t.shape != y.shape:
-        raise InputError(f"{label}: time {tcol!r} has {t.size} samples and {ycol!r} {y.size}: they must match")
+        raise InputError(f"{label}: time {shown(tcol)} has {t.size} samples and {shown(ycol)} {y.size}: they must match")
     return validated_signal(label, 1, t, y, (tcol, ycol), list(ch.warnings), None, time_unit)
 
 
@@ -115,7 +126,7 @@ def _regular(ch: Channels, name: str, n: int, label: str) -> np.ndarray | None:
         return None
     t0, dt = samp
     if not (np.isfinite(dt) and dt > 0 and np.isfinite(t0)):
-        raise InputError(f"{label}: channel {name!r} gives a sampling interval of {dt!r} s from t0 {t0!r}; "
+        raise InputError(f"{label}: channel {shown(name)} gives a sampling interval of {shown(dt)} s from t0 {shown(t0)}; "
                          "a positive, finite interval is needed (or give a time channel with time=)")
     return t0 + dt * np.arange(n)
 
@@ -125,11 +136,11 @@ def _as_float(a, label, name) -> np.ndarray:
     if a.ndim > 1:
         a = np.squeeze(a)
     if a.ndim != 1:
-        raise InputError(f"{label}: {name!r} is not one channel (shape {np.shape(a)}); choose a 1-D one")
+        raise InputError(f"{label}: {shown(name)} is not one channel (shape {np.shape(a)}); choose a 1-D one")
     if a.dtype.kind == "M" and a.size:   # time stamps (NI's DateTime, pandas' timestamps): seconds from the first
         return (a - a[0]) / np.timedelta64(1, "s")
     if a.dtype.kind not in "biuf":
-        raise InputError(f"{label}: {name!r} holds {a.dtype} values, not numbers")
+        raise InputError(f"{label}: {shown(name)} holds {a.dtype} values, not numbers")
     return a.astype(np.float64, copy=False)
 
 
@@ -157,10 +168,44 @@ def _arrow(path, fmt, label):
 
 # -- WAV -------------------------------------------------------------------------------------------
 
+# sample formats the WAV standard defines: integer PCM (tag 1) in whole bytes, IEEE float (tag 3)
+WAV_PCM_BITS, WAV_FLOAT_BITS = (8, 16, 24, 32, 64), (32, 64)
+WAV_EXTENSIBLE = 0xFFFE
+
+
+def _wav_header(path, label) -> None:
+    """Refuse a WAV whose 'fmt ' chunk describes no sample format of the standard (7 bits per
+    sample, a block size that is not channels × bytes per sample): a reader would guess, and a
+    guessed format gives confident nonsense (a 5 Hz line read at 2.5 Hz)."""
+    import struct
+    with open(path, "rb") as f:
+        head = f.read(1 << 16)
+    i = head.find(b"fmt ", 12)
+    if head[:4] not in (b"RIFF", b"RIFX") or head[8:12] != b"WAVE" or i < 0 or len(head) < i + 24:
+        return    # not a RIFF WAVE header olident can check: scipy's reader judges it
+    tag, channels, _, _, block, bits = struct.unpack("<HHIIHH", head[i + 8:i + 24])
+    valid = bits
+    if tag == WAV_EXTENSIBLE and len(head) >= i + 34:   # the container's bits, its valid bits and sub-format
+        valid, = struct.unpack("<H", head[i + 26:i + 28])
+        tag, = struct.unpack("<H", head[i + 32:i + 34])
+    allowed = WAV_PCM_BITS if tag == 1 else WAV_FLOAT_BITS if tag == 3 else None
+    if allowed is None:
+        raise InputError(f"{label}: WAV sample format {tag} is neither integer PCM (1) nor IEEE float (3)")
+    if bits not in allowed or not 0 < valid <= bits or channels < 1 or block != channels * bits // 8:
+        raise InputError(f"{label}: the WAV header says {bits} bits per sample ({valid} valid), {channels} "
+                         f"channel(s) and {block}-byte frames: not a sample format of the WAV standard "
+                         f"({'/'.join(map(str, allowed))}-bit {'integer' if tag == 1 else 'float'} samples)")
+
+
 def _wav(path, label):
     from scipy.io import wavfile
+    _wav_header(path, label)
     with _guard(label, "WAV"):
         rate, data = wavfile.read(path, mmap=True)
+    if data.size == 0:
+        raise InputError(f"{label}: the WAV file holds no samples")
+    if not rate > 0:
+        raise InputError(f"{label}: the WAV header gives a sample rate of {rate} Hz")
     data = data.reshape(len(data), -1)
     names = [f"ch{i}" for i in range(data.shape[1])]
     return Channels(label, names, lambda n: np.asarray(data[:, names.index(n)]), lambda n: (0.0, 1.0 / rate))
@@ -172,6 +217,10 @@ def _lvm(path, label):
     """Channels of every segment, concatenated; the time is the X_Value column where the file has one,
     else each segment's X0 + i·Delta_X (LabVIEW's "X_Columns No")."""
     import lvm_read
+    with open(path, "rb") as f:
+        empty = not f.read(1 << 12).strip()
+    if empty:
+        raise InputError(f"{label}: the LabVIEW measurement file is empty")
     with _guard(label, "a LabVIEW measurement file"):
         lvm = lvm_read.read(str(path), read_from_pickle=False, dump_file=False)   # no cache file beside it
     segs = [lvm[i] for i in range(lvm.get("Segments", 0)) if isinstance(lvm.get(i), dict) and "data" in lvm[i]]
@@ -201,10 +250,10 @@ def _lvm(path, label):
             try:
                 t0, dt = float(seg["X0"][j]), float(seg["Delta_X"][j])
             except (KeyError, IndexError, TypeError, ValueError):
-                raise InputError(f"{label}: segment {k} gives no X0 and Delta_X for {name!r} and the file has no "
+                raise InputError(f"{label}: segment {k} gives no X0 and Delta_X for {shown(name)} and the file has no "
                                  "X_Value column: its time is unknown") from None
             if not (np.isfinite(dt) and dt > 0 and np.isfinite(t0)):
-                raise InputError(f"{label}: segment {k} gives Delta_X = {dt!r} s, X0 = {t0!r} s for {name!r}")
+                raise InputError(f"{label}: segment {k} gives Delta_X = {shown(dt)} s, X0 = {shown(t0)} s for {shown(name)}")
             parts.append(t0 + dt * np.arange(len(seg["data"])))
         return np.concatenate(parts)
 
@@ -226,6 +275,11 @@ def _unique(names: list[str]) -> list[str]:
 def _tdms(path, label):
     from nptdms import TdmsFile
     with _guard(label, "a TDMS file"):
+        meta = TdmsFile.read_metadata(path)
+    for g in meta.groups():   # the value counts the segments declare, before any is read
+        for c in g.channels():
+            budget.check(label, f"channel {shown(g.name + '/' + c.name)}", len(c))
+    with _guard(label, "a TDMS file"):
         f = TdmsFile.read(path)
     chans = {f"{g.name}/{c.name}": c for g in f.groups() for c in g.channels()}
 
@@ -233,7 +287,11 @@ def _tdms(path, label):
         props = chans[name].properties
         if "wf_increment" not in props:
             return None
-        return float(props.get("wf_start_offset", 0.0)), float(props["wf_increment"])
+        try:
+            return float(props.get("wf_start_offset", 0.0)), float(props["wf_increment"])
+        except (TypeError, ValueError):
+            raise InputError(f"{label}: channel {shown(name)}'s wf_increment {shown(props['wf_increment'])} or "
+                             f"wf_start_offset {shown(props.get('wf_start_offset'))} is not a number") from None
 
     def siblings(name):
         group = name.split("/", 1)[0]
@@ -247,6 +305,14 @@ def _tdms(path, label):
 def _mat(path, label):
     import h5py
     import scipy.io
+    try:
+        # the variables' shapes from their headers, before loadmat allocates them all
+        for name, shape, _ in scipy.io.whosmat(path):
+            budget.check(label, f"variable {shown(name)}", int(np.prod(shape, dtype=float)))
+    except InputError:
+        raise
+    except Exception:  # noqa: BLE001 - not a v5 file (v7.3 is HDF5) or unreadable: the reader below says which
+        pass
     try:
         data = scipy.io.loadmat(path, squeeze_me=True)
     except Exception as exc:  # noqa: BLE001 - scipy raises many kinds on a bad file
@@ -310,7 +376,8 @@ def _hdf5(path, label, root_only=False):
         return got
 
     return Channels(label, list(found), lambda n: found[n][()], sampling,
-                    lambda n: [m for m in found if group_of(m) == group_of(n) and m != n])
+                    lambda n: [m for m in found if group_of(m) == group_of(n) and m != n],
+                    declared=lambda n: found[n].size)   # its shape: what decompressing it would allocate
 
 
 def _scalar(v):

@@ -22,7 +22,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from olident.errors import InputError, ParameterError
+from olident.errors import InputError, ParameterError, shown
+from olident.io import budget
 from olident.io import formats as readers
 from olident.io.coverage import stream_coverage
 from olident.io.schemas import RUN, load_json, validate
@@ -104,7 +105,7 @@ def read_signal(path: str | Path, time: str | None = None, signal: str | None = 
     if skip_rows is not None and skip_rows < 0:
         raise InputError(f"skip_rows must be 0 or more, not {skip_rows}")
     if time_unit is not None and time_unit_alias(time_unit) is None:
-        raise InputError(f"time unit {time_unit!r} is not one of {', '.join(TIME_UNIT_CHOICES)}")
+        raise InputError(f"time unit {shown(time_unit)} is not one of {', '.join(TIME_UNIT_CHOICES)}")
     if not p.exists():
         raise InputError(f"{path}: no such file or folder")
     if p.is_dir():
@@ -128,9 +129,9 @@ def inside(folder: Path, name: str, what: str = "file") -> Path:
     try:
         real, root = p.resolve(strict=True), folder.resolve(strict=True)
     except FileNotFoundError:
-        raise InputError(f"{folder}: run.json names {name!r}, which does not exist") from None
+        raise InputError(f"{folder}: run.json names {shown(name)}, which does not exist") from None
     if root != real.parent and root not in real.parents:
-        raise InputError(f"{folder}: run.json names {name!r}, which is outside the Recording folder")
+        raise InputError(f"{folder}: run.json names {shown(name)}, which is outside the Recording folder")
     return regular_file(real, what)
 
 
@@ -470,14 +471,24 @@ def _numeric(frame: pd.DataFrame, col: str, label: str, first_line: int) -> np.n
     bad = vals.isna() & ~missing
     if bad.any():
         idx = np.flatnonzero(bad.to_numpy())
-        shown = ", ".join(f"line {first_line + i}: {raw.iloc[i]!r}" for i in idx[:5])
-        more = f" and {idx.size - 5} more" if idx.size > 5 else ""
-        raise InputError(f"{label}: column {col!r} holds non-numeric values ({shown}{more})")
+        cells = ", ".join(f"line {first_line + i}: {shown(raw.iloc[i])}" for i in idx[:5])
+        more = f" and {idx.size - 5:,} more" if idx.size > 5 else ""
+        raise InputError(f"{label}: column {shown(col)} holds non-numeric values ({cells}{more})")
     return vals.to_numpy(float)
+
+
+def _declared_rows(table: Table) -> int:
+    """Rows a text file holds, about: its size over the mean length of its first 64 kB of lines."""
+    size = table.path.stat().st_size
+    with table.path.open("rb") as f:
+        head = f.read(1 << 16)
+    lines = max(head.count(b"\n"), 1)
+    return int(size / max(len(head) / lines, 1.0))
 
 
 def _signal(table: Table, label, time, signal, warnings, meta=None, time_unit=None) -> Signal:
     tcol, ycol = choose_columns(table.columns, label, time, signal)
+    budget.check(label, "the file's size", _declared_rows(table))   # before pandas allocates its rows
     fast = _read_fast(table, table.columns.index(tcol), table.columns.index(ycol))
     if fast is None:   # the slow reader: every cell as text, errors with line and column
         frame = _read_strings(table)

@@ -162,13 +162,15 @@ RIG_PROFILE = {
 }
 
 _NAME = {"type": "string", "pattern": "^[A-Za-z0-9_][A-Za-z0-9_.-]*$"}   # a file inside the folder, no path
+RUN_STATUSES = ("recording", "complete", "degraded", "aborted", "interrupted", "failed")
 RUN = {
     "$schema": "https://json-schema.org/draft/2020-12/schema",
     "title": "olident Recording run.json (the fields readers use)",
     "type": "object",
     "properties": {
         "schema": {"const": RECORDING},
-        "status": {"type": "string"},
+        # what the recorder writes, and nothing else: a status a reader does not know is no run state
+        "status": {"enum": list(RUN_STATUSES)},
         "reason": {"type": ["string", "null"]},
         "pid": {"anyOf": [{"type": "integer", "minimum": 1, "maximum": 2 ** 31}, {"type": "null"}]},
         "experiment": {"type": ["object", "null"], "properties": {

@@ -10,10 +10,18 @@ import numpy as np
 
 from olident.common.deprecation import RenamedReport
 from olident.common.figures import signal_figure
-from olident.errors import InputError
+from olident.errors import InputError, shown
 
 # Signals tried, in order, when none is named: the IMU's vertical axis, then the lasers.
 DEFAULT_SIGNALS = ("acc_z_g", "distance_mm")
+
+MAX_COLUMNS_SHOWN = 40     # a message lists at most this many column names
+
+
+def _listing(cols) -> str:
+    """The columns as a message lists them: numbered, quoted short, at most MAX_COLUMNS_SHOWN."""
+    out = ", ".join(f"{j}: {shown(c)}" for j, c in enumerate(cols[:MAX_COLUMNS_SHOWN]))
+    return out + (f" … ({len(cols):,} columns)" if len(cols) > MAX_COLUMNS_SHOWN else "")
 
 
 MAX_MISSING_FRACTION = 0.02   # more empty/NaN rows than this is refused, not silently dropped
@@ -160,15 +168,14 @@ def _column(columns, key: str | None, label: str) -> str:
         if i < len(cols):
             return cols[i]
         raise InputError(f"{label}: column index {i} out of range; the columns are "
-                         + ", ".join(f"{j}: {c!r}" for j, c in enumerate(cols)))
-    raise InputError(f"{label}: no column {key!r}; the columns are "
-                     + ", ".join(f"{j}: {c!r}" for j, c in enumerate(cols)))
+                         + _listing(cols))
+    raise InputError(f"{label}: no column {shown(key)}; the columns are " + _listing(cols))
 
 
 def choose_columns(columns, label, time, signal) -> tuple[str, str]:
     cols = list(columns)
     if len(cols) < 2:
-        raise InputError(f"{label}: only one column ({cols[0]!r}); a time and a signal column are needed")
+        raise InputError(f"{label}: only one column ({shown(cols[0])}); a time and a signal column are needed")
     tcol = _column(cols, time, label) if time is not None else ("t_s" if "t_s" in cols else cols[0])
     if signal is not None:
         ycol = _column(cols, signal, label)
@@ -182,9 +189,10 @@ def choose_columns(columns, label, time, signal) -> tuple[str, str]:
             ycol = others[0]
         else:
             raise InputError(f"{label}: several signal columns and none named; choose one with signal= "
-                             "from " + ", ".join(f"{j}: {c!r}" for j, c in enumerate(cols) if c != tcol))
+                             "from " + ", ".join(f"{j}: {shown(c)}" for j, c in enumerate(cols[:MAX_COLUMNS_SHOWN]) if c != tcol)
+                             + (f" … ({len(cols)} columns)" if len(cols) > MAX_COLUMNS_SHOWN else ""))
     if ycol == tcol:
-        raise InputError(f"{label}: the time and the signal are the same column {tcol!r}")
+        raise InputError(f"{label}: the time and the signal are the same column {shown(tcol)}")
     return tcol, ycol
 
 
@@ -198,15 +206,15 @@ def validated_signal(label, first_line, t, y, columns: tuple[str, str], warnings
     named = time_unit_of(tcol)
     unit = time_unit_alias(time_unit) if time_unit is not None else (named or "s")
     if time_unit is not None and named is not None and named != unit:
-        warnings.append(f"{label}: column {tcol!r} names {named}, read as {unit} as asked (time_unit)")
+        warnings.append(f"{label}: column {shown(tcol)} names {named}, read as {unit} as asked (time_unit)")
     t = to_seconds(t, unit)
     gone = ~(np.isfinite(t) & np.isfinite(y))
     if gone.any():
         idx = np.flatnonzero(gone)
         where = ", ".join(str(first_line + i) for i in idx[:5]) + (" …" if idx.size > 5 else "")
         if idx.size > max(MAX_MISSING_FRACTION * t.size, 1):
-            raise InputError(f"{label}: {idx.size} of {t.size} rows have empty, NaN or infinite cells in {tcol!r} or "
-                             f"{ycol!r} (lines {where}); more than {MAX_MISSING_FRACTION:.0%} is not a "
+            raise InputError(f"{label}: {idx.size} of {t.size} rows have empty, NaN or infinite cells in {shown(tcol)} or "
+                             f"{shown(ycol)} (lines {where}); more than {MAX_MISSING_FRACTION:.0%} is not a "
                              "few lost samples: fix the file")
         warnings.append(f"{label}: dropped {idx.size} row(s) with empty, NaN or infinite cells "
                         f"(line{'s' if idx.size > 1 else ''} {where})")
@@ -228,11 +236,11 @@ def validated_signal(label, first_line, t, y, columns: tuple[str, str], warnings
             i = back[0]
             parts.append(f"time goes backwards {back.size} time(s), first at line {lines[i + 1]} "
                          f"(t = {t[i + 1]:g} s after {t[i]:g} s)")
-        raise InputError(f"{label}: column {tcol!r} must increase strictly: " + "; ".join(parts))
+        raise InputError(f"{label}: column {shown(tcol)} must increase strictly: " + "; ".join(parts))
     if time_unit is None and named is None and dt.size and np.median(dt) >= 1:
         # a second or more per sample resolves no line above 0.5 Hz: a counter or milliseconds?
         kind = "whole numbers" if np.all(t == np.round(t)) else "values"
-        raise InputError(f"{label}: time column {tcol!r} names no unit and holds {kind} stepping by "
+        raise InputError(f"{label}: time column {shown(tcol)} names no unit and holds {kind} stepping by "
                          f"{np.median(dt):g}: a sample counter or milliseconds rather than seconds? Give "
                          f"the unit with time_unit ({', '.join(TIME_UNITS)}), or name it in the header "
                          f"(t_ms, 'time [us]', 'Time (s)')")

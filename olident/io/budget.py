@@ -1,0 +1,58 @@
+"""How many samples a record may hold before olident reads it: checked against what the file
+declares, before anything is allocated.
+
+A file's header says how much data follows (an HDF5 dataset's shape, a MAT variable's, a TDMS
+channel's value count, a text file's size); a hostile or broken one can declare far more than it
+holds (a 1.4 KB HDF5 file asking for 10⁹ samples). Each reader asks ``check`` with the declared
+count first. The budget is the available memory over what a fit keeps per sample (about 200 bytes:
+the samples, their uniform copy, filters, residuals), or ``OLIDENT_MAX_SAMPLES`` when set (the
+command line's ``--max-samples`` sets it, so that worker processes see it too).
+"""
+from __future__ import annotations
+
+import os
+
+from olident.errors import InputError, ParameterError
+
+BYTES_PER_SAMPLE = 200     # what the fit holds per sample of its record (benchmarks/fit_scale.py: ~175)
+FLOOR = 10_000_000         # never below this: a small machine still reads a long record
+ENV = "OLIDENT_MAX_SAMPLES"
+
+
+def _available_bytes() -> int | None:
+    try:
+        with open("/proc/meminfo", encoding="ascii") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    try:
+        return int(os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE"))
+    except (ValueError, OSError, AttributeError):
+        return None
+
+
+def max_samples() -> int:
+    """The most samples one record may declare: ``OLIDENT_MAX_SAMPLES``, else from available memory."""
+    raw = os.environ.get(ENV, "").strip()
+    if raw:
+        try:
+            n = int(float(raw))
+        except ValueError:
+            raise ParameterError(f"{ENV} must be a whole number of samples, not {raw[:40]!r}") from None
+        if n < 1:
+            raise ParameterError(f"{ENV} must be 1 or more, not {n}")
+        return n
+    avail = _available_bytes()
+    return max(FLOOR, (avail or 8 * 2 ** 30) // BYTES_PER_SAMPLE)
+
+
+def check(label: str, what: str, n: int) -> None:
+    """Refuse ``n`` declared samples beyond the budget, naming the input, what declares them and how much."""
+    limit = max_samples()
+    if n > limit:
+        raise InputError(
+            f"{label}: {what} declares {n:,} samples ({n * 8 / 2 ** 30:.3g} GiB as 64-bit floats), more than "
+            f"the {limit:,} this machine can hold for a fit (max_samples; --max-samples N, or "
+            f"{ENV}, to allow more)")
