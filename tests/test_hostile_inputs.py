@@ -162,3 +162,41 @@ def test_a_decay_clipped_hard_is_fitted_on_what_is_left_and_says_so():
     step = np.where(r.t < 5, -1.0, 1.0)                          # a step is still no clipped decay
     from olident.identify.window import clipped_mask
     assert not clipped_mask(step).any()
+
+
+def test_a_plan_longer_than_any_bench_drives_is_refused_before_it_is_read(tmp_path, run_cli, monkeypatch):
+    from olident.acquisition import record
+    monkeypatch.setattr(record, "PLAN_MAX_ROWS", 1000)       # the rule at a size a test writes quickly
+    plan = tmp_path / "plan.csv"
+    plan.write_text("t_s,theta2_deg,theta3_deg\n" + "".join(f"{i * 0.01:.2f},10,20\n" for i in range(3000)))
+    code, _, err = run_cli("record", "--rig", "sim", "--experiment", "trajectory", "--plan", plan, "--dry-run",
+                           "--duration", 1, "--out", tmp_path / "dry")
+    assert code == 1 and "holds about 3," in err and "split it" in err
+    assert not (tmp_path / "dry").exists() or not any((tmp_path / "dry").iterdir())
+
+
+@pytest.mark.parametrize("mutation, suspect", [("geometry in mm", "lengths in mm written as m"),
+                                               ("lasers in m", "metres written in the mm column")])
+def test_a_trial_whose_units_cannot_both_hold_is_refused_naming_the_suspect(tmp_path, run_cli, mutation, suspect):
+    """Before: end errors of 468 m (geometry in mm labelled m) and 256 mm (laser distances in m)
+    reported as results. The lasers' distances and those the geometry implies now must agree within
+    a factor 3 (they differ by the base's millimetres)."""
+    import pandas as pd
+    trial = tmp_path / "t"
+    shutil.copytree(ROOT / "data" / "trajectory" / "adjust2-1", trial)
+    if mutation == "geometry in mm":
+        doc = json.loads((trial / "run.json").read_text())
+        geo = doc["rig"]["geometry"]
+        for k in geo:
+            if k.endswith("_m"):
+                geo[k] *= 1000
+        (trial / "run.json").write_text(json.dumps(doc))
+    else:
+        for axis in ("x", "y"):
+            f = pd.read_csv(trial / f"laser_{axis}.csv")
+            f["distance_mm"] /= 1000
+            f.to_csv(trial / f"laser_{axis}.csv", index=False)
+    code, _, err = run_cli("analyze", trial)
+    assert code == 1 and "unit error" in err and suspect in err, err
+    code, out, _ = run_cli("analyze", ROOT / "data" / "trajectory" / "adjust2-1")
+    assert code == 0 and "Table 3" in out

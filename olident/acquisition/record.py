@@ -40,6 +40,7 @@ from olident.io.recording import (
     PLAN_CSV,
     RUN_JSON,
     STREAMS,
+    declared_rows,
     read_signal,
     write_csv,
 )
@@ -49,6 +50,9 @@ from olident.protocols.modbus_laser import LaserProfile
 from olident.sim.process import RigProcess
 
 
+PLAN_MAX_ROWS = 1_000_000
+
+
 def read_plan(path: Path):
     """A plan's (t_s, θ2°, θ3°): every cell present, both columns on the same rows. A plan is what the
     motors will be told, so an empty, NaN or infinite cell is refused, never dropped."""
@@ -56,6 +60,10 @@ def read_plan(path: Path):
     if path.is_dir():
         raise RecordError(f"plan: {path} is a folder; give the plan's CSV file (a Recording's plan is its plan.csv)")
     try:
+        rows = declared_rows(path) if path.is_file() else 0
+        if rows > PLAN_MAX_ROWS:   # before it is read: no plan a bench drives is this long
+            raise RecordError(f"plan: {path} holds about {rows:,} rows; a plan of more than {PLAN_MAX_ROWS:,} "
+                              "(about 3 h at 100 Hz) is not one olident streams to the motors: split it")
         a = read_signal(path, time="t_s", signal="theta2_deg")
         b = read_signal(path, time="t_s", signal="theta3_deg")
     except InputError as exc:

@@ -8,6 +8,7 @@ import numpy as np
 from olident.analysis import geometry as gm
 from olident.analysis.metrics import across_trials, error_metrics, improvement
 from olident.analysis.trial import Trial
+from olident.errors import AnalysisError
 from olident.model import forcing as forcing_mod, line as line_mod, trajectory
 from olident.model.params import Arm, Line
 
@@ -40,7 +41,35 @@ def model_prediction(trial: Trial, line: Line, forcing: str = "newton", dt: floa
     return {"y_end": ey_rigid + y0_t, "y0": y0_t, "y_plan": ey_rigid, "forcing": forcing}
 
 
+READINGS_RATIO = 3.0   # measured and geometry-implied laser distances further apart than this: a unit error
+
+
+def check_units(trial: Trial) -> None:
+    """Refuse a trial whose laser distances and geometry cannot both be in their units.
+
+    The lasers read the baffles' distances, which the joint and pitch angles and the geometry imply
+    up to the base's motion (millimetres on distances of tenths of a metre). Measured and implied
+    distances a factor READINGS_RATIO or more apart are no result but a unit error, and the message
+    says which input is the likelier suspect: lengths no bench arm has (mm written as m), or the
+    lasers' column (m where mm belong)."""
+    geo = trial.geometry
+    rx, ry = gm.rebuilt_readings(geo, trial.beta1, trial.theta2, trial.theta3)
+    for axis, measured, implied in (("X", trial.x2, rx), ("Y", trial.y2, ry)):
+        m, i = float(np.median(np.abs(measured))), float(np.median(np.abs(implied)))
+        if i > 0 and m > 0 and 1 / READINGS_RATIO <= m / i <= READINGS_RATIO:
+            continue
+        reach = geo.l1 + geo.l2 + geo.l3 + geo.l4
+        suspect = (f"run.json's rig.geometry gives an arm of {reach:.4g} m (l1…l4): lengths in mm written as m?"
+                   if reach > 10.0 else
+                   "the laser stream's distances (laser_x.csv, laser_y.csv, in mm): metres written in the mm column?")
+        raise AnalysisError(f"{trial.recording}: the {axis} laser reads {1e3 * m:.4g} mm where the geometry and the "
+                            f"joint and pitch angles put the baffle at {1e3 * i:.4g} mm, a factor "
+                            f"{max(m, i) / max(min(m, i), 1e-300):.3g} apart: not a result but a unit error; "
+                            f"suspect {suspect}")
+
+
 def analyze_trial(trial: Trial, line: Line, forcing: str = "newton") -> dict:
+    check_units(trial)
     geo = trial.geometry
     b1, t2, t3 = trial.beta1, trial.theta2, trial.theta3
     _, ey = gm.measured_end(geo, b1, t2, t3, trial.x2, trial.y2)

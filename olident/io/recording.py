@@ -477,10 +477,12 @@ def _numeric(frame: pd.DataFrame, col: str, label: str, first_line: int) -> np.n
     return vals.to_numpy(float)
 
 
-def _declared_rows(table: Table) -> int:
-    """Rows a text file holds, about: its size over the mean length of its first 64 kB of lines."""
-    size = table.path.stat().st_size
-    with table.path.open("rb") as f:
+def declared_rows(path: Path) -> int:
+    """Rows a text file holds, about: its size over the mean length of its first 64 kB of lines
+    (read before the file is: a budget check, not a count)."""
+    path = Path(path)
+    size = path.stat().st_size
+    with path.open("rb") as f:
         head = f.read(1 << 16)
     lines = max(head.count(b"\n"), 1)
     return int(size / max(len(head) / lines, 1.0))
@@ -488,7 +490,7 @@ def _declared_rows(table: Table) -> int:
 
 def _signal(table: Table, label, time, signal, warnings, meta=None, time_unit=None) -> Signal:
     tcol, ycol = choose_columns(table.columns, label, time, signal)
-    budget.check(label, "the file's size", _declared_rows(table))   # before pandas allocates its rows
+    budget.check(label, "the file's size", declared_rows(table.path))   # before pandas allocates its rows
     fast = _read_fast(table, table.columns.index(tcol), table.columns.index(ycol))
     if fast is None:   # the slow reader: every cell as text, errors with line and column
         frame = _read_strings(table)
