@@ -77,6 +77,54 @@ def test_a_full_disk_fails_the_run_and_keeps_every_whole_row(tmp_path, monkeypat
         assert text.endswith("\n") and len(text.splitlines()) == s["rows"] + 1, stream
 
 
+def test_a_disk_too_full_for_run_json_still_gets_the_true_one_from_the_space_set_aside(tmp_path, monkeypatch):
+    """The disk fills: rows fail, and so does every run.json write, as long as the space set aside at
+    the start is held. Before: run.json stayed "recording", a 0-byte run.json.tmp was left. Now the
+    reserve is freed for the last write: run.json says failed, and no .tmp or reserve is left."""
+    import pathlib
+    real_os_write, real_write_text = rec_mod.StreamWriter.os_write, pathlib.Path.write_text
+    full = {"on": False}
+
+    def rows(fd, data):
+        import os
+        if os.fstat(fd).st_size > 2048:
+            full["on"] = True
+            raise OSError(errno.ENOSPC, "No space left on device")
+        return real_os_write(fd, data)
+
+    def write_text(self, text, *a, **kw):
+        if full["on"] and self.name == "run.json.tmp":
+            reserved = (self.parent / ".run.json.reserve").exists()
+            full["reserved"] = full.get("reserved") or reserved
+            if reserved or not full["reserved"]:           # room again only once a reserve was freed
+                real_write_text(self, "", *a, **kw)        # created, then no room for a byte
+                raise OSError(errno.ENOSPC, "No space left on device")
+        return real_write_text(self, text, *a, **kw)
+
+    monkeypatch.setattr(rec_mod.StreamWriter, "os_write", staticmethod(rows))
+    monkeypatch.setattr(pathlib.Path, "write_text", write_text)
+    cfg = rigs.load("sim")
+    devices, sim = build_devices(cfg, tmp_path)
+    try:
+        status = Recorder(tmp_path, devices, {}).run(10.0, status_line=False)
+    finally:
+        sim.stop()
+    run = json.loads((tmp_path / "run.json").read_text())
+    assert status == run["status"] == "failed" and "No space left" in run["reason"]
+    assert not (tmp_path / "run.json.tmp").exists() and not (tmp_path / ".run.json.reserve").exists()
+
+
+def test_a_folder_holding_only_a_dead_recorders_lock_is_not_refused(tmp_path, run_cli):
+    """A recorder killed in its first instants leaves its lock file and nothing else; the next
+    record into that folder goes ahead (a live recorder still holds the lock and is refused)."""
+    out = tmp_path / "r"
+    out.mkdir()
+    (out / ".olident-record.lock").write_text("12345\n")
+    code, _, err = run_cli("record", "--rig", "sim", "--duration", 1, "--out", out)
+    assert code == 0, err
+    assert json.loads((out / "run.json").read_text())["status"] == "complete"
+
+
 @pytest.mark.slow   # several seconds; CI runs it with -m slow
 def test_a_second_recorder_into_the_same_folder_is_refused(tmp_path):
     out = tmp_path / "r"

@@ -398,7 +398,9 @@ def record(out: str | Path, *, rig: str | Path = "sim", experiment: str = "free-
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise RecordError(f"{out} exists and is not a folder")
-    if out.exists() and any(out.iterdir()) and not force:
+    # a lock file alone is what a recorder killed in its first instants leaves: not a reason to refuse
+    # (a live recorder still holds its lock, and _lock below refuses the folder then)
+    if out.exists() and any(p.name not in LEFT_BY_A_DEAD_RUN for p in out.iterdir()) and not force:
         raise RecordError(f"{out} is not empty; choose a new folder (or force=True)")
     created = not out.exists()
     out.mkdir(parents=True, exist_ok=True)
@@ -477,6 +479,7 @@ class Staging:
                 pass
 
 LOCK_FILE = ".olident-record.lock"
+LEFT_BY_A_DEAD_RUN = {LOCK_FILE, ".run.json.reserve"}
 
 
 def _lock(out: Path) -> int:

@@ -20,6 +20,7 @@ run.json's final status says what happened and nothing more:
 """
 from __future__ import annotations
 
+import errno
 import gc
 import json
 import logging
@@ -39,6 +40,9 @@ from olident.common.realtime import raise_priority
 from olident.io.coverage import MAX_EMPTY_FRACTION, MAX_GAP_PERIODS, MAX_MISSING_FRACTION, Tally
 from olident.io.recording import RUN_JSON
 from olident.io.schemas import RECORDING as SCHEMA
+
+RESERVE = ".run.json.reserve"     # room on the disk kept for the last run.json (a full disk still gets it)
+RESERVE_BYTES = 1 << 18
 
 log = logging.getLogger(__name__)
 GAP_PERIODS = MAX_GAP_PERIODS   # a step between rows of more than this many periods counts as a gap
@@ -110,9 +114,40 @@ class Recorder:
                **({"priority": dict(self._priority)} if getattr(self, "_priority", None) else {}),
                "streams": streams, **({"drive": dict(drive.outcome)} if drive is not None else {}),
                **extra}
-        tmp = self.folder / (RUN_JSON + ".tmp")
-        tmp.write_text(json.dumps(doc, indent=2, ensure_ascii=False))
-        os.replace(tmp, self.folder / RUN_JSON)
+        text = json.dumps(doc, indent=2, ensure_ascii=False)
+        tmp, reserve = self.folder / (RUN_JSON + ".tmp"), self.folder / RESERVE
+        for attempt in (0, 1):
+            try:
+                tmp.write_text(text)
+                os.replace(tmp, self.folder / RUN_JSON)
+                break
+            except OSError as exc:
+                tmp.unlink(missing_ok=True)        # never a .tmp left behind
+                if attempt == 0 and status != "recording" and exc.errno in (errno.ENOSPC, errno.EDQUOT) \
+                        and reserve.exists():
+                    reserve.unlink()               # the space set aside at the start, for this write
+                    continue
+                if status == "recording":          # a heartbeat: the final write says how the run ended
+                    return
+                raise
+        if status != "recording":
+            reserve.unlink(missing_ok=True)
+
+    def _reserve_space(self) -> None:
+        """Set aside room on the disk for the last run.json, so that a full disk still gets the true one."""
+        try:
+            fd = os.open(self.folder / RESERVE, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
+        except OSError:
+            return
+        try:
+            os.posix_fallocate(fd, 0, RESERVE_BYTES)
+        except (AttributeError, OSError):
+            try:
+                os.write(fd, b"\0" * RESERVE_BYTES)
+            except OSError:
+                pass
+        finally:
+            os.close(fd)
 
     def _shortfalls(self, elapsed: float) -> list[str]:
         """Why the run is degraded: devices lost, or delivering too few of their promised rows."""
@@ -254,6 +289,7 @@ class Recorder:
         if self._drive is not None:
             # the commanding thread waits at most 1 ms for the GIL (not 5)
             sys.setswitchinterval(min(switch, 0.001))
+        self._reserve_space()
         self._write_run("recording")
         for d in self.devices:
             th = threading.Thread(target=self._runner, args=(d,), name=d.state.name, daemon=True)
