@@ -200,3 +200,18 @@ def test_a_trial_whose_units_cannot_both_hold_is_refused_naming_the_suspect(tmp_
     assert code == 1 and "unit error" in err and suspect in err, err
     code, out, _ = run_cli("analyze", ROOT / "data" / "trajectory" / "adjust2-1")
     assert code == 0 and "Table 3" in out
+
+
+def test_a_truncated_tdms_file_is_read_with_a_warning_that_says_so(tmp_path, run_cli):
+    from nptdms import ChannelObject, TdmsWriter
+    t = np.arange(20_000) / 1000.0
+    with TdmsWriter(str(tmp_path / "full.tdms")) as w:
+        w.write_segment([ChannelObject("g", "c", np.exp(-0.3 * t) * np.cos(2 * np.pi * 5 * t), {"wf_increment": 1e-3})])
+    raw = (tmp_path / "full.tdms").read_bytes()
+    (tmp_path / "cut.tdms").write_bytes(raw[:len(raw) // 2])
+    code, out, err = run_cli("fit", tmp_path / "cut.tdms", "--json")
+    assert code == 0 and "WARNING" not in err        # the library's lines are the result's warnings now
+    warnings = json.loads(out)["warnings"]
+    assert any("TDMS file is truncated" in w for w in warnings), warnings
+    code, out, _ = run_cli("fit", tmp_path / "full.tdms", "--json")
+    assert code == 0 and not any("truncated" in w for w in json.loads(out)["warnings"])

@@ -272,16 +272,43 @@ def _unique(names: list[str]) -> list[str]:
 
 # -- NI .tdms --------------------------------------------------------------------------------------
 
+@contextmanager
+def _library_warnings(logger_name: str, into: list):
+    """A library's logged warnings (npTDMS says so when a file is truncated) collected as the
+    Signal's warnings instead of lines on stderr."""
+    import logging
+
+    class Collect(logging.Handler):
+        def emit(self, record):
+            into.append(record.getMessage())
+    handler = Collect(logging.WARNING)
+    # the library's modules log through loggers of their own, each with its own handler
+    names = [logger_name] + [n for n in logging.Logger.manager.loggerDict if n.startswith(logger_name + ".")]
+    saved = []
+    for name in names:
+        log = logging.getLogger(name)
+        saved.append((log, list(log.handlers), log.propagate))
+        log.handlers, log.propagate = [handler], False
+    try:
+        yield
+    finally:
+        for log, handlers, propagate in saved:
+            log.handlers, log.propagate = handlers, propagate
+
+
 def _tdms(path, label):
     from nptdms import TdmsFile
-    with _guard(label, "a TDMS file"):
+    said: list[str] = []
+    with _guard(label, "a TDMS file"), _library_warnings("nptdms", said):
         meta = TdmsFile.read_metadata(path)
     for g in meta.groups():   # the value counts the segments declare, before any is read
         for c in g.channels():
             budget.check(label, f"channel {shown(g.name + '/' + c.name)}", len(c))
-    with _guard(label, "a TDMS file"):
+    with _guard(label, "a TDMS file"), _library_warnings("nptdms", said):
         f = TdmsFile.read(path)
     chans = {f"{g.name}/{c.name}": c for g in f.groups() for c in g.channels()}
+    warnings = [f"{label}: the TDMS file is truncated or inconsistent (npTDMS: {shown(m, 160)}); what it holds "
+                "was read" for m in dict.fromkeys(said)]
 
     def sampling(name):
         props = chans[name].properties
@@ -297,7 +324,7 @@ def _tdms(path, label):
         group = name.split("/", 1)[0]
         return [n for n in chans if n.split("/", 1)[0] == group and n != name]
 
-    return Channels(label, list(chans), lambda n: chans[n][:], sampling, siblings)
+    return Channels(label, list(chans), lambda n: chans[n][:], sampling, siblings, warnings=warnings)
 
 
 # -- MATLAB .mat (v5 via scipy, v7.3 = HDF5 via h5py) ----------------------------------------------
