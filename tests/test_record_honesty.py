@@ -224,3 +224,30 @@ def test_host_times_that_repeat_fall_back_to_the_sensors_clock(tmp_path):
     ref = olident.fit(str(SAMPLES[0]), mass_kg=6.6)
     assert r.params["omega_n"].value == pytest.approx(ref.params["omega_n"].value, rel=1e-6)
     assert any("device_time_s is used instead" in w for w in r.warnings)
+
+
+@pytest.mark.slow   # a recorder process per instant, ~3 s each; CI runs it with -m slow
+@pytest.mark.parametrize("after_s", [0.2, 0.8, 1.6])
+def test_a_sigterm_in_the_first_instants_leaves_no_folder_or_a_run_json_that_says_interrupted(tmp_path, after_s):
+    """Killed while the stage loads, the profile is read or the rig starts: before, only the lock file
+    was left, and the next record there was refused as "not empty". Now: no folder at all, or a
+    run.json that says interrupted; and the next record into it goes ahead."""
+    import subprocess
+    import sys
+    import time
+
+    from .conftest import ROOT
+    out = tmp_path / "r"
+    p = subprocess.Popen([sys.executable, "-m", "olident", "record", "--rig", "sim", "--duration", "5", "--out",
+                          str(out)], cwd=ROOT, stderr=subprocess.PIPE, text=True)
+    time.sleep(after_s)
+    p.send_signal(signal.SIGTERM)
+    _, err = p.communicate(timeout=60)
+    assert p.returncode == 130 and "Traceback" not in err, err[-500:]
+    if (out / "run.json").exists():
+        assert json.loads((out / "run.json").read_text())["status"] == "interrupted"
+    else:
+        assert not out.exists() or not [f for f in out.iterdir() if f.name != ".olident-record.lock"]
+        again = subprocess.run([sys.executable, "-m", "olident", "record", "--rig", "sim", "--duration", "1",
+                                "--out", str(out)], cwd=ROOT, capture_output=True, text=True, timeout=120)
+        assert again.returncode == 0, again.stderr[-500:]

@@ -90,6 +90,25 @@ def _told(summary: str) -> bool:
 
 
 def cmd_record(args) -> int:
+    """The command, with SIGTERM and SIGHUP ending it like Ctrl-C from its first instant: before the
+    recorder takes them over (a signal while the stage loads, the profile is read, the folder is
+    made), the folder is left as it was found instead of holding a dead recorder's lock."""
+    import signal
+    import threading
+
+    def early(signum, _frame):
+        raise KeyboardInterrupt
+    old = {}
+    if threading.current_thread() is threading.main_thread():
+        old = {sig: signal.signal(sig, early) for sig in (signal.SIGTERM, signal.SIGHUP)}
+    try:
+        return _record_command(args)
+    finally:
+        for sig, handler in old.items():
+            signal.signal(sig, handler)
+
+
+def _record_command(args) -> int:
     from olident.acquisition.record import fakes_only, record  # start-up: loaded only when the command runs
 
     if (args.drive or args.dry_run) and args.experiment != "trajectory":
