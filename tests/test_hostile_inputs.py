@@ -215,3 +215,58 @@ def test_a_truncated_tdms_file_is_read_with_a_warning_that_says_so(tmp_path, run
     assert any("TDMS file is truncated" in w for w in warnings), warnings
     code, out, _ = run_cli("fit", tmp_path / "full.tdms", "--json")
     assert code == 0 and not any("truncated" in w for w in json.loads(out)["warnings"])
+
+
+FUZZ = r"""
+import collections, json, os, random, resource, sys
+from pathlib import Path
+resource.setrlimit(resource.RLIMIT_AS, (CAP, CAP))
+from olident.errors import OlidentError
+from olident.io.recording import read_signal
+n, folder, sources = int(sys.argv[1]), Path(sys.argv[2]), [Path(p) for p in sys.argv[3:]]
+rng = random.Random(7)
+out, bugs = collections.Counter(), []
+for src in sources:
+    raw = src.read_bytes()
+    for i in range(n):
+        b = bytearray(raw)
+        for _ in range(rng.randint(1, 8)):        # sizes, shapes, dtypes, offsets: the first kilobyte
+            pos = rng.randrange(min(len(b), 1024))
+            b[pos] = rng.randrange(256) if rng.random() < 0.7 else rng.choice([0, 0xFF, 0x7F, 0x80])
+        p = folder / f"m{i}{src.suffix}"
+        p.write_bytes(bytes(b))
+        try:
+            read_signal(p)
+            out["read"] += 1
+        except OlidentError:
+            out["refused"] += 1
+        except BaseException as exc:  # noqa: BLE001 - what the test counts as a bug
+            out["bug"] += 1
+            bugs.append(f"{src.name} #{i}: {type(exc).__name__}: {str(exc)[:120]}")
+print(json.dumps({"counts": out, "bugs": bugs}))
+"""
+
+
+def test_header_mutations_of_every_binary_format_are_read_or_refused_within_memory(tmp_path):
+    """Seeded byte mutations in the first kilobyte of a TDMS, a MAT, an HDF5 and a WAV file, under a
+    1.5 GB address-space cap: each is read or refused with olident's error; never another exception,
+    a MemoryError or a killed process. (Found on the way: npTDMS allocating what a mutated header
+    declared, h5py failing on attributes outside the readers' guard, WAV headers claiming 2 GB.)"""
+    import h5py
+    from scipy.io import wavfile
+    t = np.arange(8000) / 1000.0
+    y = np.exp(-0.3 * t) * np.cos(2 * np.pi * 5 * t)
+    with h5py.File(tmp_path / "src.h5", "w") as f:
+        f.create_dataset("y", data=y, chunks=(1000,), compression="gzip").attrs["dt"] = 1e-3
+    wavfile.write(tmp_path / "src.wav", 1000, (2e4 * y).astype(np.int16))
+    sources = [ROOT / "data" / "formats" / "decay.tdms", ROOT / "data" / "formats" / "pluck.mat",
+               tmp_path / "src.h5", tmp_path / "src.wav"]
+    work = tmp_path / "m"
+    work.mkdir()
+    env = {**__import__("os").environ, "OLIDENT_MAX_SAMPLES": "2000000"}
+    p = subprocess.run([sys.executable, "-c", FUZZ.replace("CAP", str(CAP_BYTES)), "40", str(work), *map(str, sources)],
+                       capture_output=True, text=True, timeout=300, cwd=ROOT, env=env)
+    assert p.returncode == 0, p.stderr[-1500:]
+    doc = json.loads(p.stdout.strip().splitlines()[-1])
+    assert doc["bugs"] == [] and sum(doc["counts"].values()) == 160, doc
+    assert doc["counts"]["refused"] > 20 and doc["counts"]["read"] > 20   # both outcomes happen

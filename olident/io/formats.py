@@ -103,7 +103,8 @@ def read(path: Path, fmt: str, time: str | None, signal: str | None, time_unit: 
             t = _as_float(ch.get_checked(tcol), label, tcol)
     else:
         # the channel's own sampling first (wf_increment, a dt/fs attribute), then a time channel beside it
-        t = ch.timebase(ycol, y.size) if ch.timebase else _regular(ch, ycol, y.size, label)
+        with _guard(label, fmt.upper() + " metadata"):   # attributes a corrupt header breaks
+            t = ch.timebase(ycol, y.size) if ch.timebase else _regular(ch, ycol, y.size, label)
         tcol = "t_s"
         if t is None:
             tcol = next((n for n in (ch.siblings(ycol) if ch.siblings else [])
@@ -149,8 +150,11 @@ def _guard(label, what):
     """Turn a library's failure on a bad file into an InputError naming the file."""
     try:
         yield
-    except (InputError, KeyboardInterrupt, MemoryError):
+    except (InputError, KeyboardInterrupt):
         raise
+    except MemoryError:   # the library believed a size in the file's own structure
+        raise InputError(f"{label}: cannot read it as {what}: its header asks for more memory than this machine "
+                         "has (a corrupt or hostile header?)") from None
     except Exception as exc:  # noqa: BLE001 - each library raises its own kinds on a bad file
         raise InputError(f"{label}: cannot read it as {what} ({type(exc).__name__}: {exc})") from None
 
@@ -199,16 +203,21 @@ def _wav_header(path, label) -> None:
 
 def _wav(path, label):
     from scipy.io import wavfile
+    import warnings as pywarnings
     _wav_header(path, label)
-    with _guard(label, "WAV"):
+    with _guard(label, "WAV"), pywarnings.catch_warnings(record=True) as said:
+        pywarnings.simplefilter("always", wavfile.WavFileWarning)
         rate, data = wavfile.read(path, mmap=True)
+    notes = [f"{label}: {shown(str(w.message), 160)}; what the file holds was read" for w in said
+             if issubclass(w.category, wavfile.WavFileWarning)]
     if data.size == 0:
         raise InputError(f"{label}: the WAV file holds no samples")
     if not rate > 0:
         raise InputError(f"{label}: the WAV header gives a sample rate of {rate} Hz")
     data = data.reshape(len(data), -1)
     names = [f"ch{i}" for i in range(data.shape[1])]
-    return Channels(label, names, lambda n: np.asarray(data[:, names.index(n)]), lambda n: (0.0, 1.0 / rate))
+    return Channels(label, names, lambda n: np.asarray(data[:, names.index(n)]), lambda n: (0.0, 1.0 / rate),
+                    warnings=notes)
 
 
 # -- LabVIEW .lvm ----------------------------------------------------------------------------------
