@@ -72,12 +72,17 @@ print(time.perf_counter() - t0)
 """
 
 
-def main() -> None:
+def main() -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--records", type=int, default=1000)
     ap.add_argument("--samples", type=int, default=2000)
     ap.add_argument("--log-hours", type=float, default=24.0)
+    ap.add_argument("--quick", action="store_true",
+                    help="40 records and a 2 h log: seconds, for CI (the checks must hold; the figures mean little)")
     a = ap.parse_args()
+    if a.quick:
+        a.records, a.log_hours = 40, 2.0
+    ok = True
     rng = np.random.default_rng(7)
     with tempfile.TemporaryDirectory() as d:
         d = Path(d)
@@ -100,6 +105,7 @@ def main() -> None:
                 sys.exit(r.stderr[-2000:])
             print(f"| {jobs} | {walls[jobs]:.1f} | {a.records / walls[jobs]:.1f} |")
         same = (d / "t1.csv").read_text() == (d / "t2.csv").read_text()
+        ok &= same
         print(f"\nspeed-up of 2 jobs: {walls[1] / walls[2]:.2f}×; tables identical: {same}")
         base = float(subprocess.run([sys.executable, "-c", BASELINE, str(recs)], capture_output=True, text=True,
                                     cwd=HERE.parent, check=True).stdout)
@@ -114,7 +120,10 @@ def main() -> None:
         print(f"| {a.records} | {walls[2]:.1f} | {loop:.1f} | {loop / cores:.1f} | {walls[2] / (loop / cores):.1f} |")
         os.sync()
         if a.log_hours > 0:
-            events_log(d, a.log_hours)
+            ok &= events_log(d, a.log_hours)
+    if not ok:
+        print("fit_batch: a check failed (tables differ, or events found ≠ events plucked)", file=sys.stderr)
+    return 0 if ok else 1
 
 
 CHILD = r"""
@@ -152,7 +161,8 @@ print(json.dumps({"code": code, "s": wall, "peak_MB": hwm(), "workers_peak_MB": 
 """
 
 
-def events_log(d: Path, hours: float) -> None:
+def events_log(d: Path, hours: float) -> bool:
+    """The log through --events; True when every pluck is found and no event is invented."""
     import json
 
     import pyarrow as pa
@@ -189,7 +199,8 @@ def events_log(d: Path, hours: float) -> None:
           f"({int((found['ended'] != 'noise').sum())}) | {res['s']:.1f} | {res['peak_MB']:.0f} | "
           f"{res['workers_peak_MB']:.0f} |")
     print(f"plucks without an event starting within 3 s after them: {[round(m, 1) for m in missed]}")
+    return res["code"] in (0, 1) and not missed and len(found) == plucked
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())

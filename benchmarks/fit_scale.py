@@ -114,7 +114,10 @@ def main() -> int:
     ap.add_argument("--sizes", default="1e3,1e4,1e5,3e5,1e6")
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--child", nargs=3, metavar=("N", "FOLDER", "WHAT"), help=argparse.SUPPRESS)
+    ap.add_argument("--quick", action="store_true", help="two small sizes, once each: seconds, for CI")
     a = ap.parse_args()
+    if a.quick:
+        a.sizes, a.repeat = "1e3,2e4", 1
     if a.child:
         print(json.dumps(child(int(a.child[0]), a.child[1], a.repeat, a.child[2])))
         return 0
@@ -158,7 +161,11 @@ def main() -> int:
     rss = [r["peak_rss_mb"] for r in rows]
     print(f"peak memory: {rss[0]:.0f} MB at N = {ns[0]:,} → {rss[-1]:.0f} MB at N = {ns[-1]:,} "
           f"(≈ {(rss[-1] - rss[0]) / max(ns[-1] - ns[0], 1) * 1e6:.0f} MB per 10⁶ samples above the interpreter)")
-    return 0
+    # the check behind the figures: every fit ran and found the simulated ζ = 0.01 (to 5 %)
+    bad = [r["n"] for r in rows if r["exit"] != 0 or not (r["zeta"] and abs(r["zeta"] - 0.01) < 5e-4)]
+    if bad:
+        print(f"fit_scale: the fit failed or missed ζ = 0.01 at N = {bad}", file=sys.stderr)
+    return 1 if bad else 0
 
 
 if __name__ == "__main__":

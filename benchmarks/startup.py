@@ -54,7 +54,10 @@ def modules(cmd) -> int:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--repeat", type=int, default=5)
+    ap.add_argument("--quick", action="store_true", help="once each: seconds, for CI")
     args = ap.parse_args()
+    if args.quick:
+        args.repeat = 1
     rows = {}
     for name, cmd in CASES.items():
         runs = [once(cmd) for _ in range(args.repeat)]
@@ -64,7 +67,13 @@ def main() -> None:
     for name, (t, mb, n) in rows.items():
         print(f"{name:42s} {t:8.3f} {mb:8.0f} {n:8d} {t / base:11.2f}")
     print(json.dumps({k: {"s": round(v[0], 4), "MB": round(v[1]), "modules": v[2]} for k, v in rows.items()}))
+    # the check behind the figures, in work done rather than time: the help loads a fraction of the
+    # modules that numpy and scipy.optimize alone do
+    light = rows["olident --help"][2] < 0.5 * rows["baseline: import numpy, scipy.optimize"][2]
+    if not light:
+        print("startup: olident --help loads as many modules as numpy and scipy.optimize", file=sys.stderr)
+    return 0 if light else 1
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())

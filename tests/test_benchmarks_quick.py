@@ -1,0 +1,26 @@
+"""Every headline benchmark runs on each change, in a small configuration (``--quick``), so that the
+code behind a figure in the README or docs cannot rot unseen: each must complete and its own
+correctness checks must hold (tables identical, events found equal to events plucked, the simulated
+ζ recovered, a light start-up in modules loaded). The figures themselves are measured by hand."""
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import pytest
+
+from .conftest import ROOT
+
+
+@pytest.mark.slow   # tens of seconds each; CI runs them with -m slow
+@pytest.mark.parametrize("script, words", [
+    ("fit_batch.py", ["tables identical: True", "plucks without an event starting within 3 s after them: []"]),
+    ("fit_scale.py", ["growth exponent", "peak memory"]),
+    ("startup.py", ["olident --help", "× baseline"]),
+])
+def test_the_benchmark_runs_quick_and_its_checks_hold(script, words):
+    p = subprocess.run([sys.executable, str(ROOT / "benchmarks" / script), "--quick"], capture_output=True,
+                       text=True, timeout=900, cwd=ROOT)
+    assert p.returncode == 0, (p.stdout[-1500:], p.stderr[-1500:])
+    for w in words:
+        assert w in p.stdout, p.stdout[-1500:]
