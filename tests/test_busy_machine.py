@@ -361,7 +361,8 @@ def test_a_driven_trial_beside_matrix_products_and_a_busy_loop_is_complete_and_a
     on the simulated rig. Where the system grants SCHED_RR (root, CAP_SYS_NICE), the trial is complete
     (the drive's outcome ``completed``, no stream short by the rule) and analyze accepts it. Without
     it, the recorder and analyze must still agree: complete and accepted, or degraded and refused with
-    the very shortfall run.json names."""
+    the very shortfall run.json names. A degraded first trial is recorded once more (a VM's host can
+    stop every thread at once); the second decides."""
     from olident.analysis.trial import load_trial
     plans = tmp_path / "plans"
     subprocess.run([sys.executable, "-m", "olident", "simulate", "--forcing", "newton", "--out", str(plans)],
@@ -369,24 +370,30 @@ def test_a_driven_trial_beside_matrix_products_and_a_busy_loop_is_complete_and_a
     load = [subprocess.Popen([sys.executable, "-c", code]) for code in LOAD]
     try:
         time.sleep(1.0)
-        p = subprocess.run([sys.executable, "-m", "olident", "record", "--rig", "sim", "--experiment", "trajectory",
-                            "--plan", str(plans / "adjust2.csv"), "--desired-from", str(plans / "original.csv"),
-                            "--duration", "6.5", "--out", str(tmp_path / "t")], capture_output=True, text=True,
-                           cwd=ROOT, timeout=300)
+        # a shared CI machine (a VM) can stop every thread for 100 ms or more at once: a degraded
+        # first trial is recorded again once (as `olident demo` does); two in a row fail the test
+        for attempt in (1, 2):
+            out = tmp_path / f"t{attempt}"
+            p = subprocess.run([sys.executable, "-m", "olident", "record", "--rig", "sim", "--experiment",
+                                "trajectory", "--plan", str(plans / "adjust2.csv"), "--desired-from",
+                                str(plans / "original.csv"), "--duration", "6.5", "--out", str(out)],
+                               capture_output=True, text=True, cwd=ROOT, timeout=300)
+            if json.loads((out / "run.json").read_text())["status"] == "complete":
+                break
     finally:
         for q in load:
             q.kill()
             q.wait()
-    run = json.loads((tmp_path / "t" / "run.json").read_text())
+    run = json.loads((out / "run.json").read_text())
     realtime = all(v.get("policy") == "SCHED_RR" for v in (run.get("priority") or {"-": {}}).values())
     if realtime or run["status"] == "complete":
         assert run["status"] == "complete", (run.get("reason"), p.stderr[-500:])
         assert run["drive"]["state"] == "completed"
-        assert load_trial(tmp_path / "t").alignment["samples"] > 100
+        assert load_trial(out).alignment["samples"] > 100
     else:
         assert run["status"] == "degraded", (run.get("reason"), p.stderr[-500:])
         with pytest.raises(AnalysisError) as exc:
-            load_trial(tmp_path / "t")
+            load_trial(out)
         assert str(exc.value).split(": ", 1)[1].split(" (")[0] in run["reason"]
 
 

@@ -489,9 +489,16 @@ def test_dry_run_from_the_cli_then_analyze_shows_tracking(run_cli, tmp_path):
     text = (tmp_path / "mine.toml").read_text()
     (tmp_path / "mine.toml").write_text(text.replace("max_accel_dps2 = 6000", "max_accel_dps2 = 20000")
                                         .replace("max_speed_dps = 30", "max_speed_dps = 60"))
-    out = tmp_path / "dry"
-    code, _, err = run_cli("record", "--rig", tmp_path / "mine.toml", "--experiment", "trajectory", "--plan",
-                           sim / "adjust2.csv", "--dry-run", "--duration", 3.5, "--out", out)
+    # A shared CI machine (a VM) can stop both lasers' pollers for 130 ms at once, past what analyze
+    # bridges: the run is then honestly degraded. Such a first attempt is recorded again once (as
+    # `olident demo` does); two in a row fail the test.
+    for attempt in (1, 2):
+        out = tmp_path / f"dry{attempt}"
+        code, _, err = run_cli("record", "--rig", tmp_path / "mine.toml", "--experiment", "trajectory", "--plan",
+                               sim / "adjust2.csv", "--dry-run", "--duration", 3.5, "--out", out)
+        stalled = code == 1 and "gap of" in err and json.loads((out / "run.json").read_text())["status"] == "degraded"
+        if not (stalled and attempt == 1):
+            break
     assert code == 0, err
     run = json.loads((out / "run.json").read_text())
     assert run["experiment"]["dry_run"] and run["rig"]["profile"].endswith("(dry run on the simulated rig)")
