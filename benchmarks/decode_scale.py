@@ -84,7 +84,9 @@ def percent_writer_rate(out: Path, n: int) -> float:
 
 
 def main() -> None:
-    sizes = [int(a) for a in sys.argv[1:]] or [250_000, 1_000_000, 4_000_000]
+    quick = "--quick" in sys.argv[1:]          # seconds, for CI: the counts must still add up
+    sizes = [int(a) for a in sys.argv[1:] if a != "--quick"] or ([20_000, 40_000] if quick else [250_000, 1_000_000, 4_000_000])
+    others = 40_000 if quick else 1_000_000
     print("| frames | MB | s | frames/s | peak MB | time ratio to previous size |")
     print("|---|---|---|---|---|---|")
     prev = None
@@ -101,11 +103,11 @@ def main() -> None:
         print("\n| format | samples | MB | s | samples/s | peak MB |\n|---|---|---|---|---|---|")
         for fmt in ("bwt901ble", "wt901"):
             raw, out = Path(d) / f"{fmt}.bin", Path(d) / f"{fmt}.csv"
-            write_other(raw, fmt, 1_000_000)
+            write_other(raw, fmt, others)
             mb = raw.stat().st_size / 1e6
             res = run(raw, out, fmt)
-            assert res["samples"] == 1_000_000, res
-            print(f"| {fmt} | 1,000,000 | {mb:.0f} | {res['s']:.2f} | {1e6 / res['s']:,.0f} | {res['peak_MB']:.0f} |")
+            assert res["samples"] == others, res
+            print(f"| {fmt} | {others:,} | {mb:.0f} | {res['s']:.2f} | {others / res['s']:,.0f} | {res['peak_MB']:.0f} |")
         base = percent_writer_rate(Path(d) / "base.csv", min(sizes[-1], 250_000))
     print(f"\nbaseline: the previous `%` writer alone formats {base:,.0f} rows/s on this machine; "
           f"decode of the last size ran at {prev[0] / prev[1] / base:.2f}× that, parsing included")

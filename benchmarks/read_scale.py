@@ -92,7 +92,10 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--sizes", default="1e4,3e4,1e5,3e5,1e6", help="row counts, comma separated")
     ap.add_argument("--repeat", type=int, default=3, help="reads per reader and size; the best time counts")
+    ap.add_argument("--quick", action="store_true", help="two small sizes, once: seconds, for CI")
     a = ap.parse_args()
+    if a.quick:
+        a.sizes, a.repeat = "1e4,3e4", 1
     sizes = [int(float(s)) for s in a.sizes.split(",")]
     rng = np.random.default_rng(9)
     results: dict[str, list[dict]] = {r: [] for r in READERS}

@@ -35,11 +35,13 @@ def best_of(fn, repeats):
     return best, out
 
 
-def main():
+def main() -> int:
+    quick = "--quick" in sys.argv[1:]     # seconds, for CI: the exact response must still be exact
     F = -ARM.m0 * ARM.g
+    worst = 0.0
     print("| N | dt ms | exact O(N) ms | naive O(N²) ms | speed ratio | exact error mm | naive error mm |")
     print("|---|---|---|---|---|---|---|")
-    for n in (1_000, 10_000, 100_000):
+    for n in ((1_000, 10_000) if quick else (1_000, 10_000, 100_000)):
         t = np.linspace(0.0, 10.0, n)
         f = np.full(n, F)
         ref = exact_step(t, F)
@@ -47,7 +49,12 @@ def main():
         tn, yn = best_of(lambda: line_mod.response_naive(t, f, LINE), 1 if n >= 100_000 else 3)
         print(f"| {n:,} | {1e3 * (t[1] - t[0]):.3g} | {1e3 * te:.2f} | {1e3 * tn:.1f} | {tn / te:.0f}× | "
               f"{1e3 * np.max(np.abs(ye - ref)):.1e} | {1e3 * np.max(np.abs(yn - ref)):.2g} |")
+        worst = max(worst, float(np.max(np.abs(ye - ref))))
+    if not worst < 1e-9:     # metres: the O(N) response is exact to rounding, not to a step size
+        print(f"response: the exact response is off the closed form by {worst:.3g} m", file=sys.stderr)
+        return 1
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())

@@ -17,9 +17,14 @@ from .conftest import ROOT
     ("fit_batch.py", ["tables identical: True", "plucks without an event starting within 3 s after them: []"]),
     ("fit_scale.py", ["growth exponent", "peak memory"]),
     ("startup.py", ["olident --help", "× baseline"]),
+    ("read_scale.py", ["exponent"]),            # asserts every reader returned every row
+    ("decode_scale.py", ["baseline"]),          # asserts every frame decoded, for each framing
+    ("response.py", ["exact O(N) ms"]),         # exits 1 when the exact response leaves the closed form
+    ("parse_scale.py", ["real frames"]),        # the adversarial byte patterns parse to the end
 ])
 def test_the_benchmark_runs_quick_and_its_checks_hold(script, words):
-    p = subprocess.run([sys.executable, str(ROOT / "benchmarks" / script), "--quick"], capture_output=True,
+    args = [] if script == "parse_scale.py" else ["--quick"]     # parse_scale takes seconds as it is
+    p = subprocess.run([sys.executable, str(ROOT / "benchmarks" / script), *args], capture_output=True,
                        text=True, timeout=900, cwd=ROOT)
     assert p.returncode == 0, (p.stdout[-1500:], p.stderr[-1500:])
     for w in words:
