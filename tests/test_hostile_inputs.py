@@ -47,7 +47,7 @@ def test_an_hdf5_dataset_declaring_a_billion_samples_is_refused_before_it_is_rea
     with h5py.File(path, "w") as f:      # chunked, never written: 1.4 kB on disk
         f.create_dataset("y", shape=(10 ** 9,), dtype="f8", chunks=(10_000,)).attrs["dt"] = 1e-3
     assert path.stat().st_size < 10_000
-    assert_refused(run_capped("fit", path), "1,000,000,000 samples", "7.45 GiB", "--max-samples")
+    assert_refused(run_capped("fit", path), "1,000,000,000 samples", "7.45 GiB", "--max-samples", "OLIDENT_MAX_SAMPLES")
 
 
 def test_a_gzip_dataset_whose_zeros_expand_to_gigabytes_is_refused_by_its_shape(tmp_path):

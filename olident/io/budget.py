@@ -54,5 +54,5 @@ def check(label: str, what: str, n: int) -> None:
     if n > limit:
         raise InputError(
             f"{label}: {what} declares {n:,} samples ({n * 8 / 2 ** 30:.3g} GiB as 64-bit floats), more than "
-            f"the {limit:,} this machine can hold for a fit (max_samples; --max-samples N, or "
-            f"{ENV}, to allow more)")
+            f"the {limit:,} this machine can hold for a fit (the environment variable {ENV}, or "
+            f"olident fit --max-samples N, allows more)")
