@@ -90,6 +90,9 @@ def test_every_example_runs_as_written_in_an_empty_folder(command, tmp_path):
     env = {**os.environ, "PATH": f"{Path(sys.executable).parent}{os.pathsep}{os.environ.get('PATH', '')}",
            "MPLBACKEND": "Agg"}
     for line, hardware in examples(command):
+        if line.startswith("olident devices") and "--bind" not in line and "--listen 0" not in line:
+            # tests listen on loopback only (the network rule); a lab's run listens on every interface
+            line = line.split("#")[0].rstrip() + " --bind 127.0.0.1"
         p = subprocess.run(["bash", "-c", line], cwd=tmp_path, env=env, capture_output=True, text=True,
                            timeout=600, stdin=subprocess.DEVNULL)
         assert "Traceback" not in p.stderr, f"{line}\n{p.stderr[-2000:]}"
