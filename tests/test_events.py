@@ -150,3 +150,19 @@ def test_a_noise_burst_is_not_reported_as_a_decay(tmp_path):
     decays = [r for r in rows if r["ended"] != "not a decay"]
     assert len(decays) == 2 and all(s0 <= r["start_s"] <= s0 + 5 / F for r, s0 in zip(decays, (300.0, 900.0)))
     assert all(r["error"] for r in rows if r["ended"] == "not a decay")
+
+
+@pytest.mark.parametrize("shift", [-1, 0, 1])
+def test_an_event_ending_exactly_on_a_chunk_boundary_is_found_as_in_the_whole_log(tmp_path, monkeypatch, shift):
+    """The chunk size set so that a decay's end (as the whole log finds it) falls on the chunk's
+    last row, or one row either side: the same events, none lost, none doubled, no index past the end."""
+    starts = [300.0, 900.0, 1500.0]
+    t, y = make_log(starts, hours=0.6)
+    whole = ev.scan_arrays(t, y)["events"]
+    end_row = int(np.searchsorted(t, whole[0].end_s))
+    monkeypatch.setattr(ev, "CHUNK_ROWS", end_row + 1 + shift)
+    p = tmp_path / "log.csv"
+    write_csv(p, {"t_s": t, "acc_z_g": y}, float_format="%.7f")
+    got = ev.scan(p)["events"]
+    check_found(got, starts, cut=set())
+    assert all(abs(a.start_s - b.start_s) <= 1 / F for a, b in zip(got, whole))
