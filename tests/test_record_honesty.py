@@ -114,6 +114,24 @@ def test_a_disk_too_full_for_run_json_still_gets_the_true_one_from_the_space_set
     assert not (tmp_path / "run.json.tmp").exists() and not (tmp_path / ".run.json.reserve").exists()
 
 
+def test_a_stop_signal_whose_exception_a_library_swallowed_still_ends_the_run_interrupted(tmp_path):
+    """SIGTERM in the first instants raises KeyboardInterrupt wherever the main thread is; a library
+    with a bare except (opening a port or a socket) may swallow it. The signal is noted too, and the
+    recorder ends the run at once: "interrupted", not a full run that says "complete"."""
+    from olident.common import stopping
+    cfg = rigs.load("sim")
+    devices, sim = build_devices(cfg, tmp_path)
+    stopping.ask("SIGTERM")
+    try:
+        status = Recorder(tmp_path, devices, {}).run(10.0, status_line=False)
+    finally:
+        stopping.clear()
+        sim.stop()
+    run = json.loads((tmp_path / "run.json").read_text())
+    assert status == run["status"] == "interrupted" and run["reason"] == "SIGTERM"
+    assert run["duration_s"] < 2
+
+
 def test_a_folder_holding_only_a_dead_recorders_lock_is_not_refused(tmp_path, run_cli):
     """A recorder killed in its first instants leaves its lock file and nothing else; the next
     record into that folder goes ahead (a live recorder still holds the lock and is refused)."""

@@ -36,6 +36,7 @@ from olident._version import __version__
 from olident.acquisition.devices.base import Device, DriveControl
 from olident.acquisition.status import StatusBoard
 from olident.acquisition.storage import StorageError, StreamWriter, utc_now
+from olident.common import stopping
 from olident.common.realtime import raise_priority
 from olident.io.coverage import MAX_EMPTY_FRACTION, MAX_GAP_PERIODS, MAX_MISSING_FRACTION, Tally
 from olident.io.recording import RUN_JSON
@@ -190,6 +191,8 @@ class Recorder:
         board = StatusBoard(bool(sys.stderr.isatty() if status_line is None else status_line))
         status, reason = None, None
         try:
+            if stopping.asked:   # a signal before these handlers, its exception swallowed on the way
+                raise Stop(stopping.asked[0])
             self._start_devices(switch)   # inside the try: a signal while they start still ends the run cleanly
             self._supervise(duration_s, t0, board)
         except KeyboardInterrupt:

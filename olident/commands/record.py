@@ -96,8 +96,12 @@ def cmd_record(args) -> int:
     import signal
     import threading
 
+    from olident.common import stopping  # start-up: light
+
     def early(signum, _frame):
+        stopping.ask(signal.Signals(signum).name)   # kept even if a library swallows the exception
         raise KeyboardInterrupt
+    stopping.clear()
     old = {}
     if threading.current_thread() is threading.main_thread():
         old = {sig: signal.signal(sig, early) for sig in (signal.SIGTERM, signal.SIGHUP)}
