@@ -192,7 +192,9 @@ class Recorder:
         status, reason = None, None
         try:
             if stopping.asked:   # a signal before these handlers, its exception swallowed on the way
-                raise Stop(stopping.asked[0])
+                name = stopping.asked[0]
+                stopping.clear()   # honoured once: the next run in this process starts afresh
+                raise Stop(name)
             self._start_devices(switch)   # inside the try: a signal while they start still ends the run cleanly
             self._supervise(duration_s, t0, board)
         except KeyboardInterrupt:

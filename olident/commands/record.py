@@ -110,6 +110,7 @@ def cmd_record(args) -> int:
     finally:
         for sig, handler in old.items():
             signal.signal(sig, handler)
+        stopping.clear()   # a long-lived process (a notebook, the tests) records again afresh
 
 
 def _record_command(args) -> int:
