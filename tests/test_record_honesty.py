@@ -51,6 +51,16 @@ def test_a_device_short_of_its_rate_makes_the_run_degraded(tmp_path):
     assert "laser_x.csv misses" not in run["reason"]   # the devices that kept their rate are not blamed for it
 
 
+def _record_on_sim(folder, seconds: float = 10.0):
+    """A Recorder run on the simulated rig's devices into ``folder``: (its status, its run.json)."""
+    devices, sim = build_devices(rigs.load("sim"), folder)
+    try:
+        status = Recorder(folder, devices, {}).run(seconds, status_line=False)
+    finally:
+        sim.stop()
+    return status, json.loads((folder / "run.json").read_text())
+
+
 def test_a_full_disk_fails_the_run_and_keeps_every_whole_row(tmp_path, monkeypatch):
     # ENOSPC injected into the one system call rows go through, once a stream has 2 kB: the run
     # ends as failed with the reason, every stream ends on a whole row
@@ -63,13 +73,7 @@ def test_a_full_disk_fails_the_run_and_keeps_every_whole_row(tmp_path, monkeypat
         return real(fd, data[: max(1, len(data) // 2)])   # short writes on the way, as disks do
 
     monkeypatch.setattr(rec_mod.StreamWriter, "os_write", staticmethod(full))
-    cfg = rigs.load("sim")
-    devices, sim = build_devices(cfg, tmp_path)
-    try:
-        status = Recorder(tmp_path, devices, {}).run(10.0, status_line=False)
-    finally:
-        sim.stop()
-    run = json.loads((tmp_path / "run.json").read_text())
+    status, run = _record_on_sim(tmp_path)
     assert status == run["status"] == "failed" and "No space left" in run["reason"]
     assert run["duration_s"] < 8          # it stopped, it did not record on into nothing
     for stream, s in run["streams"].items():
@@ -103,13 +107,7 @@ def test_a_disk_too_full_for_run_json_still_gets_the_true_one_from_the_space_set
 
     monkeypatch.setattr(rec_mod.StreamWriter, "os_write", staticmethod(rows))
     monkeypatch.setattr(pathlib.Path, "write_text", write_text)
-    cfg = rigs.load("sim")
-    devices, sim = build_devices(cfg, tmp_path)
-    try:
-        status = Recorder(tmp_path, devices, {}).run(10.0, status_line=False)
-    finally:
-        sim.stop()
-    run = json.loads((tmp_path / "run.json").read_text())
+    status, run = _record_on_sim(tmp_path)
     assert status == run["status"] == "failed" and "No space left" in run["reason"]
     assert not (tmp_path / "run.json.tmp").exists() and not (tmp_path / ".run.json.reserve").exists()
 
@@ -119,15 +117,11 @@ def test_a_stop_signal_whose_exception_a_library_swallowed_still_ends_the_run_in
     with a bare except (opening a port or a socket) may swallow it. The signal is noted too, and the
     recorder ends the run at once: "interrupted", not a full run that says "complete"."""
     from olident.common import stopping
-    cfg = rigs.load("sim")
-    devices, sim = build_devices(cfg, tmp_path)
     stopping.ask("SIGTERM")
     try:
-        status = Recorder(tmp_path, devices, {}).run(10.0, status_line=False)
+        status, run = _record_on_sim(tmp_path)
     finally:
         stopping.clear()
-        sim.stop()
-    run = json.loads((tmp_path / "run.json").read_text())
     assert status == run["status"] == "interrupted" and run["reason"] == "SIGTERM"
     assert run["duration_s"] < 2
 
