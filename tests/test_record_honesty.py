@@ -81,6 +81,32 @@ def test_a_full_disk_fails_the_run_and_keeps_every_whole_row(tmp_path, monkeypat
         assert text.endswith("\n") and len(text.splitlines()) == s["rows"] + 1, stream
 
 
+def test_a_full_disk_under_python_cans_buffered_writer_still_leaves_can_csv_on_a_whole_row(tmp_path, monkeypatch):
+    """can.csv is python-can's CSVWriter, through a buffered text file: on a full disk a flush lands
+    part of its buffer, then fails. Faked as such a flush (a partial row reaching the file, then
+    ENOSPC) after 200 frames. Before: can.csv ended mid-row. Now the run fails with the reason and
+    can.csv is cut back to its last whole row, every row of it the writer's 7 fields."""
+    import can.io.csv as can_csv
+    real = can_csv.CSVWriter.on_message_received
+    count = {"n": 0}
+
+    def on_message_received(self, msg):
+        count["n"] += 1
+        if count["n"] > 200:
+            self.file.write(repr(msg.timestamp) + ",0x14")   # a part of the buffer reaches the disk
+            self.file.flush()
+            raise OSError(errno.ENOSPC, "No space left on device")
+        real(self, msg)
+
+    monkeypatch.setattr(can_csv.CSVWriter, "on_message_received", on_message_received)
+    status, run = _record_on_sim(tmp_path)
+    assert status == run["status"] == "failed" and "can.csv" in run["reason"], run.get("reason")
+    raw = (tmp_path / "can.csv").read_bytes()
+    assert raw.endswith(b"\n")
+    lines = raw.decode().splitlines()
+    assert len(lines) > 100 and all(len(line.split(",")) == 7 for line in lines), lines[-3:]
+
+
 def test_a_disk_too_full_for_run_json_still_gets_the_true_one_from_the_space_set_aside(tmp_path, monkeypatch):
     """The disk fills: rows fail, and so does every run.json write, as long as the space set aside at
     the start is held. Before: run.json stayed "recording", a 0-byte run.json.tmp was left. Now the
@@ -263,3 +289,17 @@ def test_a_sigterm_in_the_first_instants_leaves_no_folder_or_a_run_json_that_say
         again = subprocess.run([sys.executable, "-m", "olident", "record", "--rig", "sim", "--duration", "1",
                                 "--out", str(out)], cwd=ROOT, capture_output=True, text=True, timeout=120)
         assert again.returncode == 0, again.stderr[-500:]
+
+
+@pytest.mark.parametrize("content, kept", [
+    (b"a,b\n1,2\n3,", b"a,b\n1,2\n"),             # part of a row cut
+    (b"a,b\n1,2\n", b"a,b\n1,2\n"),               # already whole: untouched
+    (b"no newline at all", b""),                  # not one whole row
+    (b"h\n" + b"x" * 200_000, b"h\n"),            # the partial row longer than the block read back
+])
+def test_cut_to_whole_rows_keeps_up_to_the_last_newline_only(tmp_path, content, kept):
+    from olident.acquisition.storage import cut_to_whole_rows
+    f = tmp_path / "s.csv"
+    f.write_bytes(content)
+    assert cut_to_whole_rows(f, block=4096) == len(content) - len(kept)
+    assert f.read_bytes() == kept

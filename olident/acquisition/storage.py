@@ -125,3 +125,29 @@ class WriterThread:
         """Write what is queued (at most ``timeout_s``), then end the thread."""
         self.q.put(None)
         self.thread.join(timeout_s)
+
+
+def cut_to_whole_rows(path: Path, block: int = 65536) -> int:
+    """Cut a text file back to the end of its last whole row (its last newline); bytes cut returned.
+
+    For files written by a library's buffered writer (python-can's can.csv): a flush that failed on a
+    full disk leaves part of a row at the end. Reads only the file's tail, block by block.
+    """
+    try:
+        with open(path, "r+b") as fh:
+            end = pos = fh.seek(0, os.SEEK_END)
+            while pos > 0:
+                start = max(0, pos - block)
+                fh.seek(start)
+                i = fh.read(pos - start).rfind(b"\n")
+                if i >= 0:
+                    keep = start + i + 1
+                    break
+                pos = start
+            else:
+                keep = 0
+            if keep < end:
+                fh.truncate(keep)
+            return end - keep
+    except OSError:   # a file we cannot even open: nothing more to keep whole
+        return 0

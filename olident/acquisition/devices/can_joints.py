@@ -11,7 +11,7 @@ from pathlib import Path
 import can
 
 from olident.acquisition.devices.base import Device
-from olident.acquisition.storage import StorageError, WriterThread
+from olident.acquisition.storage import StorageError, WriterThread, cut_to_whole_rows
 from olident.common.realtime import raise_priority
 from olident.io.recording import CAN_CSV, JOINT_COLUMNS, JOINTS_CSV
 from olident.protocols import cia402
@@ -175,6 +175,7 @@ class JointsCan(Device):
         self.mounting = frames.mounting
         self.latest: dict[int, float] = {}
         self._lock = threading.Lock()
+        self.folder = folder
         try:
             self.logger = can.Logger(str(folder / CAN_CSV))
             # can.csv is written by its own thread: neither a send (above all a stop) nor the notifier's
@@ -266,5 +267,11 @@ class JointsCan(Device):
     def close(self):
         self.notifier.stop()
         self._can_log.close()
-        self.logger.stop()
-        self.bus.shutdown()
+        try:
+            self.logger.stop()      # its last flush fails too on a full disk (the run already failed on the first)
+        except OSError:
+            pass
+        finally:
+            # python-can writes through a buffer: a failed flush leaves part of a row; a stream ends on a whole one
+            cut_to_whole_rows(self.folder / CAN_CSV)
+            self.bus.shutdown()
