@@ -9,6 +9,7 @@ the declared size exceeds many times over: before the budget checks they died of
 from __future__ import annotations
 
 import json
+import os
 import shutil
 import subprocess
 import sys
@@ -68,7 +69,7 @@ def test_the_budget_is_the_users_to_set_and_names_what_declared_it(tmp_path, run
                            "--max-samples", 1000)
     assert code == 1 and "variable 't' declares 4,000 samples" in err
     code, _, err = run_cli("fit", ROOT / "data" / "free-vibration" / "run1.csv", "--max-samples", 100)
-    assert code == 1 and "the file's size declares" in err
+    assert code == 1 and "the file declares" in err
     code, out, _ = run_cli("fit", ROOT / "data" / "formats" / "decay.tdms", "--signal", "Accel/Z",
                            "--max-samples", 10_000)
     assert code == 0 and "ωn" in out
@@ -171,8 +172,34 @@ def test_a_plan_longer_than_any_bench_drives_is_refused_before_it_is_read(tmp_pa
     plan.write_text("t_s,theta2_deg,theta3_deg\n" + "".join(f"{i * 0.01:.2f},10,20\n" for i in range(3000)))
     code, _, err = run_cli("record", "--rig", "sim", "--experiment", "trajectory", "--plan", plan, "--dry-run",
                            "--duration", 1, "--out", tmp_path / "dry")
-    assert code == 1 and "holds about 3," in err and "split it" in err
+    assert code == 1 and "more than 1,000 rows" in err and "split it" in err
     assert not (tmp_path / "dry").exists() or not any((tmp_path / "dry").iterdir())
+    # a first line of 70 kB (a long comment) hid the rows behind it from an estimate made from the head
+    plan.write_text("# " + "x" * 70_000 + "\nt_s,theta2_deg,theta3_deg\n"
+                    + "".join(f"{i * 0.01:.2f},10,20\n" for i in range(3000)))
+    code, _, err = run_cli("record", "--rig", "sim", "--experiment", "trajectory", "--plan", plan, "--dry-run",
+                           "--duration", 1, "--out", tmp_path / "dry2")
+    assert code == 1 and "more than 1,000 rows" in err, err
+
+
+def test_a_text_file_whose_long_first_line_hides_its_rows_is_still_counted_against_the_budget(tmp_path, run_cli):
+    """The rows of a CSV are counted, streamed, before pandas reads it, not extrapolated from the head:
+    a 70 kB first line made 5,000 rows look like 1 before."""
+    f = tmp_path / "long-head.csv"
+    f.write_text("# " + "x" * 70_000 + "\nt,y\n" + "".join(f"{i * 0.005:.3f},{i % 7}\n" for i in range(5000)))
+    code, _, err = run_cli("fit", f, "--max-samples", 1000)
+    assert code == 1 and "the file declares 5,00" in err, err
+
+
+@pytest.mark.parametrize("content, rows", [(b"", 0), (b"a\n", 1), (b"a\nb", 2), (b"a\rb\r", 2),
+                                           (b"a\r\nb\r\n", 2), (b"a\n" * 5000, 5000)])
+def test_count_rows_counts_every_line_end_once(tmp_path, content, rows):
+    from olident.io.recording import count_rows
+    f = tmp_path / "f.txt"
+    f.write_bytes(content)
+    assert count_rows(f, block=7) == rows                  # a block smaller than a row: the seams hold
+    if rows > 10:
+        assert 10 < count_rows(f, stop_after=10, block=7) < rows     # stops early, past the limit
 
 
 @pytest.mark.parametrize("mutation, suspect", [("geometry in mm", "lengths in mm written as m"),
@@ -270,3 +297,26 @@ def test_header_mutations_of_every_binary_format_are_read_or_refused_within_memo
     doc = json.loads(p.stdout.strip().splitlines()[-1])
     assert doc["bugs"] == [] and sum(doc["counts"].values()) == 160, doc
     assert doc["counts"]["refused"] > 20 and doc["counts"]["read"] > 20   # both outcomes happen
+
+
+def test_the_budget_follows_an_address_space_limit_and_a_containers_cgroup(monkeypatch):
+    """Under ``ulimit -v`` or a container's memory limit the machine's MemAvailable overstates what the
+    process may take: the budget is the least of the three (a 24 GiB host, a 4 GiB cap: ~20M samples,
+    not ~120M)."""
+    cap = 4 * 2 ** 30
+    code = ("import resource\n"
+            f"resource.setrlimit(resource.RLIMIT_AS, ({cap}, {cap}))\n"
+            "from olident.io import budget\nprint(budget.max_samples())\n")
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60, cwd=ROOT,
+                       env={k: v for k, v in os.environ.items() if k != "OLIDENT_MAX_SAMPLES"})
+    from olident.io import budget
+    assert p.returncode == 0, p.stderr
+    assert budget.FLOOR <= int(p.stdout) <= cap // budget.BYTES_PER_SAMPLE
+    files = {"/sys/fs/cgroup/memory.max": None, "/sys/fs/cgroup/memory/memory.limit_in_bytes": 3 * 2 ** 30,
+             "/sys/fs/cgroup/memory/memory.usage_in_bytes": 2 ** 30}        # cgroup v1, 2 GiB of room
+    monkeypatch.setattr(budget, "_read_int", lambda path: files.get(path))
+    assert budget._cgroup_room() == 2 * 2 ** 30
+    files["/sys/fs/cgroup/memory/memory.limit_in_bytes"] = 9223372036854771712   # v1's "unlimited"
+    assert budget._cgroup_room() is None
+    files.update({"/sys/fs/cgroup/memory.max": 2 ** 31, "/sys/fs/cgroup/memory.current": 2 ** 30})  # v2
+    assert budget._cgroup_room() == 2 ** 30

@@ -40,7 +40,7 @@ from olident.io.recording import (
     PLAN_CSV,
     RUN_JSON,
     STREAMS,
-    declared_rows,
+    count_rows,
     read_signal,
     write_csv,
 )
@@ -60,9 +60,9 @@ def read_plan(path: Path):
     if path.is_dir():
         raise RecordError(f"plan: {path} is a folder; give the plan's CSV file (a Recording's plan is its plan.csv)")
     try:
-        rows = declared_rows(path) if path.is_file() else 0
-        if rows > PLAN_MAX_ROWS:   # before it is read: no plan a bench drives is this long
-            raise RecordError(f"plan: {path} holds about {rows:,} rows; a plan of more than {PLAN_MAX_ROWS:,} "
+        rows = count_rows(path, stop_after=PLAN_MAX_ROWS) if path.is_file() else 0
+        if rows > PLAN_MAX_ROWS:   # counted, streamed, before it is parsed: no plan a bench drives is this long
+            raise RecordError(f"plan: {path} holds more than {PLAN_MAX_ROWS:,} rows; a plan that long "
                               "(about 3 h at 100 Hz) is not one olident streams to the motors: split it")
         a = read_signal(path, time="t_s", signal="theta2_deg")
         b = read_signal(path, time="t_s", signal="theta3_deg")

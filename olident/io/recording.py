@@ -477,20 +477,29 @@ def _numeric(frame: pd.DataFrame, col: str, label: str, first_line: int) -> np.n
     return vals.to_numpy(float)
 
 
-def declared_rows(path: Path) -> int:
-    """Rows a text file holds, about: its size over the mean length of its first 64 kB of lines
-    (read before the file is: a budget check, not a count)."""
-    path = Path(path)
-    size = path.stat().st_size
-    with path.open("rb") as f:
-        head = f.read(1 << 16)
-    lines = max(head.count(b"\n"), 1)
-    return int(size / max(len(head) / lines, 1.0))
+def count_rows(path: Path, stop_after: int | None = None, block: int = 1 << 20) -> int:
+    """Lines a text file holds, counted in blocks of ``block`` bytes before it is parsed (memory O(1));
+    counting stops once past ``stop_after`` (so a hostile file costs at most that many rows' reading).
+
+    Exact, not extrapolated from the head: a file whose first kilobytes are one long line would
+    otherwise hide a hundred million short rows behind it. A file with bare CR line ends counts those.
+    """
+    nl = cr = 0
+    last = b""
+    with Path(path).open("rb") as f:
+        while chunk := f.read(block):
+            nl += chunk.count(b"\n")
+            cr += chunk.count(b"\r")
+            last = chunk[-1:]
+            if stop_after is not None and max(nl, cr) > stop_after:
+                break
+    rows = nl if nl else cr
+    return rows + (1 if last not in (b"", b"\n", b"\r") else 0)   # a last row without its line end
 
 
 def _signal(table: Table, label, time, signal, warnings, meta=None, time_unit=None) -> Signal:
     tcol, ycol = choose_columns(table.columns, label, time, signal)
-    budget.check(label, "the file's size", declared_rows(table.path))   # before pandas allocates its rows
+    budget.check(label, "the file", count_rows(table.path, stop_after=budget.max_samples()))   # before pandas allocates
     fast = _read_fast(table, table.columns.index(tcol), table.columns.index(ycol))
     if fast is None:   # the slow reader: every cell as text, errors with line and column
         frame = _read_strings(table)
