@@ -1,6 +1,6 @@
 """Accuracy of the free-vibration estimators against the Cramér–Rao bound, and their speed.
 
-Run by hand (not by CI):  python benchmarks/fit_accuracy.py [--runs 200] [--workers 2]
+Run by hand:  python benchmarks/fit_accuracy.py [--runs 200] [--workers 2]   (CI runs `--quick`)
 (about 5 minutes on 2 cores; finished cells are cached in benchmarks/.cache/, delete it to rerun)
 
 For each method and a plain scipy.optimize.curve_fit baseline, over SNR 0–40 dB at 100 and
@@ -194,6 +194,31 @@ def timing(repeats=30):
     return out, t.size
 
 
+def main_quick(args) -> int:
+    """A small, seeded version of the table, its targets asserted (a wider band than the full run's:
+    40 runs put the coverage's own standard error near 3.5 %), and the timing from 3 repeats."""
+    jobs = [(m, 200.0, snr, 40) for m in ("nls", "curve_fit") for snr in (10.0, 30.0)]
+    with Pool(args.workers) as pool:
+        results = pool.map(one_cell, jobs)
+    bad = []
+    print("| method | fs Hz | SNR dB | ωn bias/sd | ωn sd/CRLB | ωn worst | ωn cover | ζ bias/sd | ζ sd/CRLB "
+          "| ζ worst | ζ cover | fail | ms/fit |")
+    for method, fs, snr, runs, rows, fails, ms in results:
+        print(f"| {method} | {fs:.0f} | {snr:.0f} | {table_cells(rows, fails, runs, ms, TRUTH.omega_n, TRUTH.zeta)}")
+        if method != "nls":
+            continue
+        for col, truth in ((0, TRUTH.omega_n), (1, TRUTH.zeta)):
+            st = stats(rows[:, col], rows[:, col + 2], rows[:, col + 4], truth) if len(rows) > 2 else None
+            if fails or st is None or abs(st["bias/sd"]) > 0.5 or st["sd/CRLB"] > 1.3 or st["cover"] < 0.85:
+                bad.append((snr, col, fails, st))
+    times, n = timing(repeats=3)
+    base = times["curve_fit baseline"]
+    for name, sec in times.items():
+        print(f"{name}: {1e3 * sec:.1f} ms per fit of {n} samples, {sec / base:.2f}× baseline")
+    print("nls targets hold: " + ("True" if not bad else f"False {bad}"))
+    return 1 if bad else 0
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--runs", type=int, default=200, help="Monte Carlo runs per cell (default 200)")
@@ -201,9 +226,14 @@ def main(argv=None):
     ap.add_argument("--methods", default=",".join(METHODS))
     ap.add_argument("--daq", action="store_true", help="one cell per DAQ condition instead")
     ap.add_argument("--long", action="store_true", help="with --daq: include the 10⁶-sample cells")
+    ap.add_argument("--quick", action="store_true",
+                    help="seconds, for CI: nls and the baseline, 200 Hz, 10 and 30 dB, 40 runs, no cache; "
+                         "exits 1 unless nls holds its targets (|bias/sd| ≤ 0.5, sd/CRLB ≤ 1.3, cover 85–100 %%)")
     args = ap.parse_args(argv)
     if args.daq:
         return main_daq(args)
+    if args.quick:
+        return main_quick(args)
     methods = args.methods.split(",")
     jobs = [(m, fs, snr, args.runs) for m in methods for fs in RATES for snr in SNRS]
     t_start = time.perf_counter()
@@ -243,4 +273,4 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

@@ -1,6 +1,6 @@
 """Soak test of the recorder on the simulated rig at full rates, and parser throughput.
 
-Run by hand:  python benchmarks/record_soak.py [--minutes 10] [--hostile 50000]
+Run by hand:  python benchmarks/record_soak.py [--minutes 10] [--hostile 50000]   (CI runs --quick)
 
 Starts `olident record` on a copy of the bundled sim profile with IMU 200 Hz, lasers 100 Hz, two
 motors polled at 200 Hz and no simulated datagram loss, samples the recorder process's CPU time
@@ -73,7 +73,8 @@ def forge(port: int, rate: float, seconds: float, counts: dict) -> None:
     s.close()
 
 
-def soak(minutes: float, hostile: float = 0.0) -> None:
+def soak(minutes: float, hostile: float = 0.0, every_s: float = 5.0) -> list:
+    """The soak; returns what failed its checks (the run not complete, a stream empty, a forged row written)."""
     import threading
 
     from olident import rigs
@@ -101,7 +102,7 @@ def soak(minutes: float, hostile: float = 0.0) -> None:
             samples.append((time.monotonic() - t0, proc_cpu_s(proc.pid), proc_rss_mb(proc.pid)))
         except (FileNotFoundError, ProcessLookupError):
             break
-        time.sleep(5)
+        time.sleep(every_s)
     proc.wait()
     run = json.loads((out / "run.json").read_text())
     rows = {k: v["rows"] for k, v in run["streams"].items()}
@@ -111,7 +112,7 @@ def soak(minutes: float, hostile: float = 0.0) -> None:
     samples = [s for s in samples if s[2] > 0][1:]  # drop the start-up sample
     rss = [s[2] for s in samples]
     half = len(rss) // 2
-    print("RSS MB every 5 s: " + " ".join(f"{r:.0f}" for r in rss), file=sys.stderr)
+    print(f"RSS MB every {every_s:g} s: " + " ".join(f"{r:.0f}" for r in rss), file=sys.stderr)
     print(f"# recorder soak: {minutes:g} min on the simulated rig (status {run['status']})\n")
     print("| stream | rate Hz | expected | written | rejected |")
     print("|---|---|---|---|---|")
@@ -123,6 +124,8 @@ def soak(minutes: float, hostile: float = 0.0) -> None:
     dev = np.loadtxt(out / "imu.csv", delimiter=",", skiprows=1, usecols=1)
     gaps = np.diff(dev)
     lost = int(np.sum(np.round(gaps[gaps > 0.0075] / 0.005) - 1))
+    problems = [] if run["status"] == "complete" else [f"status {run['status']}: {run.get('reason')}"]
+    problems += [f"{stream} empty" for stream, n in rows.items() if n == 0]
     print(f"\nIMU frames lost while recording (gaps in the device clock): {lost} of {rows['imu.csv'] + lost}; "
           f"the sensor sent {sent} in all, {sent - rows['imu.csv'] - lost} of them before the recorder "
           f"listened or after it closed")
@@ -131,12 +134,15 @@ def soak(minutes: float, hostile: float = 0.0) -> None:
         print(f"\nhostile sender on 127.0.0.2: {forged.get('sent_each', 0)} garbage and as many forged valid "
               f"frames ({hostile:g}/s each asked); forged rows written (acc_z > 5 g): {int(np.sum(acc_z > 5))}; "
               f"rejected by reason: {run['streams']['imu.csv'].get('rejected_by')}")
+        if int(np.sum(acc_z > 5)):
+            problems.append(f"{int(np.sum(acc_z > 5))} forged rows written")
     print(f"CPU: {100 * cpu:.1f} % of one core (the recorder; the simulated devices run in their own process)")
     print(f"resident memory: first half mean {sum(rss[:half]) / max(half, 1):.1f} MB, second half mean "
-          f"{sum(rss[half:]) / max(len(rss) - half, 1):.1f} MB, peak {max(rss):.1f} MB")
+          f"{sum(rss[half:]) / max(len(rss) - half, 1):.1f} MB, peak {max(rss, default=float('nan')):.1f} MB")
+    return problems
 
 
-def throughput(n=100_000) -> None:
+def throughput(n=100_000) -> bool:
     frame = witmotion.encode_wifi_frame("WT5500000001", (26, 1, 1, 0, 0, 0, 5), (0, 0, 1), (0, 0, 0), (0, 0, 0))
     blob = frame * n
     t = time.perf_counter()
@@ -153,6 +159,7 @@ def throughput(n=100_000) -> None:
     print(f"\nWT901WIFI parser: {n / parse:,.0f} frames/s ({got} of {n}); floor (aligned unpack only) "
           f"{n / floor:,.0f} frames/s; ratio {parse / floor:.1f}× the floor's time; "
           f"needed: 200 frames/s")
+    return got == n
 
 
 if __name__ == "__main__":
@@ -160,6 +167,13 @@ if __name__ == "__main__":
     ap.add_argument("--minutes", type=float, default=10.0)
     ap.add_argument("--hostile", type=float, default=0.0, metavar="RATE",
                     help="datagrams/s of garbage and of forged frames from 127.0.0.2 (default 0: none)")
+    ap.add_argument("--quick", action="store_true",
+                    help="seconds, for CI: 20 s with a hostile sender at 500/s, 10,000 parsed frames; exits 1 unless "
+                         "the run completes, every stream has rows, no forged row is written, every frame parses")
     a = ap.parse_args()
-    throughput()
-    soak(a.minutes, a.hostile)
+    if a.quick:
+        a.minutes, a.hostile = 20 / 60, a.hostile or 500.0
+    bad = [] if throughput(10_000 if a.quick else 100_000) else ["the parser lost frames"]
+    bad += soak(a.minutes, a.hostile, every_s=2.0 if a.quick else 5.0)
+    print("checks hold: " + ("True" if not bad else f"False {bad}"))
+    sys.exit(1 if bad else 0)

@@ -1,7 +1,7 @@
 """Recording, driving and the demo with other work beside them: the load harness.
 
 Run by hand:  python benchmarks/under_load.py [--loads idle,numpy,busy,both] [--seconds 60]
-              [--jobs record,drive,demo] [--repeat 1] [--src DIR]
+              [--jobs record,drive,demo] [--repeat 1] [--src DIR]      (CI runs --quick)
 
 Each job runs as a new process (`python -m olident ...`, as a user would run it) while the load runs
 beside it; the load is started before the job and stopped after it:
@@ -129,7 +129,7 @@ def job_demo(src: Path, work: Path) -> dict:
             "retries": p.stderr.count("re-record"), "why": "" if p.returncode == 0 else p.stderr.strip()[-300:]}
 
 
-def main() -> None:
+def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--loads", default="idle,both", help="comma-separated: idle, numpy, busy, both")
     ap.add_argument("--jobs", default="record,drive,demo", help="comma-separated: record, drive, demo")
@@ -138,7 +138,12 @@ def main() -> None:
     ap.add_argument("--src", type=Path, default=ROOT, help="the checkout whose olident runs (default this one)")
     ap.add_argument("--no-realtime", action="store_true",
                     help="OLIDENT_REALTIME=0: no SCHED_RR, as for a user without root or CAP_SYS_NICE")
+    ap.add_argument("--quick", action="store_true",
+                    help="seconds, for CI: an 8 s recording idle and under both loads; exits 1 unless the idle one "
+                         "is complete and fitted, and the loaded one ended with a run.json (its status shown)")
     a = ap.parse_args()
+    if a.quick:        # the harness's whole path; the loaded run's outcome is this machine's, not asserted
+        a.loads, a.jobs, a.seconds, a.repeat = "idle,both", "record", 8.0, 1
     REALTIME["OLIDENT_REALTIME"] = "0" if a.no_realtime else "1"
     loads = [x for x in a.loads.split(",") if x]
     jobs = [x for x in a.jobs.split(",") if x]
@@ -174,11 +179,19 @@ def main() -> None:
                     notes += f"; {res['why']}".replace("\n", " ").replace("|", "/")
                 print(f"| {load} | {job} | {r + 1} | {'yes' if res['ok'] else 'NO'} | {res['status']} | "
                       f"{streams} | {notes} |", flush=True)
-                tally.setdefault((load, job), []).append(res["ok"])
+                tally.setdefault((load, job), []).append(res)
     print("\n| load | job | ok |\n|---|---|---|")
-    for (load, job), oks in tally.items():
-        print(f"| {load} | {job} | {sum(oks)} of {len(oks)} |")
+    for (load, job), runs in tally.items():
+        print(f"| {load} | {job} | {sum(r['ok'] for r in runs)} of {len(runs)} |")
+    if not a.quick:
+        return 0
+    problems = [f"{load} {job}: no run.json ({r['status']})" for (load, job), runs in tally.items() for r in runs
+                if r["status"].startswith("rc ") or r["status"] == "timeout"]
+    problems += [f"idle {job}: {r['status']} {r.get('why', '')}" for (load, job), runs in tally.items() for r in runs
+                 if load == "idle" and not r["ok"]]
+    print("checks hold: " + ("True" if not problems else f"False {problems}"))
+    return 1 if problems else 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

@@ -21,6 +21,10 @@ from .conftest import ROOT
     ("decode_scale.py", ["baseline"]),          # asserts every frame decoded, for each framing
     ("response.py", ["exact O(N) ms"]),         # exits 1 when the exact response leaves the closed form
     ("parse_scale.py", ["real frames"]),        # the adversarial byte patterns parse to the end
+    ("fit_accuracy.py", ["nls targets hold: True"]),    # bias, sd/CRLB and coverage within their band
+    ("drive.py", ["checks hold: True"]),        # the drive completes; every abort puts stop frames on the bus
+    ("record_soak.py", ["checks hold: True"]),  # complete, every stream has rows, no forged row written
+    ("under_load.py", ["checks hold: True"]),   # the harness's whole path, idle and under both loads
 ])
 def test_the_benchmark_runs_quick_and_its_checks_hold(script, words):
     args = [] if script == "parse_scale.py" else ["--quick"]     # parse_scale takes seconds as it is
