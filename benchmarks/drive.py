@@ -154,7 +154,13 @@ def main() -> int:
     lat = []
     for i in range(3 if quick else args.trials):
         doc, frames, t_abort = drive_once(args.rate, 2.0, abort_at=random.uniform(0.8, 1.8))
-        stops = [f[0] for f in frames if f[1] in (0x141, 0x142) and f[2][:1] == b"\x81" and f[0] >= t_abort - 1e-3]
+        all_stops = [f[0] for f in frames if f[1] in (0x141, 0x142) and f[2][:1] == b"\x81"]
+        stops = [t for t in all_stops if t >= t_abort - 1e-3]
+        if len(stops) < 2 and len(all_stops) >= 2:
+            # the run ended by itself before the abort came (a fake motor starved of the CPU stopped
+            # answering: the drive's own comm timeout), and its own stop went out: no abort to time
+            print(f"  trial {i}: the run ended before the abort ({doc.get('reason')}); its stop frames went out")
+            continue
         if len(stops) < 2:
             print(f"  trial {i}: no stop frames seen ({doc.get('reason')})")
             problems.append(f"trial {i}: no stop frames")

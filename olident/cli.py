@@ -9,20 +9,31 @@ from __future__ import annotations
 import argparse
 import logging
 import os
+import re
 import signal
 import sys
 
 from olident._version import __version__
 from olident.commands import COMMANDS
 from olident.commands.common import flagify
-from olident.errors import OlidentError, ParameterError, bounded
+from olident.errors import SHOWN_CHARS, OlidentError, ParameterError, bounded, shown
 
 log = logging.getLogger("olident")
 
 
+class Parser(argparse.ArgumentParser):
+    """argparse's parser, with its usage errors short: it quotes a bad value whole (a 200 kB value, a
+    200 kB message), so each quoted value is cut as every olident message cuts it. The sub-commands'
+    parsers are of this class too (add_subparsers makes them of the parent's)."""
+
+    def error(self, message):
+        message = re.sub(r"'([^']{%d,})'" % SHOWN_CHARS, lambda m: shown(m.group(1)), message)
+        super().error(bounded(message))
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The parser of every sub-command (the docs' command pages are generated from it)."""
-    parser = argparse.ArgumentParser(
+    parser = Parser(
         prog="olident",
         description="Record, identify, simulate and analyze overhead-line robot experiments: the line's "
                     "stiffness and damping from free-vibration tests, the rigid–flexible coupled model, the end error.",

@@ -8,6 +8,8 @@ profile to edit, starting from the bundled ``bench-2m``.
 from __future__ import annotations
 
 import html
+import ipaddress
+import re
 import socket
 import time
 from dataclasses import dataclass, field
@@ -15,7 +17,7 @@ from pathlib import Path
 
 from olident import rigs
 from olident.common.figures import new_figure
-from olident.errors import ParameterError, ProfileError
+from olident.errors import ParameterError, ProfileError, shown
 from olident.io.schemas import RIG_PROFILE, validate
 from olident.protocols import witmotion
 
@@ -123,6 +125,27 @@ def listen_wt901wifi(bind: str, port: int, seconds: float) -> list[dict]:
             for a, s in sorted(senders.items())]
 
 
+_HOST_LABEL = re.compile(r"(?!-)[A-Za-z0-9-]{1,63}(?<!-)")
+
+
+def bind_address(bind) -> str:
+    """``bind`` when it is an IPv4 address or a host name (RFC 1123: at most 253 characters, labels of
+    letters, digits and hyphens); otherwise a ParameterError that quotes it short."""
+    if isinstance(bind, str):
+        try:
+            version = ipaddress.ip_address(bind).version
+        except ValueError:
+            version = None
+        if version == 6:
+            raise ParameterError(f"bind: {bind} is an IPv6 address; the WT901WIFI sends over IPv4: give this "
+                                 "computer's IPv4 address")
+        if version == 4 or (0 < len(bind) <= 253
+                            and all(_HOST_LABEL.fullmatch(x) for x in bind.rstrip(".").split("."))):
+            return bind
+    raise ParameterError(f"bind must be this computer's IP address or host name (such as 192.168.4.2), "
+                         f"not {shown(bind)}")
+
+
 def discover(*, listen_s: float = 3.0, bind: str = "0.0.0.0", port: int = 1399) -> Found:
     """List serial ports and CAN interfaces, and listen ``listen_s`` seconds for WT901WIFI senders.
 
@@ -143,6 +166,7 @@ def discover(*, listen_s: float = 3.0, bind: str = "0.0.0.0", port: int = 1399) 
     if not (isinstance(listen_s, (int, float)) and 0 <= listen_s <= 60):
         raise ParameterError(f"listen_s must be between 0 and 60 seconds, not {listen_s!r}")
     imus, listened = [], None
+    bind = bind_address(bind)
     if listen_s:
         imus = listen_wt901wifi(bind, port, listen_s)
         listened = {"bind": bind, "port": port, "seconds": listen_s}

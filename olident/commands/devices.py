@@ -34,8 +34,9 @@ def add_parser(sub) -> None:
 
 
 def cmd_devices(args) -> int:
-    from olident.acquisition.discover import discover, draft_profile  # start-up: loaded only when it runs
+    from olident.acquisition.discover import bind_address, discover, draft_profile  # start-up: loaded only when it runs
 
+    bind_address(args.bind)   # said before "listening on …" quotes it
     if args.listen and 0 < args.listen <= 60:
         print(f"olident devices: listening {args.listen:g} s on UDP {args.bind}:{args.port} …", file=sys.stderr)
     found = discover(listen_s=args.listen, bind=args.bind, port=args.port)

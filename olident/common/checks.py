@@ -5,7 +5,7 @@ import math
 
 import numpy as np
 
-from olident.errors import ParameterError
+from olident.errors import ParameterError, shown
 
 
 def is_number(v) -> bool:
@@ -13,10 +13,17 @@ def is_number(v) -> bool:
     return isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, (bool, np.bool_))
 
 
+def _finite(v) -> bool:
+    try:
+        return math.isfinite(v)
+    except OverflowError:     # an int beyond a float's range (10**400): no physical value
+        return False
+
+
 def positive(name: str, v):
     """``v`` unchanged when it is None or a finite number > 0; otherwise a ParameterError naming ``name``."""
-    if v is not None and not (is_number(v) and math.isfinite(v) and v > 0):
-        raise ParameterError(f"{name} must be a positive number (finite, > 0), not {v!r}")
+    if v is not None and not (is_number(v) and _finite(v) and v > 0):
+        raise ParameterError(f"{name} must be a positive number (finite, > 0), not {shown(v)}")
     return v
 
 

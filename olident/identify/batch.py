@@ -10,7 +10,7 @@ import re
 
 from olident.common.figures import new_figure
 from olident.common.workers import default_jobs  # noqa: F401 - re-exported: batch.default_jobs
-from olident.errors import InputError, ParameterError
+from olident.errors import InputError, ParameterError, shown
 from olident.identify.aggregation import aggregate
 from olident.identify.fit import fit_one
 from olident.io.inputs import expand_inputs  # noqa: F401 - re-exported: batch.expand_inputs
@@ -47,11 +47,12 @@ def on_cluster(address: str, sources, labels, options, progress) -> list:
     except ImportError:
         raise ParameterError("scheduler: Dask is not installed; pip install 'olident[cluster]'") from None
     if not isinstance(address, str) or not address.strip():
-        raise ParameterError(f"scheduler must be a scheduler address such as tcp://host:8786, not {address!r}")
+        raise ParameterError(f"scheduler must be a scheduler address such as tcp://host:8786, not {shown(address)}")
     try:
         client = Client(address, timeout="10s")
-    except OSError as exc:
-        raise ParameterError(f"scheduler {address}: cannot connect ({exc})") from None
+    except (OSError, ValueError, TypeError) as exc:   # ValueError: not an address (no port, unknown scheme)
+        raise ParameterError(f"scheduler {shown(address)}: cannot connect ({shown(str(exc))}); give the "
+                             "scheduler's address, such as tcp://host:8786") from None
     try:
         # pure=False: two identical records are still two tasks, each reported in its place
         futures = [client.submit(fit_one, src, label, options, pure=False) for src, label in zip(sources, labels)]
@@ -228,13 +229,16 @@ def check_group_key(key) -> None:
     if not isinstance(key, str) or not key.strip():
         raise ParameterError("group_by must be a run.json field (experiment.load_kg) or a file-name pattern "
                              "with a group ('load(\\d+)kg'), not empty")
+    if len(key) > 200 or not key.isprintable():   # a field name or a file-name pattern is a short line
+        raise ParameterError(f"group_by must be a run.json field or a file-name pattern of at most 200 printable "
+                             f"characters, not {shown(key)}")
     if any(c in key for c in "\\[]*+?{}|^$") or "(" in key or ")" in key:
         try:
             rx = re.compile(key)
         except re.error as exc:
-            raise ParameterError(f"group_by: {key!r} is not a regular expression ({exc})") from None
+            raise ParameterError(f"group_by: {shown(key)} is not a regular expression ({exc})") from None
         if rx.groups != 1:
-            raise ParameterError(f"group_by: the pattern {key!r} needs exactly one group in parentheses, the "
+            raise ParameterError(f"group_by: the pattern {shown(key)} needs exactly one group in parentheses, the "
                                  "part of the file name that names the group (span(\\d))")
 
 

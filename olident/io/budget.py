@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import os
 
-from olident.errors import InputError, ParameterError
+from olident.errors import InputError, ParameterError, shown
 
 BYTES_PER_SAMPLE = 200     # what the fit holds per sample of its record (benchmarks/fit_scale.py: ~175)
 FLOOR = 10_000_000         # never below this: a small machine still reads a long record
@@ -79,9 +79,9 @@ def max_samples() -> int:
     raw = os.environ.get(ENV, "").strip()
     if raw:
         try:
-            n = int(float(raw))
-        except ValueError:
-            raise ParameterError(f"{ENV} must be a whole number of samples, not {raw[:40]!r}") from None
+            n = int(raw) if raw.lstrip("+-").isdigit() else int(float(raw))   # 1e7 too; 400 digits stay exact
+        except (ValueError, OverflowError):   # OverflowError: "1e400" is a float's infinity
+            raise ParameterError(f"{ENV} must be a whole number of samples, not {shown(raw)}") from None
         if n < 1:
             raise ParameterError(f"{ENV} must be 1 or more, not {n}")
         return n

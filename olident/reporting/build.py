@@ -10,6 +10,7 @@ says what is missing and how to supply it.
 from __future__ import annotations
 
 import html
+import os
 import platform
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -19,7 +20,7 @@ import numpy as np
 from olident._version import __version__
 from olident.common.deprecation import RenamedReport
 from olident.common.jsonsafe import json_text, plain
-from olident.errors import ParameterError, ReportError
+from olident.errors import ParameterError, ReportError, shown
 from olident.identify.plots import fit_figure
 from olident.io.schemas import REPORT, loaded, result_document
 from olident.model import coupled
@@ -577,6 +578,31 @@ class Report(RenamedReport):
         return "<pre>" + html.escape(self.text_report()) + "</pre>"
 
 
+def pdf_path(out) -> Path:
+    """The report's file name, checked before any work: a .pdf, not a folder, a file that can be
+    created there, its folder made (a name too long for the file system, a read-only place are refused
+    now, not after the minute of a demo)."""
+    out = Path(out)
+    try:
+        folder = out.is_dir()
+    except OSError:     # a name too long to even look up: said below
+        folder = False
+    if folder:
+        raise ReportError(f"{shown(str(out))} is a folder; give the PDF's file name (e.g. report.pdf in it)")
+    if out.suffix.lower() != ".pdf":
+        raise ReportError(f"{shown(str(out))}: the report is a PDF; give a name ending in .pdf")
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)   # made now (the PDF goes there anyway): it can be
+        existed = out.exists()
+        with open(out, "ab"):                          # what writing will need; nothing written
+            pass
+        if not existed:
+            out.unlink()
+    except OSError as exc:
+        raise ReportError(f"{shown(str(out))}: cannot write the PDF ({exc.strerror or exc})") from None
+    return out
+
+
 def report(inputs, out: str | Path = "report.pdf", *, mass_kg: float | None = None, mass_sd_kg: float | None = None,
            sag_m: float | None = None, line=None, rig=None, paper: str = "a4", title: str = "olident report") -> Report:
     """Write one PDF from Recordings (free-vibration or trajectory), CSV records and stage JSON.
@@ -625,11 +651,7 @@ def report(inputs, out: str | Path = "report.pdf", *, mass_kg: float | None = No
         raise ParameterError(f"title: the report's font (DejaVu Sans) has no glyph for {bad!r} (U+{ord(bad):04X}); "
                              "use Latin, Greek or Cyrillic letters")
     source_date()   # a malformed SOURCE_DATE_EPOCH is refused before any work
-    out = Path(out)
-    if out.is_dir():
-        raise ReportError(f"{out} is a folder; give the PDF's file name (e.g. {out / 'report.pdf'})")
-    if out.suffix.lower() != ".pdf":
-        raise ReportError(f"{out}: the report is a PDF; give a name ending in .pdf")
+    out = pdf_path(out)
     g = gather(inputs, mass_kg=mass_kg, mass_sd_kg=mass_sd_kg, sag_m=sag_m, line=line, rig=rig)
     try:
         info = write_pdf(g, out, paper, title.strip())

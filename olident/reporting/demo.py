@@ -11,7 +11,7 @@ from olident.acquisition.record import record
 from olident.errors import ReportError
 from olident.io.recording import write_csv
 from olident.model import coupled
-from olident.reporting.build import report
+from olident.reporting.build import pdf_path, report
 
 MARKER = ".olident-demo"   # the work folder is emptied on a rerun only when the demo made it
 RETRIES = 3                # a recording the recorder calls degraded is made again, at most this often
@@ -78,6 +78,7 @@ def demo(out: str | Path = "reports/demo.pdf", work: str | Path = "reports/demo-
     if not rigs.load(rig).get("rig", {}).get("simulated"):
         raise ReportError(f"rig {rig}: the demo runs on a simulated rig only ([rig] simulated = true)")
     work, t0 = Path(work), time.monotonic()
+    out = pdf_path(out)    # before the minute of recordings, not after
 
     def step(msg):
         if progress is not None:
