@@ -407,3 +407,29 @@ def test_an_end_inside_the_first_cycles_says_too_few_cycles():
     rec = synthetic.daq_record(fs_hz=500, duration_s=10, f_hz=0.5, zeta=0.02, lead_s=0.5, seed=1)
     with pytest.raises(IdentificationError, match="cycles"):
         identify(rec.t, rec.y, end_s=1.7)
+
+
+def test_hum_only_at_the_harmonics_of_one_mains_frequency():
+    """Hum is one grid's: lines at k × one mains frequency (within 0.5 % of 50 or 60 Hz). Lines near a
+    harmonic but off it (a mode of the structure at 302.76 Hz, 0.9 % from 300; 1696.47 Hz, 3.5 Hz
+    from 34 × 50), or of the other family (359.73 Hz, near 6 × 60), were removed as "hum" before;
+    now the hum is 50, 100 and 150 Hz, and the other lines are left in and said once each."""
+    rec = synthetic.daq_record(fs_hz=5000, duration_s=10, f_hz=5.0, zeta=0.02, snr_db=30, hum_hz=50.0,
+                               hum_rel=3.0, hum_harmonics=(1.0, 0.7, 0.5), seed=2)
+    extra = (302.76, 359.73, 1696.47)
+    y = rec.y + sum(3.0 * rec.noise_sd * np.sqrt(2) * np.cos(2 * np.pi * f * rec.t + 1.0) for f in extra)
+    r = identify(rec.t, y)
+    assert sorted(h["f_hz"] for h in r.hum) == pytest.approx([50.0, 100.0, 150.0], abs=0.02)
+    said = [w for w in r.warnings if "not at a harmonic of this record's mains" in w]
+    # each said once, where it is (302.76 Hz, not the edge of the band searched about 300 Hz)
+    assert len(said) == 1 and said[0].endswith("302.76 Hz, 359.73 Hz, 1696.47 Hz"), r.warnings
+    assert not any("hum removed" in w and ("302" in w or "359" in w or "1696" in w) for w in r.warnings)
+
+
+def test_hum_of_a_grid_off_its_nominal_frequency_is_still_hum():
+    # 50.2 Hz (0.4 % high, within a grid's range): every harmonic found at k × 50.2
+    rec = synthetic.daq_record(fs_hz=1000, duration_s=10, f_hz=5.0, zeta=0.02, snr_db=30, hum_hz=50.2,
+                               hum_rel=2.0, hum_harmonics=(1.0, 0.7, 0.5), seed=3)
+    r = identify(rec.t, rec.y)
+    assert sorted(h["f_hz"] for h in r.hum) == pytest.approx([50.2, 100.4, 150.6], abs=0.02)
+    assert not [w for w in r.warnings if "not at a harmonic" in w]

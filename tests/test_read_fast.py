@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from olident.io import recording
+from olident.io import delimited, recording
 from olident.io.recording import InputError, read_signal
 
 N = 200_000
@@ -129,8 +129,8 @@ def test_spellings_only_the_slow_reader_knows_give_the_same_result(tmp_path, bas
     rows[900][1] = " NULL "
     p = write(tmp_path / "odd.csv", ["t_s", "acc_z_g"], rows)
     calls = []
-    slow = recording._read_strings
-    monkeypatch.setattr(recording, "_read_strings", lambda table: calls.append(1) or slow(table))
+    slow = delimited.read_strings
+    monkeypatch.setattr(recording, "read_strings", lambda table: calls.append(1) or slow(table))
     s = read_signal(p)
     assert calls and s.t.size == 20_000 - 2 and any("lines 502, 902" in w for w in s.warnings)
     calls.clear()
@@ -157,10 +157,10 @@ def test_sniffing_reads_the_head_only(tmp_path, base_rows, monkeypatch):
     rows = [(r[0], r[2]) for r in base_rows]
     p = write(tmp_path / "h.csv", ["t_s", "acc_z_g"], rows)
     seen = []
-    head = recording._head
-    monkeypatch.setattr(recording, "_head", lambda path, skip: seen.append(head(path, skip)) or seen[-1])
+    head = delimited._head
+    monkeypatch.setattr(delimited, "_head", lambda path, skip: seen.append(head(path, skip)) or seen[-1])
     assert read_signal(p).t.size == N
-    assert len(seen[0]) <= recording.HEAD_LINES
+    assert len(seen[0]) <= delimited.HEAD_LINES
     # a preamble longer than the head, given with --skip-rows, is still skipped
     q = tmp_path / "longpre.csv"
     q.write_text("".join(f"note {i}\n" for i in range(300)) + "t_s,acc_z_g\n"

@@ -72,8 +72,11 @@ def test_missing_file_and_empty_file(tmp_path):
         read_signal(tmp_path / "nope.csv")
     with pytest.raises(InputError, match="empty"):
         read_signal(write(tmp_path, "\n\n"))
-    with pytest.raises(InputError, match="single column|no table"):
+    # one column is a signal alone: refused without a sample rate, read with one
+    with pytest.raises(InputError, match=r"one column \('t'\) and no time beside it: give its sample rate"):
         read_signal(write(tmp_path, "t\n1\n2\n3\n"))
+    s = read_signal(write(tmp_path, "t\n1\n2\n3\n"), rate_hz=10)
+    assert list(s.t) == [0.0, 0.1, 0.2] and list(s.y) == [1, 2, 3]
 
 
 def test_non_numeric_value_names_line_and_column(tmp_path):

@@ -47,6 +47,16 @@ def add_parser(sub) -> None:
     g.add_argument("--skip-rows", type=int, metavar="N", help="preamble lines before the header (default: found)")
     g.add_argument("--format", dest="fmt", choices=tuple(FORMATS), metavar="FMT",
                    help="the files' format, overriding their extension: " + ", ".join(FORMATS))
+    g.add_argument("--sep", type=_separator, metavar="SEP",
+                   help="a text file's separator: , ; tab or space (runs of spaces); default: found from its head")
+    g.add_argument("--decimal", choices=(".", ","), help="a text file's decimal mark (default: found from its cells)")
+    g.add_argument("--no-header", dest="header", action="store_const", const=False, default=None,
+                   help="a text file's first row is data, not column names (default: found)")
+    rate = g.add_mutually_exclusive_group()
+    rate.add_argument("--rate", type=float, metavar="HZ", dest="rate_hz",
+                      help="sample rate of a record without a time column (one column, or no header and no "
+                           "column increasing evenly): its time is i / HZ; any format")
+    rate.add_argument("--dt", type=float, metavar="S", help="sample interval [s], the same as --rate 1/S")
     g.add_argument("--time-unit", choices=("s", "ms", "us", "ns", "min", "h"),
                    help="unit of the time column (default: the header's, as in t_ms, 'Time (s)', 'time [us]'; "
                         "seconds when it names none, but whole-number stamps stepping by 1 or more are refused "
@@ -92,6 +102,28 @@ def add_parser(sub) -> None:
                    help="fit on a Dask cluster (tcp://host:8786; default $DASK_SCHEDULER_ADDRESS if set); "
                         "needs pip install 'olident[cluster]'")
     fit.set_defaults(func=cmd_fit)
+
+
+SEP_NAMES = {",": ",", "comma": ",", ";": ";", "semicolon": ";", "tab": "tab", "\\t": "tab", "\t": "tab",
+             "space": "space", " ": "space", "whitespace": "space"}
+
+
+def _separator(text: str) -> str:
+    if text.lower() not in SEP_NAMES:
+        raise argparse.ArgumentTypeError(f"choose , ; tab or space, not {text[:20]!r}")
+    return SEP_NAMES[text.lower()]
+
+
+def _layout(args) -> dict:
+    """The text layout and sample rate options as fit's keywords (only those given)."""
+    rate = args.rate_hz
+    if args.dt is not None:
+        if not (args.dt > 0 and args.dt < float("inf")):
+            raise ParameterError(f"--dt must be a positive number of seconds, not {args.dt:g}")
+        rate = 1.0 / args.dt
+    kw = {"sep": args.sep, "decimal": args.decimal, "header": args.header,
+          "rate_hz": rate}
+    return {k: v for k, v in kw.items() if v is not None}
 
 
 def cmd_fit(args) -> int:
@@ -152,7 +184,7 @@ def _fit(args) -> int:
                           method=args.method, modes=args.modes, start_s=args.start, end_s=args.end,
                           mass_kg=args.mass, mass_sd_kg=args.mass_sd, sag_m=args.sag,
                           diagnostics=not args.no_diagnostics, hum=not args.no_hum, offset=args.offset,
-                          fmt=args.fmt, on_result=None if table is None else
+                          fmt=args.fmt, **_layout(args), on_result=None if table is None else
                           (lambda kind, value, label: table.add(batch.table_row(kind, value, label))))
     except KeyboardInterrupt:
         if table is not None and table.n and table.ext == ".csv":   # the rows done are kept
@@ -223,7 +255,7 @@ def _events(args, inputs, jobs) -> int:
     for path in inputs:
         try:
             docs.append(events.fit_events(path, time=args.time, signal=args.signal, time_unit=args.time_unit,
-                                          fmt=args.fmt, jobs=jobs, method=args.method, mass_kg=args.mass,
+                                          fmt=args.fmt, jobs=jobs, layout=_layout(args), method=args.method, mass_kg=args.mass,
                                           mass_sd_kg=args.mass_sd, diagnostics=not args.no_diagnostics,
                                           hum=not args.no_hum, offset=args.offset))
         except OlidentError as exc:

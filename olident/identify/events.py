@@ -25,7 +25,8 @@ from olident.common.figures import new_figure
 from olident.errors import InputError, ParameterError
 from olident.identify.many import fit_many
 from olident.io.formats import format_of
-from olident.io.recording import open_table, read_signal
+from olident.io.delimited import open_table, pandas_args
+from olident.io.recording import read_signal, signal_column
 from olident.io.signal import choose_columns as _choose, time_unit_alias, time_unit_of, to_seconds
 
 CHUNK_ROWS = 1_000_000      # rows read at a time from a text log
@@ -230,33 +231,50 @@ def find_events(t: np.ndarray, y: np.ndarray, *, period_s: float | None = None, 
     return events, floor
 
 
-def _chunks(path: Path, time, signal, time_unit, fmt):
-    """(t, y) a chunk at a time: text logs by CHUNK_ROWS rows; other formats read whole."""
+def _chunks(path: Path, time, signal, time_unit, fmt, layout: dict | None = None):
+    """(t, y) a chunk at a time: text logs by CHUNK_ROWS rows; other formats read whole. ``layout``:
+    a text file's ``sep``, ``decimal``, ``header`` and a ``rate_hz`` for a log without a time column."""
+    layout = dict(layout or {})
+    rate = layout.pop("rate_hz", None)
     if path.is_dir() or format_of(path, fmt) != "csv":
-        sig = read_signal(path, time=time, signal=signal, time_unit=time_unit, fmt=fmt)
+        sig = read_signal(path, time=time, signal=signal, time_unit=time_unit, fmt=fmt, rate_hz=rate, **layout)
         yield sig.t, sig.y, sig
         return
     import pandas as pd
 
-    table = open_table(path)
-    tcol, ycol = _choose(table.columns, str(path), time, signal)
-    unit = time_unit_alias(time_unit) if time_unit else (time_unit_of(tcol) or "s")
-    reader = pd.read_csv(path, sep=table.delim, skiprows=table.first_line - 2, usecols=[tcol, ycol],
-                         chunksize=CHUNK_ROWS, dtype="float64", engine="c")
-    for frame in reader:
-        t = to_seconds(frame[tcol].to_numpy(), unit)
-        y = frame[ycol].to_numpy()
+    table = open_table(path, **layout)
+    if rate is None:
+        tcol, ycol = _choose(table.columns, str(path), time, signal)
+        wanted = [tcol, ycol]
+    else:
+        ycol = signal_column(table, str(path), signal, rate, [])
+        tcol, wanted = None, [ycol]
+    unit = time_unit_alias(time_unit) if time_unit else (time_unit_of(tcol) if tcol else None) or "s"
+    idx = [table.columns.index(c) for c in wanted]
+    order = sorted(set(idx))
+    kw = pandas_args(table)
+    kw.update(header=0 if table.header else None, usecols=order, chunksize=CHUNK_ROWS, dtype="float64")
+    n = 0
+    for frame in pd.read_csv(path, **kw):
+        cols = [frame.iloc[:, order.index(i)].to_numpy() for i in idx]
+        if rate is None:
+            t, y = to_seconds(cols[0], unit), cols[1]
+        else:
+            t, y = (n + np.arange(cols[0].size)) / rate, cols[0]
+        n += cols[0].size
         keep = np.isfinite(t) & np.isfinite(y)
         yield t[keep], y[keep], None
 
 
-def scan(path, *, time=None, signal=None, time_unit=None, fmt=None, gap_periods: float = 5.0, **kw) -> dict:
+def scan(path, *, time=None, signal=None, time_unit=None, fmt=None, gap_periods: float = 5.0, layout=None,
+         **kw) -> dict:
     """The events of a long log read a chunk at a time: ``{"events": [...], "floor": …, "gaps": n,
     "samples": n, "max_held": rows}``; ``max_held`` is the most rows held at once (chunk + carry)."""
     path = Path(path)
     if not path.exists():
         raise InputError(f"{path}: no such file or folder")
-    return _scan(((t, y) for t, y, _ in _chunks(path, time, signal, time_unit, fmt)), str(path), gap_periods, **kw)
+    return _scan(((t, y) for t, y, _ in _chunks(path, time, signal, time_unit, fmt, layout)), str(path),
+                 gap_periods, **kw)
 
 
 def scan_arrays(t, y, *, gap_periods: float = 5.0, **kw) -> dict:
@@ -333,12 +351,13 @@ def _scan(chunks, label: str, gap_periods: float, **kw) -> dict:
             "max_held": max_held}
 
 
-def event_samples(path, events: list[Event], *, time=None, signal=None, time_unit=None, fmt=None) -> list:
+def event_samples(path, events: list[Event], *, time=None, signal=None, time_unit=None, fmt=None,
+                  layout=None) -> list:
     """Each event's (t, y), cut from the log in one more pass a chunk at a time."""
     out: list = [([], []) for _ in events]
     starts = np.array([e.start_s for e in events])
     ends = np.array([e.end_s for e in events])
-    for t, y, _ in _chunks(Path(path), time, signal, time_unit, fmt):
+    for t, y, _ in _chunks(Path(path), time, signal, time_unit, fmt, layout):
         if t.size == 0:
             continue
         for i in np.flatnonzero((ends >= t[0]) & (starts <= t[-1])):
@@ -358,15 +377,17 @@ def fit_events(path, *, time=None, signal=None, time_unit=None, fmt=None, jobs: 
 
     ``options`` go to ``fitting.fit`` for every event (``mass_kg``, ``method`` …), except the
     event thresholds (``on_ratio`` 8, ``off_ratio`` 2, ``rise_ratio`` 1.5, ``min_blocks``; see
-    ``Thresholds``), which go to the scan. Returns
+    ``Thresholds``), which go to the scan; ``layout`` is a text log's ``sep``, ``decimal``, ``header``
+    and ``rate_hz`` (as for ``read``). Returns
     ``{"input", "events": [row, …] (EVENT_COLUMNS), "scan": {...}, "trend": {...}}``.
     """
     th = {k: options.pop(k) for k in THRESHOLD_NAMES if k in options}
-    found = scan(path, time=time, signal=signal, time_unit=time_unit, fmt=fmt, **th)
+    layout = options.pop("layout", None)
+    found = scan(path, time=time, signal=signal, time_unit=time_unit, fmt=fmt, layout=layout, **th)
     evs = found["events"]
     rows = []
     if evs:
-        segs = event_samples(path, evs, time=time, signal=signal, time_unit=time_unit, fmt=fmt)
+        segs = event_samples(path, evs, time=time, signal=signal, time_unit=time_unit, fmt=fmt, layout=layout)
         fs = fit_many(segs, jobs=jobs, progress=progress, **options)
         runs, errors = iter(fs.runs), iter(fs.errors)
         for i, (e, (kind, _)) in enumerate(zip(evs, fs.order)):

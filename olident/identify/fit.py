@@ -88,7 +88,9 @@ def one_blas_thread():
     return _BLAS[0].limit(limits=1, user_api="blas")
 
 
-def _as_signal(source, time, signal, skip_rows, time_unit, unit, fmt=None) -> Signal:
+def _as_signal(source, time, signal, unit, read_kw: dict) -> Signal:
+    """``source`` as a Signal; ``read_kw`` is read_signal's layout (skip_rows, time_unit, fmt, sep,
+    decimal, header, rate_hz)."""
     if isinstance(source, Signal):
         return source
     for name, v in (("time", time), ("signal", signal)):
@@ -96,8 +98,7 @@ def _as_signal(source, time, signal, skip_rows, time_unit, unit, fmt=None) -> Si
             raise ParameterError(f"{name} must be a column name or a 0-based index, not {v!r}")
     if isinstance(source, (str, Path)):
         return read_signal(source, time=None if time is None else str(time),
-                           signal=None if signal is None else str(signal), skip_rows=skip_rows, time_unit=time_unit,
-                           fmt=fmt)
+                           signal=None if signal is None else str(signal), **read_kw)
     if isinstance(source, tuple) and len(source) == 2:
         try:
             t, y = (np.asarray(a, dtype=float) for a in source)
@@ -118,13 +119,14 @@ def fit(source, *, signal: str | None = None, time: str | None = None, time_unit
         skip_rows: int | None = None, unit: str | None = None, mass_kg: float | None = None,
         mass_sd_kg: float = 0.0, sag_m: float | None = None, method: str = "nls", modes: int = 1,
         start_s: float | None = None, end_s: float | None = None, diagnostics: bool = True,
-        hum: bool = True, offset: str = "auto", fmt: str | None = None) -> FitResult:
+        hum: bool = True, offset: str = "auto", fmt: str | None = None, sep: str | None = None,
+        decimal: str | None = None, header: bool | None = None, rate_hz: float | None = None) -> FitResult:
     """Identify ωn, ζ and, given a mass, k and c of one free decay.
 
     Parameters
     ----------
     source : str, Path, Signal or (t, y)
-        A delimited text file (comma, tab or semicolon, with a header row), a Recording folder, a
+        A delimited text file (comma, semicolon, tab or spaces; a header row or none), a Recording folder, a
         ``Signal`` from ``read``, or two arrays: times [s] and samples.
     signal, time : str, optional
         Column names or 0-based indices (in a Recording ``signal`` may be ``STREAM:COLUMN``).
@@ -157,6 +159,11 @@ def fit(source, *, signal: str | None = None, time: str | None = None, time_unit
     fmt : str, optional
         The file's format (csv, lvm, tdms, mat, hdf5, parquet, feather, wav), overriding its
         extension; see ``olident.io.formats``.
+    sep, decimal, header : optional
+        A delimited file's separator (``,`` ``;`` ``tab`` ``space``), decimal mark (``.`` ``,``)
+        and whether it has a header row; found from the file when None (``olident.read``).
+    rate_hz : float, optional
+        The sample rate [Hz] of a record without a time column: its time is i / rate_hz.
 
     Returns
     -------
@@ -179,7 +186,8 @@ def fit(source, *, signal: str | None = None, time: str | None = None, time_unit
     """
     check_options(mass_kg=mass_kg, mass_sd_kg=mass_sd_kg, sag_m=sag_m, method=method, modes=modes,
                   start_s=start_s, end_s=end_s, offset=offset, skip_rows=skip_rows)
-    sig = _as_signal(source, time, signal, skip_rows, time_unit, unit, fmt)
+    sig = _as_signal(source, time, signal, unit, dict(skip_rows=skip_rows, time_unit=time_unit, fmt=fmt, sep=sep,
+                                                      decimal=decimal, header=header, rate_hz=rate_hz))
     mass = mass_kg if mass_kg is not None else sig.meta.get("mass_kg")
     if mass_kg is None and mass is not None and not (math.isfinite(mass) and mass > 0):
         raise InputError(f"{sig.source}: run.json gives the load as {mass!r} kg, not a positive mass; "

@@ -39,6 +39,7 @@ MAX_DEGREE = 5            # drift: the offset polynomial goes up to degree 5
 DRIFT_FAP = 1e-3          # … each degree kept only when significant at this level
 MIN_TIME_CONSTANTS = 0.3  # a window shorter than this many 1/α determines ωn but not ζ
 MAINS_HZ = (50.0, 60.0)
+MAINS_TOLERANCE = 0.005   # the grid's frequency off its nominal one at most (±0.25 Hz at 50 Hz)
 MAX_HARMONIC = 40         # mains harmonics looked for: up to 2 kHz (2.4 kHz at 60 Hz)
 MAX_GRID_FACTOR = 4       # a record may span at most this many times its samples' median step × N
 HUM_FAP = 1e-3
@@ -659,7 +660,8 @@ def _drift_degree(b: binning.Binned, fit: nls.NLSFit, warnings: list[str]) -> in
 def _remove_hum(win: _Window, fit: nls.NLSFit, on_grid: bool, f0: float, warnings, unit) -> list[dict]:
     """Find mains lines in the full-rate residuals, fit and subtract them from ``win.y``.
 
-    Each multiple k·50 or k·60 Hz below Nyquist is searched within ±1 % (mains drifts); the
+    Each multiple k·50 or k·60 Hz below Nyquist is searched within ±MAINS_TOLERANCE (0.5 %: the
+    grid's frequency stays within ±0.2–0.3 Hz of its nominal one) plus the record's resolution 1/T; the
     largest ordinate there is tested against the median ordinate of the spectrum (false-alarm
     probability over all the bins searched). A line found is refined by a parabola on the
     log-periodogram, then all the lines found are fitted together by linear least squares
@@ -680,12 +682,13 @@ def _remove_hum(win: _Window, fit: nls.NLSFit, on_grid: bool, f0: float, warning
         bands = []
         for k in range(1, min(int(fmax // base), MAX_HARMONIC) + 1):
             fc = k * base
-            lo, hi = np.searchsorted(f, [fc * 0.99 - 1 / T, min(fc * 1.01 + 1 / T, fmax)])
+            lo, hi = np.searchsorted(f, [fc * (1 - MAINS_TOLERANCE) - 1 / T,
+                                         min(fc * (1 + MAINS_TOLERANCE) + 1 / T, fmax)])
             if hi - lo >= 1:
                 bands.append((k, lo, hi))
         m = sum(hi - lo for _, lo, hi in bands)
         for k, lo, hi in bands:
-            if abs(k * base - f0) < 0.01 * k * base + 3 / T:
+            if abs(k * base - f0) < MAINS_TOLERANCE * k * base + 3 / T:
                 continue  # on the decay's own line: only the quiet parts can tell (_hum_on_line)
             i = lo + int(np.argmax(p[lo:hi]))
             # against the local level (±20 % around the band, the band left out): a misfit's leakage
@@ -712,6 +715,7 @@ def _remove_hum(win: _Window, fit: nls.NLSFit, on_grid: bool, f0: float, warning
     # hum is steady: a line whose amplitude changes by 2× between the window's halves is a mode
     # of the structure that happens to sit near a mains multiple (a cantilever's second mode)
     found = [h for h in found if 0.5 < _half_ratio(tau, r, h["f_hz"]) < 2.0]
+    found = _one_mains(found, tau, r, warnings)
     if not found:
         return []
     cols = []
@@ -728,6 +732,56 @@ def _remove_hum(win: _Window, fit: nls.NLSFit, on_grid: bool, f0: float, warning
     warnings.append("mains hum removed: " + ", ".join(f"{h['f_hz']:.2f} Hz ({h['amplitude']:.3g}{u})"
                                                         for h in found))
     return found
+
+
+def _line_sd_hz(tau: np.ndarray, r: np.ndarray, f: float) -> float:
+    """The Cramér–Rao standard deviation of a steady line's frequency in white noise,
+    √12·σ / (2π·A·T·√N), with its amplitude A projected from ``r`` and σ the residuals' spread."""
+    n = tau.size
+    T = float(tau[-1] - tau[0])
+    a = 2.0 * abs(complex(np.sum(r * np.exp(-2j * np.pi * f * tau)))) / n
+    return math.sqrt(12.0) * float(np.std(r)) / (2 * math.pi * max(a, 1e-300) * T * math.sqrt(n))
+
+
+def _local_peak(tau: np.ndarray, r: np.ndarray, f: float) -> float:
+    """Where a line found at the edge of a hum band really is: the largest |DFT| within ±4/T of
+    ``f`` (81 frequencies), refined (O(81·N); only for the few lines said not to be hum)."""
+    T = float(tau[-1] - tau[0])
+    grid = f + np.linspace(-4.0, 4.0, 81) / T
+    mag = [abs(complex(np.sum(r * np.exp(-2j * np.pi * g * tau)))) for g in grid]
+    return _refine_line(tau, r, float(grid[int(np.argmax(mag))]))
+
+
+def _one_mains(found: list[dict], tau: np.ndarray, r: np.ndarray, warnings) -> list[dict]:
+    """The hum lines of one grid: one family (50 or 60 Hz, the one whose lines stand out most) and
+    one mains frequency, set by its most significant line. Harmonics are locked to it, so a line
+    off k × that frequency by more than 4 standard deviations of the two frequencies (each at its
+    Cramér–Rao bound, plus 0.05/T for a grid that wanders), or of the other family, is not hum:
+    it is left in the residuals (a mode of the structure, or unexplained) and said once."""
+    if not found:
+        return found
+    T = float(tau[-1] - tau[0])
+    score = {b: sum(-math.log10(max(h["false_alarm"], 1e-300)) for h in found if h["mains_hz"] == b)
+             for b in MAINS_HZ}
+    base = max(score, key=score.get)
+    best = min((h for h in found if h["mains_hz"] == base), key=lambda h: (h["false_alarm"], h["harmonic"]))
+    mains, kb = best["f_hz"] / best["harmonic"], best["harmonic"]
+    sd_b = _line_sd_hz(tau, r, best["f_hz"])
+    keep, other = [], []
+    for h in sorted(found, key=lambda h: h["false_alarm"]):
+        k = h["harmonic"]
+        tol = 4.0 * math.hypot(_line_sd_hz(tau, r, h["f_hz"]), k * sd_b / kb) + 0.05 / T
+        at_harmonic = h["mains_hz"] == base and abs(h["f_hz"] - k * mains) <= tol
+        if at_harmonic and not any(abs(h["f_hz"] - o["f_hz"]) < 1 / T for o in keep):
+            keep.append(h)
+        elif not at_harmonic and not any(abs(h["f_hz"] - o["f_hz"]) < 1 / T for o in keep + other):
+            other.append(h)
+    if other:
+        warnings.append(f"line(s) not at a harmonic of this record's mains ({mains:.3f} Hz), left in the residuals "
+                        "(a mode of the structure, or unexplained): "
+                        + ", ".join(f"{f:.2f} Hz" for f in sorted({round(_local_peak(tau, r, h["f_hz"]), 2)
+                                                                    for h in other})))
+    return sorted(keep, key=lambda h: h["f_hz"])
 
 
 def _hum_on_line(tq: np.ndarray, yq: np.ndarray, f0: float, T_window: float, warnings) -> list[dict]:

@@ -26,7 +26,7 @@ import numpy as np
 from olident.choices import FORMATS  # noqa: F401 - their home is olident.choices; re-exported here
 from olident.errors import InputError, ParameterError, shown
 from olident.io import budget
-from olident.io.signal import choose_columns, regular_file, validated_signal
+from olident.io.signal import choose_columns, pick_column, regular_file, validated_signal
 
 _TIME_NAMES = re.compile(r"(?i)^(t|time|t_s|time_s|t_ms|t_us|time_ms|x_value|timestamp|zeit)$")
 _RATE_NAMES = ("fs", "Fs", "FS", "sample_rate", "sample_rate_hz", "sampling_rate", "rate_hz", "sr")
@@ -83,13 +83,28 @@ class Channels:
         raise InputError(f"{self.label}: no channel {shown(name)}; the file holds {self.listing()}")
 
 
-def read(path: Path, fmt: str, time: str | None, signal: str | None, time_unit: str | None):
-    """The Signal of ``signal`` in a file of format ``fmt`` (not CSV)."""
+def is_labview_measurement(path: Path) -> bool:
+    """Does the file start as a LabVIEW measurement file (its "LabVIEW Measurement" header)?"""
+    try:
+        with open(path, "rb") as f:
+            return f.read(64).lstrip(b"\xef\xbb\xbf").startswith(b"LabVIEW Measurement")
+    except OSError:
+        return False
+
+
+def read(path: Path, fmt: str, time: str | None, signal: str | None, time_unit: str | None,
+         rate_hz: float | None = None):
+    """The Signal of ``signal`` in a file of format ``fmt`` (not CSV); with ``rate_hz`` its time is
+    i / rate_hz, whatever sampling the file gives."""
     regular_file(path, f"{fmt} file")
     label = str(path)
     if fmt in ("parquet", "feather"):
         table = _arrow(path, fmt, label)
         cols = list(table.column_names)
+        if rate_hz is not None:
+            ycol = pick_column(cols, signal, label) if signal is not None or len(cols) != 1 else cols[0]
+            y = _as_float(table.column(ycol).to_numpy(zero_copy_only=False), label, ycol)
+            return validated_signal(label, 2, np.arange(y.size) / rate_hz, y, ("t_s", ycol), [], None, "s")
         tcol, ycol = choose_columns(cols, label, time, signal)
         t, y = (_as_float(table.column(c).to_numpy(zero_copy_only=False), label, c) for c in (tcol, ycol))
         return validated_signal(label, 2, t, y, (tcol, ycol), [], None, time_unit)
@@ -97,6 +112,8 @@ def read(path: Path, fmt: str, time: str | None, signal: str | None, time_unit: 
     ycol = ch.pick(signal)
     with _guard(label, fmt.upper() + " data"):    # the data itself (a corrupt chunk, a truncated segment)
         y = _as_float(ch.get_checked(ycol), label, ycol)
+    if rate_hz is not None:
+        return validated_signal(label, 1, np.arange(y.size) / rate_hz, y, ("t_s", ycol), list(ch.warnings), None, "s")
     if time is not None:
         tcol = ch.pick(time, "time")
         with _guard(label, fmt.upper() + " data"):

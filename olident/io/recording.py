@@ -12,7 +12,6 @@ say which line and column are at fault.
 """
 from __future__ import annotations
 
-import csv
 import logging
 import os
 import re
@@ -22,9 +21,19 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from olident.common.checks import within
 from olident.errors import InputError, ParameterError, shown
 from olident.io import budget
 from olident.io import formats as readers
+from olident.io.delimited import (  # noqa: F401 - open_table, read_table, count_rows: this module's API too
+    SEPARATORS,
+    Table,
+    count_rows,
+    numeric,
+    open_table,
+    read_fast,
+    read_strings,
+)
 from olident.io.coverage import stream_coverage
 from olident.io.schemas import RUN, load_json, validate
 from olident.io.signal import (
@@ -32,6 +41,7 @@ from olident.io.signal import (
     TIME_UNIT_CHOICES,
     Signal,
     choose_columns,
+    pick_column,
     regular_file,
     time_unit_alias,
     validated_signal,
@@ -61,17 +71,12 @@ PLAN_COLUMNS = ("t_s", "theta2_deg", "theta3_deg")
 
 
 DESIRED_COLUMNS = ("t_s", "x_mm", "y_mm")
-DELIMITERS = (",", "\t", ";")
-MISSING = {"", "nan", "na", "n/a", "null", "none"}
-# The fast reader's spelling of MISSING (pandas matches na_values exactly); other cases fall back.
-NA_VALUES = sorted({v for m in MISSING for v in (m, m.upper(), m.capitalize(), m.title())} | {"NaN"})
-HEAD_BYTES = 64 * 1024   # the delimiter, preamble and header are sniffed from the file's head only
-HEAD_LINES = 200
-SCAN_BLOCK = 1 << 22     # bytes per block when checking every row's field count
 
 
 def read_signal(path: str | Path, time: str | None = None, signal: str | None = None,
-                skip_rows: int | None = None, time_unit: str | None = None, fmt: str | None = None) -> Signal:
+                skip_rows: int | None = None, time_unit: str | None = None, fmt: str | None = None, *,
+                sep: str | None = None, decimal: str | None = None, header: bool | None = None,
+                rate_hz: float | None = None) -> Signal:
     """Read one signal from a Recording folder, a delimited text file or a file of another format.
 
     Parameters
@@ -89,6 +94,13 @@ def read_signal(path: str | Path, time: str | None = None, signal: str | None = 
         (``t_ms``, ``Time (s)``, ``time [us]``). Times are returned in seconds.
     fmt : str, optional
         The file's format (``olident.io.formats.FORMATS``), overriding its extension.
+    sep, decimal, header : optional
+        A delimited file's separator (``,`` ``;`` ``tab`` or ``space`` for runs of spaces), decimal
+        mark (``.`` or ``,``) and whether a header row names its columns: found from the file's head
+        when None.
+    rate_hz : float, optional
+        The sample rate, for a record without a time column (one column, or no header and no column
+        that increases evenly) or whose time to replace: the time is then i / rate_hz seconds.
 
     Returns
     -------
@@ -106,15 +118,45 @@ def read_signal(path: str | Path, time: str | None = None, signal: str | None = 
         raise InputError(f"skip_rows must be 0 or more, not {skip_rows}")
     if time_unit is not None and time_unit_alias(time_unit) is None:
         raise InputError(f"time unit {shown(time_unit)} is not one of {', '.join(TIME_UNIT_CHOICES)}")
+    sep, rate_hz = _layout_options(sep, decimal, header, rate_hz, time)
     if not p.exists():
         raise InputError(f"{path}: no such file or folder")
     if p.is_dir():
+        if sep is not None or decimal is not None or header is not None or rate_hz is not None:
+            raise InputError(f"{path}: a Recording folder has its own layout and time stamps; sep, decimal, "
+                             "header and rate_hz are for a single file")
         return _read_recording(p, str(path), time, signal, time_unit)
     kind = readers.format_of(p, fmt)
+    warnings = []
+    if kind == "lvm" and fmt is None and not readers.is_labview_measurement(p):
+        kind = "csv"      # LabVIEW's spreadsheet files (.lvm, no LabVIEW header): tab-separated text
+        warnings.append(f"{path}: no LabVIEW measurement header: read as delimited text")
     if kind != "csv":
-        return readers.read(p, kind, time, signal, time_unit)
-    table = open_table(p, skip_rows)
-    return _signal(table, str(path), time, signal, list(table.warnings), None, time_unit)
+        if sep is not None or decimal is not None or header is not None:
+            raise InputError(f"{path}: sep, decimal and header are for delimited text, not a {kind} file")
+        return readers.read(p, kind, time, signal, time_unit, rate_hz)
+    table = open_table(p, skip_rows, sep, decimal, header)
+    return _signal(table, str(path), time, signal, warnings + list(table.warnings), None, time_unit, rate_hz)
+
+
+def _layout_options(sep, decimal, header, rate_hz, time) -> tuple[str | None, float | None]:
+    """The layout options checked; ``sep`` as a character, ``rate_hz`` as a float."""
+    if sep is not None:
+        if sep not in SEPARATORS and sep not in SEPARATORS.values():
+            raise ParameterError(f"sep must be one of {', '.join(map(repr, SEPARATORS))}, not {shown(sep)}")
+        sep = SEPARATORS.get(sep, sep)
+    if decimal is not None and decimal not in (".", ","):
+        raise ParameterError(f"decimal must be '.' or ',', not {shown(decimal)}")
+    if sep is not None and sep == decimal:
+        raise ParameterError(f"the separator and the decimal mark cannot both be {decimal!r}")
+    if header is not None and not isinstance(header, bool):
+        raise ParameterError(f"header must be True, False or None, not {shown(header)}")
+    if rate_hz is not None:
+        within("rate_hz", rate_hz, 1e-6, 1e9, "Hz")
+        if time is not None:
+            raise ParameterError("give either a time column (time=) or a sample rate (rate_hz), not both")
+        rate_hz = float(rate_hz)
+    return sep, rate_hz
 
 
 # -- Recording folders ---------------------------------------------------------------------
@@ -255,257 +297,57 @@ def _read_recording(folder: Path, label: str, time, signal, time_unit=None) -> S
                      f"name one with signal=STREAM:COLUMN")
 
 
-# -- Delimited text ------------------------------------------------------------------------
-
-def _split(line: str, delim: str) -> list[str]:
-    """Fields of one line, quotes respected (a header cell "time, ms" is one field)."""
-    if '"' not in line:
-        return [x.strip() for x in line.split(delim)]
-    return [x.strip() for x in next(csv.reader([line], delimiter=delim, skipinitialspace=True), [""])]
-
-
-def _is_number(x: str) -> bool:
-    try:
-        float(x)
-        return True
-    except ValueError:
-        return False
-
-
-def _sniff(lines: list[str], skip_rows: int | None) -> tuple[str, int, bool]:
-    """Delimiter, lines to skip, and whether a header row follows them."""
-    def delim_of(line):
-        counts = {d: len(_split(line, d)) - 1 for d in DELIMITERS}
-        d = max(counts, key=counts.get)
-        return d if counts[d] else None
-
-    if skip_rows is not None:
-        if skip_rows >= len(lines):
-            raise InputError(f"skip_rows {skip_rows} skips the whole file ({len(lines)} lines)")
-        first = lines[skip_rows]
-        d = delim_of(first) or delim_of(lines[min(skip_rows + 1, len(lines) - 1)])
-        if d is None:
-            raise InputError(f"line {skip_rows + 1} has a single column; a time and a signal column are "
-                             "needed (comma, tab or semicolon separated)")
-        return d, skip_rows, not all(_is_number(x) for x in _split(first, d))
-    # A header on the first line, with rows of its width below it (a bad cell is reported later).
-    d0 = delim_of(lines[0])
-    if d0 is not None:
-        n0 = len(_split(lines[0], d0))
-        below = [ln for ln in lines[1:11] if ln.strip()]
-        if below and sum(len(_split(ln, d0)) == n0 for ln in below) >= 0.8 * len(below):
-            return d0, 0, not all(_is_number(x) for x in _split(lines[0], d0))
-    # Else a preamble: the table starts at the first line with ≥ 2 fields and numeric rows below.
-    for i in range(min(len(lines), 30)):
-        d = delim_of(lines[i])
-        if d is None:
-            continue
-        n = len(_split(lines[i], d))
-        nxt = [ln for ln in lines[i + 1:i + 4] if ln.strip()]
-        if nxt and all(len(_split(ln, d)) == n and all(_is_number(x) or x.lower() in MISSING
-                                                       for x in _split(ln, d)) for ln in nxt):
-            return d, i, not all(_is_number(x) for x in _split(lines[i], d))
-    d = delim_of(lines[0]) if lines else None
-    if d is None:
-        raise InputError("no table found: expected a header row and columns separated by comma, tab or "
-                         "semicolon")
-    return d, 0, True
-
-
-@dataclass(frozen=True)
-class Table:
-    """A delimited file as sniffed from its head: where the rows start, how they split, their columns."""
-    path: Path
-    delim: str
-    skip: int                  # lines before the header (or before the first row when there is none)
-    header: bool
-    columns: tuple[str, ...]
-    first_line: int            # 1-based line of the first data row
-    warnings: tuple[str, ...] = ()
-
-
-def _head(path: Path, skip_rows: int | None) -> list[str]:
-    """The file's first lines: about HEAD_BYTES of them, HEAD_LINES at most (past ``skip_rows``), not the rest.
-
-    Blank lines do not count until a line with text is seen, so an empty file reads to its end.
-    """
-    need = HEAD_LINES if skip_rows is None else skip_rows + HEAD_LINES
-    least = 40 if skip_rows is None else skip_rows + 40   # _sniff looks at 34 lines at most
-    lines: list[str] = []
-    size, text = 0, False
-    try:
-        with path.open(encoding="utf-8-sig", errors="strict", newline=None) as f:
-            for ln in f:
-                lines.append(ln.rstrip("\n"))
-                size += len(ln)
-                text = text or bool(ln.strip())
-                if text and (len(lines) >= need or (size >= HEAD_BYTES and len(lines) >= least)):
-                    break
-    except UnicodeDecodeError:
-        raise InputError(f"{path}: not a text file (undecodable bytes)") from None
-    except OSError as exc:
-        raise InputError(f"{path}: cannot read ({exc.strerror})") from None
-    return lines
-
-
-def _pandas_args(delim: str, skip: int) -> dict:
-    return dict(sep=delim, skiprows=skip, keep_default_na=False, skipinitialspace=True, skip_blank_lines=True,
-                engine="c", encoding="utf-8")
-
-
-def _pandas_errors(path: Path, call):
-    try:
-        return call()
-    except UnicodeDecodeError:
-        raise InputError(f"{path}: not a text file (undecodable bytes)") from None
-    except pd.errors.ParserError as exc:
-        raise InputError(f"{path}: malformed table ({str(exc).strip()})") from None
-    except pd.errors.EmptyDataError:
-        raise InputError(f"{path}: no data rows") from None
-    except OSError as exc:
-        raise InputError(f"{path}: cannot read ({exc.strerror})") from None
-
-
-def open_table(path: Path, skip_rows: int | None = None) -> Table:
-    """Sniff a delimited file from its head: delimiter, preamble, header and column names; no rows are read."""
-    path = regular_file(Path(path))
-    lines = _head(path, skip_rows)
-    if not any(ln.strip() for ln in lines):
-        raise InputError(f"{path}: the file is empty")
-    try:
-        delim, skip, header = _sniff(lines, skip_rows)
-    except InputError as exc:
-        raise InputError(f"{path}: {exc}") from None
-    kw = _pandas_args(delim, skip)
-    if header:   # pandas names the columns, as the full read would (quotes, duplicates as a.1)
-        names = _pandas_errors(path, lambda: pd.read_csv(path, header=0, nrows=0, dtype=str, **kw)).columns
-        columns = tuple(str(c).strip() for c in names)
-    else:
-        width = _pandas_errors(path, lambda: pd.read_csv(path, header=None, nrows=1, dtype=str, **kw)).shape[1]
-        columns = tuple(str(i) for i in range(width))
-    first_data_line = skip + (2 if header else 1)
-    warnings = (f"{path}: skipped {skip} preamble line(s)",) if skip and skip_rows is None else ()
-    return Table(path, delim, skip, header, columns, first_data_line, warnings)
-
-
 def read_table(path: Path, skip_rows: int | None = None) -> tuple[pd.DataFrame, int, list[str]]:
     """Read a delimited file into a DataFrame of strings; returns (frame, line of first data row, warnings).
 
     Every column, as text: the slow reader, kept for inspection and for exact error messages.
     """
     table = open_table(path, skip_rows)
-    return _read_strings(table), table.first_line, list(table.warnings)
+    return read_strings(table), table.first_line, list(table.warnings)
 
 
-def _read_strings(table: Table) -> pd.DataFrame:
-    frame = _pandas_errors(table.path, lambda: pd.read_csv(
-        table.path, header=0 if table.header else None, dtype=str, **_pandas_args(table.delim, table.skip)))
-    if not table.header:
-        frame.columns = [str(i) for i in range(frame.shape[1])]
-    frame.columns = [str(c).strip() for c in frame.columns]
-    return frame
+def _time_and_signal(table: Table, label: str, time, signal) -> tuple[str, str]:
+    cols = table.columns
+    if len(cols) == 1:
+        raise InputError(f"{label}: one column ({shown(cols[0])}) and no time beside it: give its sample rate "
+                         "with rate_hz")
+    if not table.header and time is None and table.first_is_time is False:
+        raise InputError(f"{label}: no header row, and the first column does not increase evenly, so no column is "
+                         f"a time: every column is a signal; give the sample rate with rate_hz and the signal with "
+                         f"signal= (a column from 0 to {len(cols) - 1})")
+    return choose_columns(cols, label, time, signal)
 
 
-def _scan_rows(table: Table) -> tuple[int | None, bool]:
-    """(most fields in a data row, whether the file holds quotes), in blocks; None when it cannot tell.
-
-    The C parser does not check the width of rows when it reads selected columns only, so this does:
-    a row wider than the header is refused by the slow reader with its line number.
-    """
-    d, widest, line, carry = ord(table.delim), 0, 0, b""
-    first = table.skip + (1 if table.header else 0)   # 0-based index of the first data line
-    with table.path.open("rb") as f:
-        while True:
-            block = f.read(SCAN_BLOCK)
-            if not block:
-                break
-            if b'"' in block:
-                return None, True      # a quoted field may hold a delimiter or a line break
-            block = carry + block
-            cut = block.rfind(b"\n") + 1
-            if cut == 0:
-                if len(block) > SCAN_BLOCK:
-                    return None, False  # a line longer than a block (or \r line ends): let pandas judge
-                carry = block
-                continue
-            carry, block = block[cut:], block[:cut]
-            a = np.frombuffer(block, np.uint8)
-            nl = np.flatnonzero(a == 10)
-            counts = np.diff(np.searchsorted(np.flatnonzero(a == d), nl), prepend=0)
-            lo = first - line
-            if lo < counts.size:
-                widest = max(widest, int(counts[max(lo, 0):].max()) + 1)
-            line += nl.size
-            if widest > len(table.columns):
-                return widest, False
-    if carry and line >= first:
-        widest = max(widest, carry.count(table.delim.encode()) + 1)
-    return widest, False
+def signal_column(table: Table, label: str, signal, rate_hz: float, warnings: list) -> str:
+    """The signal of a file whose time comes from its sample rate: the one asked, the only one, or
+    the one beside a time column (which the rate replaces, said in a warning)."""
+    cols = table.columns
+    if signal is not None:
+        return pick_column(cols, signal, label)
+    if len(cols) == 1:
+        return cols[0]
+    if table.header or table.first_is_time:
+        tcol, ycol = choose_columns(cols, label, None, None)
+        warnings.append(f"{label}: column {shown(tcol)} is not used as the time: the time comes from the sample "
+                        f"rate given ({rate_hz:g} Hz)")
+        return ycol
+    raise InputError(f"{label}: no header row and {len(cols)} columns, none of them a time: choose the signal "
+                     f"with signal= (a column from 0 to {len(cols) - 1})")
 
 
-def _read_fast(table: Table, ti: int, yi: int) -> tuple[np.ndarray, np.ndarray] | None:
-    """Columns ti and yi as float64 by pandas' C parser, or None when the slow reader must judge."""
-    widest, quoted = _scan_rows(table)
-    if not quoted and (widest is None or widest > len(table.columns)):
-        return None
-    kw = _pandas_args(table.delim, table.skip)
-    kw.update(header=0 if table.header else None, dtype="float64", na_values=NA_VALUES)
-    try:
-        if quoted:   # all columns, so that the parser checks every row's width itself
-            frame = pd.read_csv(table.path, **kw)
-            if frame.shape[1] != len(table.columns):
-                return None
-        else:        # the two columns only; the frame keeps them in file order
-            frame = pd.read_csv(table.path, usecols=sorted((ti, yi)), **kw)
-            ti, yi = (0, 1) if ti < yi else (1, 0)
-    except (ValueError, pd.errors.ParserError, pd.errors.EmptyDataError, OSError):
-        return None   # a non-numeric cell, undecodable bytes…: the slow reader says which and where
-    # copies: pandas hands out read-only views, and the caller owns what it gets
-    return np.array(frame.iloc[:, ti].to_numpy(float)), np.array(frame.iloc[:, yi].to_numpy(float))
-
-
-def _numeric(frame: pd.DataFrame, col: str, label: str, first_line: int) -> np.ndarray:
-    raw = frame[col].astype(str).str.strip()
-    missing = raw.str.lower().isin(MISSING)
-    vals = pd.to_numeric(raw.where(~missing), errors="coerce")
-    bad = vals.isna() & ~missing
-    if bad.any():
-        idx = np.flatnonzero(bad.to_numpy())
-        cells = ", ".join(f"line {first_line + i}: {shown(raw.iloc[i])}" for i in idx[:5])
-        more = f" and {idx.size - 5:,} more" if idx.size > 5 else ""
-        raise InputError(f"{label}: column {shown(col)} holds non-numeric values ({cells}{more})")
-    return vals.to_numpy(float)
-
-
-def count_rows(path: Path, stop_after: int | None = None, block: int = 1 << 20) -> int:
-    """Lines a text file holds, counted in blocks of ``block`` bytes before it is parsed (memory O(1));
-    counting stops once past ``stop_after`` (so a hostile file costs at most that many rows' reading).
-
-    Exact, not extrapolated from the head: a file whose first kilobytes are one long line would
-    otherwise hide a hundred million short rows behind it. A file with bare CR line ends counts those.
-    """
-    nl = cr = 0
-    last = b""
-    with Path(path).open("rb") as f:
-        while chunk := f.read(block):
-            nl += chunk.count(b"\n")
-            cr += chunk.count(b"\r")
-            last = chunk[-1:]
-            if stop_after is not None and max(nl, cr) > stop_after:
-                break
-    rows = nl if nl else cr
-    return rows + (1 if last not in (b"", b"\n", b"\r") else 0)   # a last row without its line end
-
-
-def _signal(table: Table, label, time, signal, warnings, meta=None, time_unit=None) -> Signal:
-    tcol, ycol = choose_columns(table.columns, label, time, signal)
-    budget.check(label, "the file", count_rows(table.path, stop_after=budget.max_samples()))   # before pandas allocates
-    fast = _read_fast(table, table.columns.index(tcol), table.columns.index(ycol))
-    if fast is None:   # the slow reader: every cell as text, errors with line and column
-        frame = _read_strings(table)
-        t, y = _numeric(frame, tcol, label, table.first_line), _numeric(frame, ycol, label, table.first_line)
+def _signal(table: Table, label, time, signal, warnings, meta=None, time_unit=None, rate_hz=None) -> Signal:
+    if rate_hz is None:
+        tcol, ycol = _time_and_signal(table, label, time, signal)
+        wanted = [tcol, ycol]
     else:
-        t, y = fast
+        tcol, ycol = "t_s", signal_column(table, label, signal, rate_hz, warnings)
+        wanted, time_unit = [ycol], "s"
+    budget.check(label, "the file", count_rows(table.path, stop_after=budget.max_samples()))   # before pandas allocates
+    cols = read_fast(table, [table.columns.index(c) for c in wanted])
+    if cols is None:   # the slow reader: every cell as text, errors with line and column
+        frame = read_strings(table)
+        cols = [numeric(frame, c, label, table) for c in wanted]
+    t, y = cols if rate_hz is None else (np.arange(cols[0].size) / rate_hz, cols[0])
     return validated_signal(label, table.first_line, t, y, (tcol, ycol), warnings, meta, time_unit)
 
 

@@ -172,10 +172,16 @@ def _column(columns, key: str | None, label: str) -> str:
     raise InputError(f"{label}: no column {shown(key)}; the columns are " + _listing(cols))
 
 
+def pick_column(columns, key: str, label: str) -> str:
+    """The column named ``key``, or at 0-based index ``key``; else an error listing the columns."""
+    return _column(columns, key, label)
+
+
 def choose_columns(columns, label, time, signal) -> tuple[str, str]:
     cols = list(columns)
     if len(cols) < 2:
-        raise InputError(f"{label}: only one column ({shown(cols[0])}); a time and a signal column are needed")
+        raise InputError(f"{label}: only one column ({shown(cols[0])}) and no time beside it: give its sample "
+                         "rate with rate_hz")
     tcol = _column(cols, time, label) if time is not None else ("t_s" if "t_s" in cols else cols[0])
     if signal is not None:
         ycol = _column(cols, signal, label)
