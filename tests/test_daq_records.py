@@ -433,3 +433,31 @@ def test_hum_of_a_grid_off_its_nominal_frequency_is_still_hum():
     r = identify(rec.t, rec.y)
     assert sorted(h["f_hz"] for h in r.hum) == pytest.approx([50.2, 100.4, 150.6], abs=0.02)
     assert not [w for w in r.warnings if "not at a harmonic" in w]
+
+
+def _released_from_rest(zeta, f_hz, fs, lead_s, tail_s=5.0, snr_db=30.0, seed=0):
+    """A displacement held at 1 (a weight's static deflection), released at lead_s: x = e^{−ζωn t}
+    (cos ωd t + ζωn/ωd · sin ωd t), then a long flat tail; white noise at snr_db."""
+    wn = 2 * np.pi * f_hz / np.sqrt(1 - zeta ** 2)
+    wd = 2 * np.pi * f_hz
+    t = np.arange(int((lead_s + 6 / (zeta * wn) + tail_s) * fs)) / fs
+    tt = t - lead_s
+    x = np.where(tt >= 0, np.exp(-zeta * wn * tt) * (np.cos(wd * tt) + zeta * wn / wd * np.sin(wd * tt)), 1.0)
+    sd = 1 / np.sqrt(2) / 10 ** (snr_db / 20)
+    return t, x + np.random.default_rng(seed).normal(0, sd, t.size) + 0.3, wn
+
+
+@pytest.mark.parametrize("zeta, f_hz, fs, lead_s", [
+    (0.42, 2.2, 200, 1.75), (0.39, 4.0, 100, 1.6), (0.44, 1.4, 200, 4.0), (0.37, 3.4, 200, 1.5),
+    (0.35, 3.3, 100, 4.3), (0.45, 2.0, 200, 0.0)])
+def test_a_short_strongly_damped_decay_after_a_lead_is_fitted(zeta, f_hz, fs, lead_s):
+    """Two or three visible cycles, ζ 0.35–0.45, a long flat lead and tail: the displacement's
+    spectrum has no peak (the lead's level and the decay's low-frequency content rise above its
+    line), so the window was placed from a wrong line and four of these six were refused as "no
+    oscillation". The second look places it from the line of the rate of change. ωn within 3
+    standard errors (seeded; odds of a miss at the bound 0.3 % each), the release where it was."""
+    t, y, wn = _released_from_rest(zeta, f_hz, fs, lead_s, seed=int(100 * zeta))
+    r = identify(t, y)
+    p = r.params["omega_n"]
+    assert abs(p.value - wn) < 3 * p.stderr, (p.value, p.stderr, wn)
+    assert r.window.release_s == pytest.approx(lead_s, abs=2 / fs + 0.05 / f_hz)

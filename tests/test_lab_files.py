@@ -8,8 +8,8 @@ the seeds are fixed). A file read wrong fails these, or the error asserted.
 """
 from __future__ import annotations
 
-import ast
 import argparse
+import ast
 import json
 import math
 import re
@@ -84,7 +84,7 @@ def test_runs_of_spaces_comment_lines_and_a_header(tmp_path, run_cli):
 
 def test_a_headerless_one_column_labview_file_at_10_khz_needs_and_takes_a_sample_rate(tmp_path, run_cli):
     # LabVIEW's "Write To Spreadsheet File": no LabVIEW header, a leading tab on every line
-    t, y = _decay(fs=10_000.0, seconds=1.5, f_hz=440.0, zeta=0.002, snr=25.0)
+    _, y = _decay(fs=10_000.0, seconds=1.5, f_hz=440.0, zeta=0.002, snr=25.0)
     p = tmp_path / "fork.lvm"
     p.write_text("".join(f"\t{v:.5f}\n" for v in y))
     code, _, err = run_cli("fit", p)

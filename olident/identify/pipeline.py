@@ -210,8 +210,11 @@ def identify(t: np.ndarray, y: np.ndarray, options: IdentifyOptions | None = Non
     if opts.method not in methods.METHODS:
         raise IdentificationError(f"unknown method {opts.method!r}; choose one of {', '.join(methods.METHODS)}")
     s = _clean(np.asarray(t, float), np.asarray(y, float), opts)
-    _place_window(s)
-    _first_fit(s)
+    try:
+        _place_window(s)
+        _first_fit(s)
+    except IdentificationError as exc:
+        s = _short_decay(np.asarray(t, float), np.asarray(y, float), opts, exc)
     _refine(s)
     if opts.hum:
         _hum(s)
@@ -296,6 +299,29 @@ def _place_window(s: _State) -> None:
             f"it are no free decay; start at or after {onset.release_s:.3f} s")
     if end_s is not None and _too_short(s, onset.f_hz):  # a window the user cut too short: say so first
         raise _too_short(s, onset.f_hz)
+
+
+def _short_decay(t: np.ndarray, y: np.ndarray, opts: IdentifyOptions, exc: IdentificationError) -> _State:
+    """A second look at a record in which no oscillation was found: a short, strongly damped decay
+    (two or three visible cycles, ζ up to 0.6) has no peak in the spectrum the window is placed
+    from, but has one in its rate of change (window.velocity_line). Placed from that line, the
+    window starts before the envelope has fallen to a third. ``exc`` is raised when this finds
+    nothing either, or when the window was given."""
+    if opts.start_s is not None or "no oscillation found" not in str(exc):
+        raise exc
+    s = _clean(t, y, opts)
+    f_v = window.velocity_line(s.t, s.y)
+    if not np.isfinite(f_v):
+        raise exc
+    onset = window.find_onset(s.t, s.y, f_hz=f_v)
+    s.onset, s.t0, s.release, s.t_last = onset, onset.start_s, onset.release_s, float(s.t[-1])
+    try:
+        _first_fit(s)
+    except IdentificationError:
+        raise exc from None
+    s.warnings.append(f"a short, strongly damped decay: its window placed from the line of its rate of change "
+                      f"({f_v:.3g} Hz), starting {s.t0 - s.release:.3g} s after the release")
+    return s
 
 
 def _too_short(s: _State, f_hz: float) -> IdentificationError | None:

@@ -178,9 +178,64 @@ def band_noise_power(x: np.ndarray, dt: float, f0: float, sos, median_power: flo
     return min(median_power, density * enbw)
 
 
-def find_onset(t: np.ndarray, y: np.ndarray) -> Onset:
-    """Release instant and fit start of a free-decay record (times in the record's seconds)."""
-    tu, yu, dt, f0 = dominant_line(t, y)
+def _around_the_release(yu: np.ndarray) -> tuple[np.ndarray, float]:
+    """The stretch of a record that holds its short decay, and the noise sd (from the sample-to-
+    sample differences): from the release step (the largest mean shift) back by the decay's length,
+    to the decay's end (its last sample 6 noise sd from the final level) on by as much. A long
+    quiet lead or tail would bury a decay of a few cycles in noise."""
+    n = yu.size
+    d = np.diff(yu)
+    noise = 1.4826 * float(np.median(np.abs(d - np.median(d)))) / np.sqrt(2.0) if n > 2 else 0.0
+    if n < 64 or not noise > 0:
+        return yu, noise
+    k = int(np.argmax(np.abs(np.cumsum(yu - yu.mean())[:-1]))) + 1          # the release step
+    final = float(np.median(yu[-max(10, n // 10):]))
+    away = np.flatnonzero(np.abs(uniform_filter1d(yu[k:] - final, 5)) > 6.0 * noise)
+    if not away.size:
+        return yu, noise
+    end = k + int(away[-1])
+    length = max(end - k, 32)
+    return yu[max(0, k - length):min(n, end + length)], noise
+
+
+def velocity_line(t: np.ndarray, y: np.ndarray) -> float:
+    """The line of a short, strongly damped decay, from the spectrum of its rate of change.
+
+    Released from rest, a displacement with ζ ≳ 0.35 has no spectral peak at all: its spectrum is
+    flat from zero to about ωn, and the release step's 1/f rises above it. Its rate of change has
+    one, at ωn·√(1 − 2ζ²) (an acceleration's is at ωn itself): the periodogram of the stretch
+    around the release times f², searched where the periodogram stands 30× above white noise of
+    the record's noise sd, so that the f² does not lift the noise above the decay. NaN when
+    nothing stands there.
+    """
+    _, yu, dt = spectral.uniform(t, y)
+    x, noise = _around_the_release(despike(yu))
+    if x.size < 32 or not noise > 0:
+        return float("nan")
+    x = x - float(np.median(x[-max(4, x.size // 8):]))    # its final level (the displacement is continuous
+    w = np.hanning(x.size)                                  # at a release from rest: no step to take out)
+    nfft = sp_fft.next_fast_len(8 * x.size, real=True)
+    spec = sp_fft.rfft(x * w, nfft)
+    p = spec.real ** 2 + spec.imag ** 2
+    f = np.fft.rfftfreq(nfft, dt)
+    floor = noise ** 2 * float(np.sum(w ** 2))
+    ok = np.flatnonzero((f >= 1.5 / (x.size * dt)) & (f < 0.45 / dt) & (p > 30.0 * floor))
+    if not ok.size:
+        return float("nan")
+    return float(f[ok[int(np.argmax(p[ok] * f[ok] ** 2))]])
+
+
+def find_onset(t: np.ndarray, y: np.ndarray, f_hz: float | None = None) -> Onset:
+    """Release instant and fit start of a free-decay record (times in the record's seconds).
+
+    With ``f_hz`` (a short decay's line from ``velocity_line``) that line is used, and the start is
+    never put past where the decay's envelope has fallen to a third of its peak: skipping a
+    transient must not skip the decay."""
+    if f_hz is None:
+        tu, yu, dt, f0 = dominant_line(t, y)
+    else:
+        tu, yu, dt = spectral.uniform(t, y)
+        f0 = f_hz
     if not np.isfinite(f0) or f0 <= 0:
         return Onset(float(t[0]), float(t[0]), float("nan"), 0.0)
     period = 1.0 / f0
@@ -238,6 +293,11 @@ def find_onset(t: np.ndarray, y: np.ndarray) -> Onset:
     i_start = min(int(np.searchsorted(tu, start)), tu.size - 1)
     if ipk > i_start and env[ipk] > 1.5 * env[i_start]:
         start = float(tu[ipk])
+    if f_hz is not None:
+        below = np.flatnonzero(env[ipk:] < env[ipk] / 3.0)
+        if below.size and tu[ipk + below[0]] < start:
+            start = max(release, float(tu[ipk + below[0]]))
+            transient = start - release
     start = float(t[np.searchsorted(t, start)]) if start <= t[-1] else float(t[-1])
     return Onset(release, start, float(f0), transient)
 

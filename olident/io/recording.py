@@ -15,7 +15,7 @@ from __future__ import annotations
 import logging
 import os
 import re
-from dataclasses import dataclass, replace
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -25,7 +25,7 @@ from olident.common.checks import within
 from olident.errors import InputError, ParameterError, shown
 from olident.io import budget
 from olident.io import formats as readers
-from olident.io.delimited import (  # noqa: F401 - open_table, read_table, count_rows: this module's API too
+from olident.io.delimited import (
     SEPARATORS,
     Table,
     count_rows,
