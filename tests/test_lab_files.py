@@ -97,6 +97,17 @@ def test_a_headerless_one_column_labview_file_at_10_khz_needs_and_takes_a_sample
     assert any("no LabVIEW measurement header" in w for w in a["warnings"])
 
 
+def test_a_labview_tab_file_whose_names_hold_spaces_keeps_them(tmp_path, run_cli):
+    # a tab before every field, header included, and names with spaces: the empty first column is
+    # no time, and the names are kept (read as runs of spaces they were split apart, and lost)
+    t, y = _decay()
+    p = tmp_path / "panel.txt"
+    p.write_text("\tTime (s)\tForce (N)\n" + "".join(f"\t{a:.2f}\t{b:.4f}\n" for a, b in zip(t, y)))
+    doc = _fit(run_cli, p)
+    assert doc["time_column"] == "Time (s)" and doc["signal"] == "Force (N)"
+    _same_fit(doc, _plain(tmp_path, t, y, run_cli))
+
+
 def test_headerless_columns_none_of_them_a_time(tmp_path, run_cli):
     t, y = _decay()
     rng = np.random.default_rng(5)
@@ -172,3 +183,42 @@ def test_every_flag_a_message_suggests_exists():
     missing = {k: v for k, v in written.items() if k not in opts}
     assert not missing, missing
     assert not {v for v in (*FLAGS.values(), *KEYWORDS.values(), *LITERALS.values())} - opts
+
+
+def test_what_a_hostile_review_found_reads_right_or_is_refused(tmp_path, run_cli):
+    """Each of these gave a wrong answer with exit 0, or could not be read at all, before."""
+    t, y = _decay()
+    ref = _plain(tmp_path, t, y, run_cli)
+    # a decimal comma's thousands mark is a point: 1.234,5 mg; it was read as 1.2345
+    p = tmp_path / "thousands.csv"
+    p.write_text("t_s;acc_mg\n" + "".join(f"{a:.2f};{1000 * b:,.2f}\n".replace(",", "_").replace(".", ",")
+                                        .replace("_", ".") for a, b in zip(t, y)))
+    same = tmp_path / "mg.csv"            # the same digits, plainly written
+    same.write_text("t_s,acc_mg\n" + "".join(f"{a:.2f},{1000 * b:.2f}\n" for a, b in zip(t, y)))
+    _same_fit(_fit(run_cli, p, "--decimal", ","), _fit(run_cli, same))
+    # a rate never replaces the times a file holds: refused when it disagrees, the file's own when not
+    plain = tmp_path / "plain.csv"
+    code, _, err = run_cli("fit", plain, "--rate", 50)
+    assert code == 1 and "steps by 0.01 s (100 Hz), not the --rate given (50 Hz)" in err, err
+    assert _fit(run_cli, plain, "--rate", 100)["params"] == ref["params"]
+    # one column of decimal-comma numbers, under a one-word header or none: not two integer columns
+    (tmp_path / "pt.csv").write_text("acc\n" + "".join(f"{b + 20:.6f}\n" for b in y))
+    points = _fit(run_cli, tmp_path / "pt.csv", "--rate", 100)
+    for name, head in (("dc1.csv", "acc\n"), ("dc0.csv", "")):
+        q = tmp_path / name
+        q.write_text(head + "".join(f"{b + 20:.6f}\n".replace(".", ",") for b in y))
+        _same_fit(_fit(run_cli, q, "--rate", 100), points)
+    # a blank line among samples timed by the rate is a lost sample, not a shift of all that follow
+    lines = [f"{b:.4f}\n" for b in y]
+    (tmp_path / "gap.txt").write_text("acc\n" + "".join(lines[:300]) + "\n" + "".join(lines[301:]))
+    (tmp_path / "nan.txt").write_text("acc\n" + "".join(lines[:300]) + "nan\n" + "".join(lines[301:]))
+    a, b = _fit(run_cli, tmp_path / "gap.txt", "--rate", 100), _fit(run_cli, tmp_path / "nan.txt", "--rate", 100)
+    assert a["params"] == b["params"]
+    # Excel's quoted cells may share the comma as separator and decimal mark
+    q = tmp_path / "excel.csv"
+    q.write_text('"t_s","y"\n' + "".join(f'"{a:.2f}","{b:.4f}"\n'.replace(".", ",") for a, b in zip(t, y)))
+    _same_fit(_fit(run_cli, q, "--decimal", ","), ref)
+    # --format lvm on a spreadsheet .lvm: said, and how to read it
+    (tmp_path / "s.lvm").write_text("".join(f"\t{b:.4f}\n" for b in y))
+    code, _, err = run_cli("fit", tmp_path / "s.lvm", "--format", "lvm", "--rate", 100)
+    assert code == 1 and "no LabVIEW measurement header" in err and "without --format" in err, err

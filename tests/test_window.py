@@ -67,3 +67,17 @@ def test_saturated_record_is_fitted_without_its_clipped_samples():
     r = identify(d["t_s"], y, unit="g", mass_kg=6.6, diagnostics=False)
     assert any("rails" in w for w in r.warnings)
     assert abs(r.value("k") - TRUTH.k_N_m) < 4 * r.params["k"].stderr
+
+
+def test_a_quantised_crest_that_ties_three_samples_is_not_a_rail():
+    # a laser at 1 mm steps, a 12 mm decay at 100 Hz, 1.5 Hz: the first crest's top three samples
+    # quantise to one value (the rule said "saturated" and dropped a real crest); one crest is no rail
+    t = np.arange(600) / 100.0
+    y = np.round(12.0 * np.exp(-0.3 * t) * np.cos(2 * np.pi * 1.5 * t)) * 1.0
+    top = np.abs(y - y.max()) < 1e-12
+    assert top.sum() >= 3 and np.any(top[1:] & top[:-1])       # the old rule's pattern
+    assert not window.clipped_mask(y).any()
+    # the first trough ties more (six samples at -11): one trough is no rail either; clipped at two
+    # crests or more, it is one
+    yc = np.clip(y, None, 8.0)
+    assert window.clipped_mask(yc).sum() == int(np.sum(yc == 8.0)) > 0

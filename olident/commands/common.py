@@ -11,7 +11,8 @@ FLAGS = {"mass_kg": "--mass", "mass_sd_kg": "--mass-sd", "sag_m": "--sag", "star
          "plan_start_s": "--plan-start", "load_kg": "--load-kg", "span_sag_m": "--span-sag", "node_s": "--node",
          "rate_hz": "--rate", "listen_s": "--listen", "fmt": "--format", "k_N_m": "--k", "c_Ns_m": "--c"}
 KEYWORDS = {"signal": "--signal", "modes": "--modes", "method": "--method", "offset": "--offset",
-            "time": "--time", "rig": "--rig", "forcing": "--forcing", "plan": "--plan", "experiment": "--experiment"}
+            "time": "--time", "rig": "--rig", "forcing": "--forcing", "plan": "--plan", "experiment": "--experiment",
+            "sep": "--sep", "decimal": "--decimal", "header": "--no-header"}
 LITERALS = {"force=True": "--force", "overwrite=True": "--force"}
 # a key after "[section] " or in quotes is a config file's, not a flag the user typed
 _BARE = re.compile(r"(?<!\] )(?<!')\b(" + "|".join(FLAGS) + r")\b(=)?")

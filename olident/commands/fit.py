@@ -118,8 +118,8 @@ def _layout(args) -> dict:
     """The text layout and sample rate options as fit's keywords (only those given)."""
     rate = args.rate_hz
     if args.dt is not None:
-        if not (args.dt > 0 and args.dt < float("inf")):
-            raise ParameterError(f"--dt must be a positive number of seconds, not {args.dt:g}")
+        if not 1e-9 <= args.dt <= 1e6:      # NaN fails too
+            raise ParameterError(f"--dt must lie between 1e-09 and 1e+06 s, not {args.dt:.6g}")
         rate = 1.0 / args.dt
     kw = {"sep": args.sep, "decimal": args.decimal, "header": args.header,
           "rate_hz": rate}

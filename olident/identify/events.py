@@ -247,8 +247,11 @@ def _chunks(path: Path, time, signal, time_unit, fmt, layout: dict | None = None
         tcol, ycol = _choose(table.columns, str(path), time, signal)
         wanted = [tcol, ycol]
     else:
-        ycol = signal_column(table, str(path), signal, rate, [])
-        tcol, wanted = None, [ycol]
+        tcol, ycol = signal_column(table, str(path), signal, rate)
+        if tcol is None:          # every line a sample, a blank one too (dropped): the times stay right
+            wanted, table = [ycol], replace(table, keep_blank=True)
+        else:                     # the log has its time: the rate must agree with it (checked below)
+            wanted = [tcol, ycol]
     unit = time_unit_alias(time_unit) if time_unit else (time_unit_of(tcol) if tcol else None) or "s"
     idx = [table.columns.index(c) for c in wanted]
     order = sorted(set(idx))
@@ -257,8 +260,13 @@ def _chunks(path: Path, time, signal, time_unit, fmt, layout: dict | None = None
     n = 0
     for frame in pd.read_csv(path, **kw):
         cols = [frame.iloc[:, order.index(i)].to_numpy() for i in idx]
-        if rate is None:
+        if len(cols) == 2:
             t, y = to_seconds(cols[0], unit), cols[1]
+            if rate is not None and n == 0 and t.size > 1:
+                step = float(np.nanmedian(np.diff(t)))
+                if not abs(step * rate - 1.0) <= 0.01:
+                    raise InputError(f"{path}: its time column {tcol!r} steps by {step:.6g} s, not the rate_hz "
+                                     f"given ({rate:g} Hz); the rate is for a log without a time: leave it out")
         else:
             t, y = (n + np.arange(cols[0].size)) / rate, cols[0]
         n += cols[0].size

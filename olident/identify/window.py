@@ -349,13 +349,15 @@ def clipped_mask(y: np.ndarray) -> np.ndarray:
     """Samples sitting on the record's own rails (saturated sensor or ADC).
 
     A rail is the extreme value repeated in runs: at least 3 samples equal to the maximum (or the
-    minimum), two of them consecutive. A smooth decay touches its extreme once.
+    minimum), two of them consecutive, held at two crests or more. A smooth decay touches its
+    extreme at one crest, where a coarse quantisation can tie several samples: that crest is real,
+    and kept (a decay clipped at its first crest only loses little to it).
     """
     mask = np.zeros(y.size, bool)
     span = float(np.ptp(y)) or 1.0
     for extreme in (y.max(), y.min()):
         at = np.abs(y - extreme) <= 1e-9 * span
-        if at.sum() >= 3 and np.any(at[1:] & at[:-1]):
+        if at.sum() >= 3 and np.any(at[1:] & at[:-1]) and _runs(at) >= 2:
             mask |= at
     # A record that sits mostly on its extremes is a step, or a decay clipped hard: a clipped decay
     # swings from one rail to the other again and again (three runs on each at least), a step does not

@@ -71,23 +71,47 @@ class Layout:
     decimal: str = "."
 
 
-def _delim_for(lines: list[str], sep: str | None) -> str | None:
+def _delim_for(lines: list[str], sep: str | None, decimal: str | None = None) -> str | None:
     """The separator of a table starting at ``lines[0]``: ``sep`` when given; else the first of
     semicolon, tab, comma, runs of spaces that splits these lines into one width of ≥ 2 fields
     (semicolon and tab before comma: a file separated by either may write decimal commas; LabVIEW's
-    leading tab, an empty first field on every line, read as runs of spaces); else the first
-    line's most frequent one; None for a single field."""
+    leading tab, an empty first field on every line, read as runs of spaces unless a name holds a
+    space: then the empty first column is left out of the choice); else the first line's most
+    frequent one; None for a single field."""
     if sep is not None:
         return sep if len(_split(lines[0], sep)) > 1 else None
+    quoted = any('"' in ln for ln in lines)     # quoted cells ("0,01","1,5") may share the comma
     for d in (";", "\t", ",", WHITESPACE):
+        if d == "," and decimal == "," and not quoted:
+            continue
         w = [len(_split(ln, d)) for ln in lines]
         if w[0] > 1 and all(x == w[0] for x in w):
-            return WHITESPACE if d == "\t" and all(ln.startswith("\t") for ln in lines) else d
-    counts = {d: len(_split(lines[0], d)) - 1 for d in DELIMITERS}
+            if d == "\t" and all(ln.startswith("\t") for ln in lines) and \
+                    not any(" " in x.strip() for ln in lines for x in ln.split("\t")):
+                return WHITESPACE      # LabVIEW's leading tab before numbers and one-word names
+            return d
+    counts = {d: len(_split(lines[0], d)) - 1 for d in DELIMITERS if not (d == "," and decimal == "," and not quoted)}
     d = max(counts, key=counts.get)
     if counts[d]:
         return d
     return WHITESPACE if len(lines[0].split()) > 1 else None
+
+
+_FIXED_COMMA = re.compile(r"\s*[+-]?\d+,(\d{2,})\s*")
+
+
+def _one_comma_column(lines: list[str]) -> bool:
+    """One column of decimal-comma numbers written to a fixed number of decimals (``10,006912``),
+    under a one-word header or none: not two columns of integers split by a comma."""
+    data = [ln for ln in lines if _FIXED_COMMA.fullmatch(ln)]
+    rest = [ln for ln in lines if ln not in data]
+    if len(data) < 2 or len(rest) > 1 or any("," in ln or ";" in ln or "\t" in ln for ln in rest):
+        return False
+    fractions = [_FIXED_COMMA.fullmatch(ln).group(1) for ln in data]
+    if len({len(x) for x in fractions}) != 1:
+        return False
+    # two integer columns never write a leading zero; a one-word header names one column
+    return bool(rest) or any(x.startswith("0") for x in fractions)
 
 
 def _decimal_of(lines: list[str], delim: str) -> str:
@@ -120,7 +144,10 @@ def sniff(lines: list[str], skip_rows: int | None = None, sep: str | None = None
 
     def layout_at(k):       # the table starting at the k-th of ``rows``
         group = [lines[i] for i in rows[k:k + 5]]
-        d = _delim_for(group, sep) or next((x for x in (_delim_for([g], sep) for g in group[1:]) if x), None)
+        if sep is None and decimal is None and _one_comma_column([lines[i] for i in rows[k:k + 50]]):
+            return WHITESPACE, ",", 1    # one column of decimal-comma numbers
+        d = _delim_for(group, sep, decimal) or next(
+            (x for x in (_delim_for([g], sep, decimal) for g in group[1:]) if x), None)
         d = d or sep or WHITESPACE       # one column: a signal alone (its time from a sample rate)
         dec = decimal or _decimal_of(group[1:] or group, d)
         return d, dec, len(_split(group[0], d))
@@ -140,7 +167,7 @@ def sniff(lines: list[str], skip_rows: int | None = None, sep: str | None = None
                     (header is not False or _data_like(lines[rows[j]], dj, decj, m)):
                 k, d, dec, n = j, dj, decj, m
                 break
-    if dec == d:
+    if dec == d and not any('"' in ln for ln in lines[:50]):   # quoted cells ("0,01","1,5") may share it
         raise InputError(f"the separator and the decimal mark cannot both be {shown(d)}")
     start = rows[k] if skip_rows is None else skip_rows
     is_header = header if header is not None else not all(_is_number(x, dec) for x in _split(lines[start], d))
@@ -159,6 +186,7 @@ class Table:
     warnings: tuple[str, ...] = ()
     decimal: str = "."
     first_is_time: bool | None = None   # headerless: does the first column increase evenly (in the head)?
+    keep_blank: bool = False   # blank lines are rows (empty cells): with a sample rate each line is a sample time
 
 
 def _head(path: Path, skip_rows: int | None) -> list[str]:
@@ -188,8 +216,11 @@ def _head(path: Path, skip_rows: int | None) -> list[str]:
 def pandas_args(table_or_layout) -> dict:
     """pandas.read_csv's arguments for a sniffed file (also the chunked reader of long logs)."""
     d = table_or_layout.delim
-    kw = dict(skiprows=table_or_layout.skip, keep_default_na=False, skip_blank_lines=True, engine="c",
+    kw = dict(skiprows=table_or_layout.skip, keep_default_na=False,
+              skip_blank_lines=not getattr(table_or_layout, "keep_blank", False), engine="c",
               encoding="utf-8", decimal=table_or_layout.decimal, comment=None)
+    if table_or_layout.decimal == ",":   # a decimal comma's thousands mark is the point (1.234,5): never a decimal point
+        kw.update(thousands=".")
     if d == WHITESPACE:
         kw.update(sep=r"\s+")
     else:
@@ -335,7 +366,8 @@ def numeric(frame: pd.DataFrame, col: str, label: str, table: Table) -> np.ndarr
     """One column of the slow reader's text as numbers, or the cells that are not, with their lines."""
     raw = frame[col].astype(str).str.strip()
     missing = raw.str.lower().isin(MISSING)
-    text = raw.str.replace(",", ".", n=1, regex=False) if table.decimal == "," else raw
+    text = raw.str.replace(".", "", regex=False).str.replace(",", ".", n=1, regex=False) \
+        if table.decimal == "," else raw
     vals = pd.to_numeric(text.where(~missing), errors="coerce")
     bad = vals.isna() & ~missing
     if bad.any():

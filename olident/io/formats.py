@@ -113,7 +113,16 @@ def read(path: Path, fmt: str, time: str | None, signal: str | None, time_unit: 
     with _guard(label, fmt.upper() + " data"):    # the data itself (a corrupt chunk, a truncated segment)
         y = _as_float(ch.get_checked(ycol), label, ycol)
     if rate_hz is not None:
-        return validated_signal(label, 1, np.arange(y.size) / rate_hz, y, ("t_s", ycol), list(ch.warnings), None, "s")
+        with _guard(label, fmt.upper() + " metadata"):
+            own = ch.timebase(ycol, y.size) if ch.timebase else _regular(ch, ycol, y.size, label)
+        if own is not None:       # the file says its sampling: the rate given must agree with it
+            step = float(np.median(np.diff(own))) if own.size > 1 else 0.0
+            if not abs(step * rate_hz - 1.0) <= 0.01:
+                raise InputError(f"{label}: channel {shown(ycol)} is sampled every {step:.6g} s by the file, not at "
+                                 f"the rate_hz given ({rate_hz:g} Hz); the rate is for a record without a time: "
+                                 "leave it out")
+        t = own if own is not None else np.arange(y.size) / rate_hz
+        return validated_signal(label, 1, t, y, ("t_s", ycol), list(ch.warnings), None, "s")
     if time is not None:
         tcol = ch.pick(time, "time")
         with _guard(label, fmt.upper() + " data"):
@@ -247,6 +256,9 @@ def _lvm(path, label):
         empty = not f.read(1 << 12).strip()
     if empty:
         raise InputError(f"{label}: the LabVIEW measurement file is empty")
+    if not is_labview_measurement(path):
+        raise InputError(f"{label}: no LabVIEW measurement header (a spreadsheet file LabVIEW wrote): read it as "
+                         "delimited text, without fmt='lvm'")
     with _guard(label, "a LabVIEW measurement file"):
         lvm = lvm_read.read(str(path), read_from_pickle=False, dump_file=False)   # no cache file beside it
     segs = [lvm[i] for i in range(lvm.get("Segments", 0)) if isinstance(lvm.get(i), dict) and "data" in lvm[i]]

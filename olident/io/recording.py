@@ -44,6 +44,7 @@ from olident.io.signal import (
     pick_column,
     regular_file,
     time_unit_alias,
+    time_unit_of,
     validated_signal,
 )
 
@@ -123,8 +124,8 @@ def read_signal(path: str | Path, time: str | None = None, signal: str | None = 
         raise InputError(f"{path}: no such file or folder")
     if p.is_dir():
         if sep is not None or decimal is not None or header is not None or rate_hz is not None:
-            raise InputError(f"{path}: a Recording folder has its own layout and time stamps; sep, decimal, "
-                             "header and rate_hz are for a single file")
+            raise InputError(f"{path}: a Recording folder has its own layout and time stamps; sep=, decimal=, "
+                             "header= and rate_hz are for a single file")
         return _read_recording(p, str(path), time, signal, time_unit)
     kind = readers.format_of(p, fmt)
     warnings = []
@@ -133,7 +134,7 @@ def read_signal(path: str | Path, time: str | None = None, signal: str | None = 
         warnings.append(f"{path}: no LabVIEW measurement header: read as delimited text")
     if kind != "csv":
         if sep is not None or decimal is not None or header is not None:
-            raise InputError(f"{path}: sep, decimal and header are for delimited text, not a {kind} file")
+            raise InputError(f"{path}: sep=, decimal= and header= are for delimited text, not a {kind} file")
         return readers.read(p, kind, time, signal, time_unit, rate_hz)
     table = open_table(p, skip_rows, sep, decimal, header)
     return _signal(table, str(path), time, signal, warnings + list(table.warnings), None, time_unit, rate_hz)
@@ -318,21 +319,41 @@ def _time_and_signal(table: Table, label: str, time, signal) -> tuple[str, str]:
     return choose_columns(cols, label, time, signal)
 
 
-def signal_column(table: Table, label: str, signal, rate_hz: float, warnings: list) -> str:
-    """The signal of a file whose time comes from its sample rate: the one asked, the only one, or
-    the one beside a time column (which the rate replaces, said in a warning)."""
+_TIME_NAME = re.compile(r"(?i)^\s*(t|time|zeit|temps|tiempo|timestamp|x_value|sec|seconds)\b")
+
+
+def signal_column(table: Table, label: str, signal, rate_hz: float) -> tuple[str | None, str]:
+    """(the file's own time column or None, the signal) of a file given a sample rate: the signal
+    asked, the only one, or the one beside a time column (a named time, or a headerless first
+    column that increases evenly), whose steps the rate must then agree with."""
     cols = table.columns
-    if signal is not None:
-        return pick_column(cols, signal, label)
     if len(cols) == 1:
-        return cols[0]
-    if table.header or table.first_is_time:
-        tcol, ycol = choose_columns(cols, label, None, None)
-        warnings.append(f"{label}: column {shown(tcol)} is not used as the time: the time comes from the sample "
-                        f"rate given ({rate_hz:g} Hz)")
-        return ycol
-    raise InputError(f"{label}: no header row and {len(cols)} columns, none of them a time: choose the signal "
-                     f"with signal= (a column from 0 to {len(cols) - 1})")
+        return None, pick_column(cols, signal, label) if signal is not None else cols[0]
+    if table.header:
+        tcol = next((c for c in cols if _TIME_NAME.match(str(c)) or time_unit_of(str(c))), None)
+    else:
+        tcol = cols[0] if table.first_is_time else None
+    if signal is not None:
+        ycol = pick_column(cols, signal, label)
+        return (tcol if tcol != ycol else None), ycol
+    if tcol is not None:
+        return choose_columns(cols, label, tcol, None)
+    named = [c for c in cols if not re.fullmatch(r"(Unnamed: \d+)?", str(c).strip())]
+    if len(named) == 1:
+        return None, named[0]
+    raise InputError(f"{label}: {len(cols)} columns and none of them a time: choose the signal with signal= "
+                     f"(a column from 0 to {len(cols) - 1})")
+
+
+def _agrees_with_rate(sig: Signal, rate_hz: float, label: str) -> Signal:
+    """The file's own time, when the sample rate given agrees with its steps (to 1 %); else refused:
+    a rate never silently replaces the times a file holds."""
+    step = float(np.median(np.diff(sig.t))) if sig.t.size > 1 else 0.0
+    if not abs(step * rate_hz - 1.0) <= 0.01:
+        raise InputError(f"{label}: its time column {shown(sig.time_column)} steps by {step:.6g} s "
+                         f"({1 / step if step > 0 else float('nan'):.6g} Hz), not the rate_hz given ({rate_hz:g} Hz); "
+                         "the rate is for a record without a time: leave it out")
+    return sig
 
 
 def _signal(table: Table, label, time, signal, warnings, meta=None, time_unit=None, rate_hz=None) -> Signal:
@@ -340,8 +361,11 @@ def _signal(table: Table, label, time, signal, warnings, meta=None, time_unit=No
         tcol, ycol = _time_and_signal(table, label, time, signal)
         wanted = [tcol, ycol]
     else:
-        tcol, ycol = "t_s", signal_column(table, label, signal, rate_hz, warnings)
-        wanted, time_unit = [ycol], "s"
+        own, ycol = signal_column(table, label, signal, rate_hz)
+        if own is not None:   # the file has its time: the rate must agree with it
+            return _agrees_with_rate(_signal(table, label, own, ycol, warnings, meta, time_unit), rate_hz, label)
+        # every line a sample, blank ones too (an empty cell, dropped with a warning): the times stay right
+        tcol, wanted, time_unit, table = "t_s", [ycol], "s", replace(table, keep_blank=True)
     budget.check(label, "the file", count_rows(table.path, stop_after=budget.max_samples()))   # before pandas allocates
     cols = read_fast(table, [table.columns.index(c) for c in wanted])
     if cols is None:   # the slow reader: every cell as text, errors with line and column

@@ -182,7 +182,9 @@ def choose_columns(columns, label, time, signal) -> tuple[str, str]:
     if len(cols) < 2:
         raise InputError(f"{label}: only one column ({shown(cols[0])}) and no time beside it: give its sample "
                          "rate with rate_hz")
-    tcol = _column(cols, time, label) if time is not None else ("t_s" if "t_s" in cols else cols[0])
+    # the default time: t_s, else the first column with a name (a leading delimiter's is empty)
+    named = [c for c in cols if not re.fullmatch(r"(Unnamed: \d+)?", str(c).strip())] or cols
+    tcol = _column(cols, time, label) if time is not None else ("t_s" if "t_s" in cols else named[0])
     if signal is not None:
         ycol = _column(cols, signal, label)
     else:
