@@ -108,6 +108,23 @@ def test_a_labview_tab_file_whose_names_hold_spaces_keeps_them(tmp_path, run_cli
     _same_fit(doc, _plain(tmp_path, t, y, run_cli))
 
 
+def test_a_units_row_under_the_header_and_a_preamble_of_key_value_lines(tmp_path, run_cli):
+    # "Time;Accel" then "s;g": the units go into the names (the time's unit is read from there);
+    # a preamble of "key: value" lines (some with commas) is skipped, not taken for the header
+    t, y = _decay()
+    p = tmp_path / "units.csv"
+    p.write_text("Time;Accel\nms;g\n" + "".join(f"{1000 * a:.1f};{b:.4f}\n".replace(".", ",") for a, b in zip(t, y)))
+    doc = _fit(run_cli, p)
+    assert doc["time_column"] == "Time [ms]" and doc["signal"] == "Accel [g]"
+    _same_fit(doc, _plain(tmp_path, t, y, run_cli))
+    q = tmp_path / "pre.txt"
+    q.write_text("Lab: XYZ\nSample rate: 100 Hz\nOperator: Bob, Alice\nDate: 2026-12-22\n\nTime\tAccel\n"
+                 + "".join(f"{a:.2f}\t{b:.4f}\n" for a, b in zip(t, y)))
+    doc = _fit(run_cli, q)
+    assert doc["time_column"] == "Time" and doc["signal"] == "Accel"
+    _same_fit(doc, _plain(tmp_path, t, y, run_cli))
+
+
 def test_headerless_columns_none_of_them_a_time(tmp_path, run_cli):
     t, y = _decay()
     rng = np.random.default_rng(5)

@@ -69,6 +69,7 @@ class Layout:
     skip: int            # lines before the header (or before the first row when there is none)
     header: bool
     decimal: str = "."
+    units: int | None = None   # the 0-based line of a units row under the header (s;g), if any
 
 
 def _delim_for(lines: list[str], sep: str | None, decimal: str | None = None) -> str | None:
@@ -154,9 +155,11 @@ def sniff(lines: list[str], skip_rows: int | None = None, sep: str | None = None
 
     k = 0
     d, dec, n = layout_at(0)
-    below = [len(_split(lines[i], d)) for i in rows[1:11]]
-    # a table from the first line: rows of its width below it (a bad cell among them is reported later)
-    whole = bool(below) and sum(w == n for w in below) >= 0.8 * len(below) and (n > 1 or header is not False)
+    below = [lines[i] for i in rows[1:11]]
+    # a table from the first line: numeric rows of its width below it (a bad cell among them is
+    # reported later; lines of text of that width are a preamble's, "Lab: XYZ", "Operator: Bob, Alice")
+    whole = bool(below) and sum(_data_like(x, d, dec, n) for x in below) >= 0.8 * len(below) and \
+        (n > 1 or header is not False)
     if skip_rows is None and not whole and not _data_like(lines[rows[0]], d, dec, n):
         # a preamble: the table starts at the first line whose next lines are numeric rows of its
         # width (with --no-header, at the first such numeric row itself)
@@ -171,7 +174,21 @@ def sniff(lines: list[str], skip_rows: int | None = None, sep: str | None = None
         raise InputError(f"the separator and the decimal mark cannot both be {shown(d)}")
     start = rows[k] if skip_rows is None else skip_rows
     is_header = header if header is not None else not all(_is_number(x, dec) for x in _split(lines[start], d))
-    return Layout(d, start, is_header, dec)
+    return Layout(d, start, is_header, dec, _units_row(lines, rows, start, d, dec) if is_header else None)
+
+
+def _units_row(lines: list[str], rows: list[int], start: int, d: str, dec: str) -> int | None:
+    """The line of a units row under the header (``s;g``, ``[s]\t[mm]``): as wide as the header,
+    short words only, numeric rows under it. None when there is none."""
+    after = [i for i in rows if i > start][:4]
+    if len(after) < 2:
+        return None
+    n = len(_split(lines[start], d))
+    cells = _split(lines[after[0]], d)
+    if len(cells) != n or any(_is_number(x, dec) for x in cells) or not all(len(x) <= 12 for x in cells) \
+            or not any(cells):
+        return None
+    return after[0] if all(_data_like(lines[i], d, dec, n) for i in after[1:]) else None
 
 
 @dataclass(frozen=True)
@@ -187,6 +204,7 @@ class Table:
     decimal: str = "."
     first_is_time: bool | None = None   # headerless: does the first column increase evenly (in the head)?
     keep_blank: bool = False   # blank lines are rows (empty cells): with a sample rate each line is a sample time
+    units: int | None = None   # the line of a units row under the header, left out of the rows
 
 
 def _head(path: Path, skip_rows: int | None) -> list[str]:
@@ -216,7 +234,9 @@ def _head(path: Path, skip_rows: int | None) -> list[str]:
 def pandas_args(table_or_layout) -> dict:
     """pandas.read_csv's arguments for a sniffed file (also the chunked reader of long logs)."""
     d = table_or_layout.delim
-    kw = dict(skiprows=table_or_layout.skip, keep_default_na=False,
+    units = getattr(table_or_layout, "units", None)
+    skip = table_or_layout.skip
+    kw = dict(skiprows=[*range(skip), units] if units is not None else skip, keep_default_na=False,
               skip_blank_lines=not getattr(table_or_layout, "keep_blank", False), engine="c",
               encoding="utf-8", decimal=table_or_layout.decimal, comment=None)
     if table_or_layout.decimal == ",":   # a decimal comma's thousands mark is the point (1.234,5): never a decimal point
@@ -279,13 +299,19 @@ def open_table(path: Path, skip_rows: int | None = None, sep: str | None = None,
         width = _pandas_errors(path, lambda: pd.read_csv(path, header=None, nrows=1, dtype=str, **kw)).shape[1]
         columns = tuple(str(i) for i in range(width))
     warnings = []
+    first = lay.skip + (2 if lay.header else 1)
+    if lay.units is not None:    # the units into the names, as "Time [s]": the time unit is read from there
+        units = _split(lines[lay.units], lay.delim)
+        columns = tuple(f"{c} [{u.strip('[]() ')}]" if u.strip("[]() ") else c for c, u in zip(columns, units))
+        first += 1
+        warnings.append(f"{path}: line {lay.units + 1} read as the columns' units ({', '.join(units)})")
     if lay.skip and skip_rows is None:
         warnings.append(f"{path}: skipped {lay.skip} preamble line(s)")
     if lay.decimal == "," and decimal is None:
         warnings.append(f"{path}: read with a decimal comma (separator {sep_name(lay.delim)!r}), as its cells are written")
     first_is_time = None if lay.header or len(columns) < 2 else _first_is_time(lines, lay)
-    return Table(path, lay.delim, lay.skip, lay.header, columns, lay.skip + (2 if lay.header else 1),
-                 tuple(warnings), lay.decimal, first_is_time)
+    return Table(path, lay.delim, lay.skip, lay.header, columns, first, tuple(warnings), lay.decimal,
+                 first_is_time, units=lay.units)
 
 
 def read_strings(table: Table) -> pd.DataFrame:
@@ -295,6 +321,8 @@ def read_strings(table: Table) -> pd.DataFrame:
     if not table.header:
         frame.columns = [str(i) for i in range(frame.shape[1])]
     frame.columns = [str(c).strip() for c in frame.columns]
+    if table.units is not None and frame.shape[1] == len(table.columns):
+        frame.columns = list(table.columns)      # the names with their units, as the table says them
     return frame
 
 
