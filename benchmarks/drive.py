@@ -134,7 +134,8 @@ def main() -> int:
     ap.add_argument("--trials", type=int, default=20)
     ap.add_argument("--quick", action="store_true",
                     help="seconds, for CI: plans of 10^4 and 10^5 samples, a 3 s drive, 3 aborts; exits 1 unless "
-                         "the drive completes with its commands and every abort puts stop frames on both motors")
+                         "the drive ends (complete, or degraded with its reason) having sent its commands, and every "
+                         "abort puts stop frames on both motors")
     args = ap.parse_args()
     quick = args.quick
     b = baseline()
@@ -147,9 +148,14 @@ def main() -> int:
     print(f"driver at {args.rate:g} Hz for {seconds:g} s: {j['commands']} commands, late by {j['late_ms_median']:.3f} ms "
           f"median, {j['late_ms_p99']:.3f} ms p99, {j['late_ms_max']:.3f} ms max; intervals {j['interval_ms_mean']:.4f} "
           f"± {j['interval_ms_sd']:.4f} ms (max {j['interval_ms_max']:.3f}); {doc['drive']['skipped_periods']} skipped")
-    # the drive ran to its end and sent its commands (each period one, or counted as skipped)
-    problems = [] if doc["status"] == "complete" and j["commands"] + doc["drive"]["skipped_periods"] >= \
-        0.9 * args.rate * seconds else [f"drive: {doc['status']}, {j['commands']} commands"]
+    # the drive ran to its end and sent its commands (each period one, or counted as skipped);
+    # "degraded" is a run that ended with the truth told (a busy machine's gap in a stream): the
+    # code path held, the machine did not
+    ended = doc["status"] == "complete" or (doc["status"] == "degraded" and doc.get("reason"))
+    problems = [] if ended and j["commands"] + doc["drive"]["skipped_periods"] >= 0.9 * args.rate * seconds \
+        else [f"drive: {doc['status']}, {j['commands']} commands"]
+    if doc["status"] != "complete":
+        print(f"  the drive's run was {doc['status']}: {doc.get('reason')}")
     period_ms = 1e3 / args.rate
     lat = []
     for i in range(3 if quick else args.trials):

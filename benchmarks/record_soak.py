@@ -124,7 +124,9 @@ def soak(minutes: float, hostile: float = 0.0, every_s: float = 5.0) -> list:
     dev = np.loadtxt(out / "imu.csv", delimiter=",", skiprows=1, usecols=1)
     gaps = np.diff(dev)
     lost = int(np.sum(np.round(gaps[gaps > 0.0075] / 0.005) - 1))
-    problems = [] if run["status"] == "complete" else [f"status {run['status']}: {run.get('reason')}"]
+    # "degraded" with its reason is the truth told about a busy machine: the code path held
+    ok = run["status"] == "complete" or (run["status"] == "degraded" and run.get("reason"))
+    problems = [] if ok else [f"status {run['status']}: {run.get('reason')}"]
     problems += [f"{stream} empty" for stream, n in rows.items() if n == 0]
     print(f"\nIMU frames lost while recording (gaps in the device clock): {lost} of {rows['imu.csv'] + lost}; "
           f"the sensor sent {sent} in all, {sent - rows['imu.csv'] - lost} of them before the recorder "

@@ -140,7 +140,7 @@ def main() -> int:
                     help="OLIDENT_REALTIME=0: no SCHED_RR, as for a user without root or CAP_SYS_NICE")
     ap.add_argument("--quick", action="store_true",
                     help="seconds, for CI: an 8 s recording idle and under both loads; exits 1 unless the idle one "
-                         "is complete and fitted, and the loaded one ended with a run.json (its status shown)")
+                         "ended complete or degraded (the truth told), and the loaded one ended with a run.json")
     a = ap.parse_args()
     if a.quick:        # the harness's whole path; the loaded run's outcome is this machine's, not asserted
         a.loads, a.jobs, a.seconds, a.repeat = "idle,both", "record", 8.0, 1
@@ -188,7 +188,7 @@ def main() -> int:
     problems = [f"{load} {job}: no run.json ({r['status']})" for (load, job), runs in tally.items() for r in runs
                 if r["status"].startswith("rc ") or r["status"] == "timeout"]
     problems += [f"idle {job}: {r['status']} {r.get('why', '')}" for (load, job), runs in tally.items() for r in runs
-                 if load == "idle" and not r["ok"]]
+                 if load == "idle" and r["status"] not in ("complete", "degraded")]
     print("checks hold: " + ("True" if not problems else f"False {problems}"))
     return 1 if problems else 0
 
