@@ -75,7 +75,10 @@ def main(argv: list[str] | None = None) -> int:
             args = parser.parse_args(argv)
         except KeyboardInterrupt:
             return interrupted("olident")
-        return _run(parser, args)
+        try:
+            return _run(parser, args)
+        except KeyboardInterrupt:   # in the lines around the command's own handlers (logging's set-up)
+            return interrupted(f"olident {args.command}")
     finally:
         if previous is not None:
             signal.signal(signal.SIGINT, previous)

@@ -118,3 +118,17 @@ def test_the_lazy_names_and_the_statically_visible_ones_are_the_same():
             static[a.asname or a.name] = (imp.module, a.name) if imp.module != "olident" else (f"olident.{a.name}", None)
     assert static == {k: tuple(v) for k, v in olident._PUBLIC.items()}
     assert set(olident.__all__) == set(static) | {"__version__"}
+
+
+def test_a_ctrl_c_while_the_command_sets_up_its_logging_ends_with_130(monkeypatch, capsys):
+    """A SIGINT once fell in logging.basicConfig, between parsing and the command's own handlers,
+    and ended in a traceback (seen in CI at a 0.15 s delay); injected there, it is an exit 130."""
+    import logging
+
+    from olident.cli import main
+
+    def interrupted(*a, **kw):
+        raise KeyboardInterrupt
+    monkeypatch.setattr(logging, "basicConfig", interrupted)
+    assert main(["rigs"]) == 130
+    assert "olident rigs: interrupted" in capsys.readouterr().err
