@@ -27,7 +27,7 @@ from olident.identify.many import fit_many
 from olident.io.formats import format_of
 from olident.io.delimited import open_table, pandas_args
 from olident.io.recording import read_signal, signal_column
-from olident.io.signal import choose_columns as _choose, time_unit_alias, time_unit_of, to_seconds
+from olident.io.signal import choose_columns as _choose, rate_agrees, time_unit_alias, time_unit_of, to_seconds
 
 CHUNK_ROWS = 1_000_000      # rows read at a time from a text log
 MAX_EVENT_S = 600.0         # a decay longer than this is cut (and said to be)
@@ -264,7 +264,7 @@ def _chunks(path: Path, time, signal, time_unit, fmt, layout: dict | None = None
             t, y = to_seconds(cols[0], unit), cols[1]
             if rate is not None and n == 0 and t.size > 1:
                 step = float(np.nanmedian(np.diff(t)))
-                if not abs(step * rate - 1.0) <= 0.01:
+                if not rate_agrees(step, rate):
                     raise InputError(f"{path}: its time column {tcol!r} steps by {step:.6g} s, not the rate_hz "
                                      f"given ({rate:g} Hz); the rate is for a log without a time: leave it out")
         else:

@@ -26,7 +26,7 @@ import numpy as np
 from olident.choices import FORMATS  # noqa: F401 - their home is olident.choices; re-exported here
 from olident.errors import InputError, ParameterError, shown
 from olident.io import budget
-from olident.io.signal import choose_columns, pick_column, regular_file, validated_signal
+from olident.io.signal import choose_columns, pick_column, rate_agrees, regular_file, validated_signal
 
 _TIME_NAMES = re.compile(r"(?i)^(t|time|t_s|time_s|t_ms|t_us|time_ms|x_value|timestamp|zeit)$")
 _RATE_NAMES = ("fs", "Fs", "FS", "sample_rate", "sample_rate_hz", "sampling_rate", "rate_hz", "sr")
@@ -117,7 +117,7 @@ def read(path: Path, fmt: str, time: str | None, signal: str | None, time_unit: 
             own = ch.timebase(ycol, y.size) if ch.timebase else _regular(ch, ycol, y.size, label)
         if own is not None:       # the file says its sampling: the rate given must agree with it
             step = float(np.median(np.diff(own))) if own.size > 1 else 0.0
-            if not abs(step * rate_hz - 1.0) <= 0.01:
+            if not rate_agrees(step, rate_hz):
                 raise InputError(f"{label}: channel {shown(ycol)} is sampled every {step:.6g} s by the file, not at "
                                  f"the rate_hz given ({rate_hz:g} Hz); the rate is for a record without a time: "
                                  "leave it out")

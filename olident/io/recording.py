@@ -42,6 +42,7 @@ from olident.io.signal import (
     Signal,
     choose_columns,
     pick_column,
+    rate_agrees,
     regular_file,
     time_unit_alias,
     time_unit_of,
@@ -349,7 +350,7 @@ def _agrees_with_rate(sig: Signal, rate_hz: float, label: str) -> Signal:
     """The file's own time, when the sample rate given agrees with its steps (to 1 %); else refused:
     a rate never silently replaces the times a file holds."""
     step = float(np.median(np.diff(sig.t))) if sig.t.size > 1 else 0.0
-    if not abs(step * rate_hz - 1.0) <= 0.01:
+    if not rate_agrees(step, rate_hz):
         raise InputError(f"{label}: its time column {shown(sig.time_column)} steps by {step:.6g} s "
                          f"({1 / step if step > 0 else float('nan'):.6g} Hz), not the rate_hz given ({rate_hz:g} Hz); "
                          "the rate is for a record without a time: leave it out")

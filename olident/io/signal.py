@@ -172,6 +172,14 @@ def _column(columns, key: str | None, label: str) -> str:
     raise InputError(f"{label}: no column {shown(key)}; the columns are " + _listing(cols))
 
 
+RATE_TOLERANCE = 0.01   # a sample rate given for a file with its own times must match their step to 1 %
+
+
+def rate_agrees(step_s: float, rate_hz: float) -> bool:
+    """Does a file's own time step agree with the sample rate given (to RATE_TOLERANCE)?"""
+    return abs(step_s * rate_hz - 1.0) <= RATE_TOLERANCE
+
+
 def pick_column(columns, key: str, label: str) -> str:
     """The column named ``key``, or at 0-based index ``key``; else an error listing the columns."""
     return _column(columns, key, label)
