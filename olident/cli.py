@@ -12,6 +12,7 @@ import os
 import re
 import signal
 import sys
+import threading
 
 from olident._version import __version__
 from olident.commands import COMMANDS
@@ -55,6 +56,13 @@ _sigints: list = []   # the Ctrl-Cs this call of main() received
 
 def _on_sigint(signum, frame):
     _sigints.append(signum)
+    if frame is not None and frame.f_code.co_filename.startswith("<frozen importlib") and len(_sigints) < 50:
+        # inside the import system's own callbacks (a module lock's weakref callback) an exception is
+        # "ignored" with a traceback printed and lost: the Ctrl-C is delivered again 10 ms later
+        again = threading.Timer(0.01, os.kill, (os.getpid(), signum))
+        again.daemon = True
+        again.start()
+        return
     raise KeyboardInterrupt
 
 

@@ -132,3 +132,27 @@ def test_a_ctrl_c_while_the_command_sets_up_its_logging_ends_with_130(monkeypatc
     monkeypatch.setattr(logging, "basicConfig", interrupted)
     assert main(["rigs"]) == 130
     assert "olident rigs: interrupted" in capsys.readouterr().err
+
+
+def test_a_ctrl_c_inside_the_import_systems_callbacks_comes_again_outside_them():
+    # CI caught one: a SIGINT landing in importlib's module-lock weakref callback raised there, which
+    # Python prints as "Exception ignored … Traceback" and drops. The handler now sends it again
+    # 10 ms later instead; elsewhere it raises as before
+    from types import SimpleNamespace
+
+    from olident import cli
+    frame = SimpleNamespace(f_code=SimpleNamespace(co_filename="<frozen importlib._bootstrap>"))
+    got = []
+    previous = signal.signal(signal.SIGINT, lambda s, f: got.append(s))
+    try:
+        cli._sigints.clear()
+        cli._on_sigint(signal.SIGINT, frame)            # returns: nothing raised inside the callback
+        deadline = time.monotonic() + 5.0
+        while not got and time.monotonic() < deadline:
+            time.sleep(0.005)
+        assert got == [signal.SIGINT]                    # and the Ctrl-C came again, to this handler
+        with pytest.raises(KeyboardInterrupt):
+            cli._on_sigint(signal.SIGINT, sys._getframe())
+    finally:
+        signal.signal(signal.SIGINT, previous)
+        cli._sigints.clear()
