@@ -8,6 +8,7 @@ takes its names from here.
 from __future__ import annotations
 
 METHODS = ("nls", "logdec", "hilbert", "ode")            # olident.identify.methods
+DAMPING_MODELS = ("viscous", "coulomb")                  # olident.identify.friction
 
 # record format -> the file extensions read as it (olident.io.formats)
 FORMATS = {"csv": (".csv", ".txt", ".tsv", ".dat"), "lvm": (".lvm",), "tdms": (".tdms",), "mat": (".mat",),

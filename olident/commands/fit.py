@@ -7,7 +7,7 @@ import logging
 import sys
 from pathlib import Path
 
-from olident.choices import FORMATS, METHODS
+from olident.choices import DAMPING_MODELS, FORMATS, METHODS
 from olident.commands.common import describe, flagify
 from olident.errors import OlidentError, ParameterError, bounded
 from olident.io.schemas import FIT as FIT_SCHEMA
@@ -66,6 +66,10 @@ def add_parser(sub) -> None:
                    help="nls: damped-cosine least squares (default, at the Cramér–Rao bound); logdec: peak "
                         "log-decrement; hilbert: envelope and phase; ode: the paper's ODE tuning")
     g.add_argument("--modes", type=int, choices=(1, 2), default=1, help="fit a second mode too (2)")
+    g.add_argument("--model", choices=DAMPING_MODELS, default="viscous",
+                   help="the damping: viscous (default; a likelihood-ratio test for dry friction runs beside "
+                        "it), or coulomb: viscous with dry friction, giving the friction displacement d = F/k "
+                        "and, with --mass and a length unit, the force F (nls, one mode)")
     g.add_argument("--start", type=float, metavar="S",
                    help="window start on the input's time axis [s], in seconds whatever the file's time unit")
     g.add_argument("--end", type=float, metavar="S", help="window end [s]")
@@ -73,7 +77,7 @@ def add_parser(sub) -> None:
     g.add_argument("--mass-sd", type=float, default=0.0, metavar="KG", help="standard uncertainty of the mass [kg]")
     g.add_argument("--sag", type=float, metavar="M", help="static mid-span sag of the test weight [m]")
     g.add_argument("--no-diagnostics", action="store_true",
-                   help="skip the amplitude, start-sweep and second-mode checks")
+                   help="skip the amplitude, start-sweep, second-mode and dry-friction checks")
     g.add_argument("--no-hum", action="store_true",
                    help="do not look for mains hum (50/60 Hz and harmonics) to remove")
     g.add_argument("--offset", choices=("auto", "constant"), default="auto",
@@ -181,7 +185,7 @@ def _fit(args) -> int:
         with _progress(len(inputs)) as progress:
             fs = fit_many(inputs, progress=progress, jobs=jobs, scheduler=scheduler, time=args.time,
                           signal=args.signal, skip_rows=args.skip_rows, time_unit=args.time_unit,
-                          method=args.method, modes=args.modes, start_s=args.start, end_s=args.end,
+                          method=args.method, modes=args.modes, model=args.model, start_s=args.start, end_s=args.end,
                           mass_kg=args.mass, mass_sd_kg=args.mass_sd, sag_m=args.sag,
                           diagnostics=not args.no_diagnostics, hum=not args.no_hum, offset=args.offset,
                           fmt=args.fmt, **_layout(args), on_result=None if table is None else
@@ -255,7 +259,7 @@ def _events(args, inputs, jobs) -> int:
     for path in inputs:
         try:
             docs.append(events.fit_events(path, time=args.time, signal=args.signal, time_unit=args.time_unit,
-                                          fmt=args.fmt, jobs=jobs, layout=_layout(args), method=args.method, mass_kg=args.mass,
+                                          fmt=args.fmt, jobs=jobs, layout=_layout(args), method=args.method, model=args.model, mass_kg=args.mass,
                                           mass_sd_kg=args.mass_sd, diagnostics=not args.no_diagnostics,
                                           hum=not args.no_hum, offset=args.offset))
         except OlidentError as exc:

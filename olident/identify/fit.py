@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from olident.choices import DAMPING_MODELS
 from olident.common.checks import is_number as _number, within
 from olident.errors import InputError, OlidentError, ParameterError
 from olident.identify.methods import METHODS
@@ -29,7 +30,7 @@ Source = "str | Path | Signal | tuple[np.ndarray, np.ndarray]"
 MASS_RANGE_KG = (1e-6, 1e6)   # a milligram to a thousand tonnes: anything a bench can weigh
 SAG_RANGE_M = (1e-9, 1e3)
 CHECKED = {"mass_kg": None, "mass_sd_kg": 0.0, "sag_m": None, "method": "nls", "modes": 1, "start_s": None,
-           "end_s": None, "offset": "auto", "skip_rows": None}   # the options check_options knows, defaults
+           "end_s": None, "offset": "auto", "skip_rows": None, "model": "viscous"}   # the options check_options knows, defaults
 
 
 def check_options(**options) -> None:
@@ -39,7 +40,7 @@ def check_options(**options) -> None:
     ----------
     **options
         Any of ``CHECKED`` (``mass_kg``, ``mass_sd_kg``, ``sag_m``, ``method``, ``modes``,
-        ``start_s``, ``end_s``, ``offset``, ``skip_rows``); those not given take their defaults.
+        ``start_s``, ``end_s``, ``offset``, ``skip_rows``, ``model``); those not given take their defaults.
 
     Raises
     ------
@@ -62,6 +63,11 @@ def check_options(**options) -> None:
         raise ParameterError(f"method must be one of {', '.join(METHODS)}, not {method!r}")
     if modes not in (1, 2):
         raise ParameterError(f"modes must be 1 or 2, not {modes!r}")
+    if o["model"] not in DAMPING_MODELS:
+        raise ParameterError(f"model must be one of {', '.join(DAMPING_MODELS)}, not {o['model']!r}")
+    if o["model"] == "coulomb" and (method != "nls" or modes != 1):
+        raise ParameterError(f"model coulomb is fitted by the nls method with one mode, not method {method!r} "
+                             f"with modes={modes!r}")
     if offset not in OFFSETS:
         raise ParameterError(f"offset must be one of {', '.join(OFFSETS)}, not {offset!r}")
     if skip_rows is not None and (not isinstance(skip_rows, int) or skip_rows < 0):
@@ -120,7 +126,8 @@ def fit(source, *, signal: str | None = None, time: str | None = None, time_unit
         mass_sd_kg: float = 0.0, sag_m: float | None = None, method: str = "nls", modes: int = 1,
         start_s: float | None = None, end_s: float | None = None, diagnostics: bool = True,
         hum: bool = True, offset: str = "auto", fmt: str | None = None, sep: str | None = None,
-        decimal: str | None = None, header: bool | None = None, rate_hz: float | None = None) -> FitResult:
+        decimal: str | None = None, header: bool | None = None, rate_hz: float | None = None,
+        model: str = "viscous") -> FitResult:
     """Identify ωn, ζ and, given a mass, k and c of one free decay.
 
     Parameters
@@ -164,6 +171,10 @@ def fit(source, *, signal: str | None = None, time: str | None = None, time_unit
         and whether it has a header row; found from the file when None (``olident.read``).
     rate_hz : float, optional
         The sample rate [Hz] of a record without a time column: its time is i / rate_hz.
+    model : {"viscous", "coulomb"}
+        The damping fitted: viscous (default; a test for dry friction runs beside it with the
+        diagnostics), or viscous with dry (Coulomb) friction, giving the friction displacement
+        d = F/k (``friction_d``) and with a mass and a length unit the force F (``friction_N``).
 
     Returns
     -------
@@ -185,7 +196,7 @@ def fit(source, *, signal: str | None = None, time: str | None = None, time_unit
     {'value': 6467.3, 'stderr': 2.8, 'unit': 'N/m'}
     """
     check_options(mass_kg=mass_kg, mass_sd_kg=mass_sd_kg, sag_m=sag_m, method=method, modes=modes,
-                  start_s=start_s, end_s=end_s, offset=offset, skip_rows=skip_rows)
+                  start_s=start_s, end_s=end_s, offset=offset, skip_rows=skip_rows, model=model)
     sig = _as_signal(source, time, signal, unit, dict(skip_rows=skip_rows, time_unit=time_unit, fmt=fmt, sep=sep,
                                                       decimal=decimal, header=header, rate_hz=rate_hz))
     mass = mass_kg if mass_kg is not None else sig.meta.get("mass_kg")
@@ -202,7 +213,7 @@ def fit(source, *, signal: str | None = None, time: str | None = None, time_unit
     with one_blas_thread():
         res = identify(sig.t, sig.y, method=method, modes=modes, start_s=start_s, end_s=end_s, mass_kg=mass,
                        mass_sd_kg=mass_sd_kg, sag_m=sag, unit=sig.unit, diagnostics=diagnostics, hum=hum,
-                       drift=offset == "auto")
+                       drift=offset == "auto", model=model)
     where = str(source) if isinstance(source, (str, Path)) else (None if sig.source == "arrays" else sig.source)
     return replace(res, input=where, signal=sig.signal_column,
                    time_column=sig.time_column, time_unit=sig.time_unit, mass_kg=mass,

@@ -15,13 +15,15 @@ import numpy as np
 from olident.common.checks import is_number, positive
 from olident.common.options import with_overrides
 from olident.constants import G
+from olident.choices import DAMPING_MODELS
 from olident.errors import IdentificationError, ParameterError
-from olident.identify import binning, decay, methods, nls, spectral, window
+from olident.identify import binning, decay, friction, methods, nls, spectral, window
 from olident.identify.result import (
     UNITS,
     Covariance,
     DecayModel,
     FitResult,
+    Friction,
     Param,
     SecondMode,
     Stiffness,
@@ -43,7 +45,9 @@ MAINS_TOLERANCE = 0.005   # the grid's frequency off its nominal one at most (±
 MAX_HARMONIC = 40         # mains harmonics looked for: up to 2 kHz (2.4 kHz at 60 Hz)
 MAX_GRID_FACTOR = 4       # a record may span at most this many times its samples' median step × N
 HUM_FAP = 1e-3
+SWEEP_Z = 4.0             # a start shift moving an estimate beyond this many sd of the difference matters
 ALIAS_FRACTION = 0.5      # a line above this fraction of Nyquist may be an alias
+COLOURED = "the residual noise is coloured"   # how that warning starts (see _coloured_noise_factor)
 REPORTED = ("omega_n", "zeta", "omega_d", "alpha", "f_n")   # the main pole's quantities with a bound
 
 
@@ -66,8 +70,11 @@ class IdentifyOptions:
     unit : str
         The samples' unit (for the messages and the result).
     diagnostics, hum, drift : bool
-        Run the amplitude, start-sweep and residual-mode checks; remove mains hum; let
-        significance tests choose a polynomial offset for slow drift.
+        Run the amplitude, start-sweep, residual-mode and dry-friction checks; remove mains hum;
+        let significance tests choose a polynomial offset for slow drift.
+    model : {"viscous", "coulomb"}
+        The damping the reported parameters are fitted with: viscous alone, or viscous with dry
+        (Coulomb) friction beside it (the nls method, one mode).
     """
     method: str = "nls"
     modes: int = 1
@@ -80,6 +87,7 @@ class IdentifyOptions:
     diagnostics: bool = True
     hum: bool = True
     drift: bool = True
+    model: str = "viscous"
 
     def __post_init__(self):
         # identify() is called from arrays as well as through olident.fit: the same checks here
@@ -97,6 +105,11 @@ class IdentifyOptions:
         for name in ("diagnostics", "hum", "drift"):
             if not isinstance(getattr(self, name), (bool, np.bool_)):
                 raise ParameterError(f"{name} must be True or False, not {getattr(self, name)!r}")
+        if self.model not in DAMPING_MODELS:
+            raise ParameterError(f"model must be one of {', '.join(DAMPING_MODELS)}, not {self.model!r}")
+        if self.model == "coulomb" and (self.method != "nls" or self.modes != 1):
+            raise ParameterError(f"model coulomb is fitted by the nls method with one mode, not method "
+                                 f"{self.method!r} with modes={self.modes!r}")
         if not isinstance(self.method, str) or not isinstance(self.unit, str):
             raise ParameterError(f"method and unit must be text, not {self.method!r} and {self.unit!r}")
 
@@ -223,18 +236,28 @@ def identify(t: np.ndarray, y: np.ndarray, options: IdentifyOptions | None = Non
         s.win, s.fit, s.second = _two_modes(s, s.win, s.fit)
     noise = _noise(s)
     est, inflate = _estimate(s, noise, fdom)
+    tested = _friction_test(s, noise, fdom)
     params, bound, undetermined, cov = _parameters(s, est, inflate, noise.sigma)
     theta_raw = decay.ungain(est.theta, s.win.b.width, s.win.b.q)
+    model = _decay_model(s, est, theta_raw, (noise.sigma / s.fit.sigma * inflate) ** 2)
+    fitted = _predict(s.win, replace(s.fit, theta=np.array(est.theta)))
+    if opts.model == "coulomb":
+        s.warnings[:] = [w for w in s.warnings if not w.startswith(COLOURED)] + tested["notes"]
+        inflate = tested["inflate"]
+        params, bound, undetermined, cov, model, fitted = _coulomb(s, tested, inflate, noise.sigma, model)
+        noise = replace(noise, r_full=s.win.y - fitted)
     snr_db = float(10 * np.log10(decay.amplitude(theta_raw) ** 2 / (2 * noise.sigma ** 2)))
     _line_checks(fdom, s.dt, s.warnings)
     checks = _checks(s, noise, params, snr_db)
+    if opts.model == "viscous":
+        params, cov = _with_systematic(params, cov, checks["start_sweep"], opts.mass_kg)
+    fric = _friction_record(s, tested, tested["inflate"] if tested else 1.0)
     return FitResult(
         method=opts.method, params=params, crlb=bound, window=_result_window(s), snr_db=snr_db,
         noise_sd=noise.sigma_raw, unit=opts.unit, n_samples=int(s.win.tau.size), warnings=tuple(s.warnings),
         **checks, extra=_method_details(est, s.win.b), offset_model=_offset_model(s, est), hum=s.hum_lines,
-        undetermined=undetermined, covariance=cov,
-        model=_decay_model(s, est, theta_raw, (noise.sigma / s.fit.sigma * inflate) ** 2),
-        t=s.t, y=s.y, fitted=_predict(s.win, replace(s.fit, theta=np.array(est.theta))), theta=np.array(theta_raw))
+        undetermined=undetermined, covariance=cov, model=model, friction=fric,
+        t=s.t, y=s.y, fitted=fitted, theta=np.array(theta_raw))
 
 
 # -- the stages ----------------------------------------------------------------------------
@@ -382,9 +405,16 @@ def _first_fit(s: _State) -> None:
 
 def _refine(s: _State) -> None:
     """The drift polynomial; a growing oscillation refused; the window's end at the noise floor."""
-    s.degree = _drift_degree(s.win.b, s.fit, s.warnings) if s.opts.drift else 0
+    drift_notes: list[str] = []
+    s.degree = _drift_degree(s.win.b, s.fit, drift_notes) if s.opts.drift else 0
     if s.degree:
-        s.fit = _refit(s.win, s.fit, s.degree)
+        drifted = _refit(s.win, s.fit, s.degree)
+        if _friction_not_drift(s, drifted):
+            s.degree = 0
+            drift_notes = []
+        else:
+            s.fit = drifted
+    s.warnings.extend(drift_notes)
     fit, period = s.fit, 1.0 / s.f_hz
     amp0, alpha = decay.amplitude(decay.ungain(fit.theta, s.win.b.width, s.win.b.q)), float(fit.theta[2])
     if alpha < 0 and fit.cov[2, 2] > 0 and alpha < -3 * np.sqrt(fit.cov[2, 2]):
@@ -507,6 +537,116 @@ def _parameters(s: _State, est: methods.Estimate, inflate: float, sigma: float):
     return params, bound, undetermined, cov
 
 
+def _friction_not_drift(s: _State, drifted: nls.NLSFit) -> bool:
+    """Is what the drift polynomial takes up a friction decay's linear fall? Then no drift.
+
+    A viscous fit of a decay with dry friction leaves a slow, structured residue that the drift
+    F-tests accept; when viscous + Coulomb with a constant offset is significant and fits the
+    window at least as well as the drift polynomial does, the friction explains it.
+    """
+    opts, b = s.opts, s.win.b
+    if not (opts.diagnostics or opts.model == "coulomb") or opts.modes != 1:
+        return False
+    kind, _ = friction.kind_of(opts.unit)
+    try:
+        tested = friction.test(b.tau, b.y, s.fit.theta, kind, 1.0, b.w, b.width, b.q)
+    except (ValueError, ArithmeticError, np.linalg.LinAlgError):
+        return False
+    r = b.y - drifted.predict(b.tau)
+    rss_drift = float(np.sum((b.w if b.w is not None else 1.0) * r * r))
+    if not (tested["detected"] and tested["fit"].rss <= rss_drift):
+        return False
+    s.warnings.append(f"no drift polynomial: the slow residue of the viscous fit is the linear fall of dry friction "
+                      f"(viscous + Coulomb fits the window as well as degree {drifted.degree} drift does)")
+    return True
+
+
+def _friction_test(s: _State, noise: _Noise, fdom: float) -> dict | None:
+    """Viscous + Coulomb fitted on the window's (binned, drift-free) samples and tested against the
+    viscous fit; None when not asked for (no diagnostics, two modes) or when it cannot be fitted.
+
+    The test's z and the fit's errors are widened by the coloured-noise factor of the friction
+    fit's own residuals (``inflate``; its warning in ``notes``): the viscous fit's misfit of a
+    friction decay is no noise of this model.
+    """
+    opts = s.opts
+    if not (opts.diagnostics or opts.model == "coulomb") or opts.modes != 1 or s.second is not None:
+        return None
+    b = s.win.b
+    kind, _ = friction.kind_of(opts.unit)
+    try:
+        tested = friction.test(b.tau, noise.yb, s.fit.theta, kind, 1.0, b.w, b.width, b.q)
+    except (ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:
+        if opts.model == "coulomb":
+            raise IdentificationError(f"the viscous + Coulomb model could not be fitted to "
+                                      f"{s.t0:.3f}…{s.t_last:.3f} s ({exc})") from None
+        return None
+    ff = tested["fit"]
+    if opts.model == "coulomb" and not np.all(np.isfinite(ff.cov)):
+        raise IdentificationError(f"the viscous + Coulomb model is not determined by {s.t0:.3f}…{s.t_last:.3f} s "
+                                  "(its covariance is singular)")
+    resid = (noise.yb - ff.predict(b.tau, b.width, b.q)) * (np.sqrt(b.w) if b.w is not None else 1.0)
+    notes: list[str] = []
+    inflate = _coloured_noise_factor(b.tau, resid, fdom, notes, exclude=[h["f_hz"] for h in s.hum_lines])
+    z = tested["z"] / inflate
+    tested.update(z=z, p_value=friction.one_sided_p(z), detected=bool(z > friction.DETECT_Z),
+                  inflate=inflate, notes=notes)
+    return tested
+
+
+def _friction_record(s: _State, tested: dict | None, inflate: float) -> Friction | None:
+    """The friction test as the result reports it; a warning when it is detected and not modelled."""
+    if tested is None:
+        return None
+    opts = s.opts
+    f = Friction(**friction.summary(tested, opts.unit, inflate, (opts.mass_kg, opts.mass_sd_kg), s.t0,
+                                    float(s.win.tau[-1])), fitted=opts.model == "coulomb")
+    if f.detected and opts.model != "coulomb":
+        z_v = decay.modal_quantities(float(s.fit.theta[2]), float(s.fit.theta[3]))["zeta"][0]
+        s.warnings.append(
+            f"the decay falls more linearly than exponentially: dry (Coulomb) friction, d = F/k = "
+            f"{f.d:.3g} ± {f.d_stderr:.2g} {f.d_unit} ({f.z:.1f} sd; {f.share:.0%} of the first half cycle's "
+            f"loss); a viscous fit takes it for damping (ζ {z_v:.4g} viscous, {f.zeta:.4g} ± {f.zeta_stderr:.2g} "
+            "beside the friction): fit with --model coulomb for both")
+    return f
+
+
+def _coulomb(s: _State, tested: dict, inflate: float, sigma: float, viscous: DecayModel):
+    """The parameters, bound, covariance, curve and fitted samples of the viscous + Coulomb fit."""
+    opts, b, ff = s.opts, s.win.b, tested["fit"]
+    mass, mass_sd = opts.mass_kg, opts.mass_sd_kg
+    cov6 = ff.cov * inflate ** 2
+    al, w = float(ff.p[3]), float(ff.p[4])
+    names, matrix = decay.modal_covariance(al, w, cov6[3:5, 3:5], mass, mass_sd)
+    sd = dict(zip(names, np.sqrt(np.clip(np.diag(matrix), 0.0, None))))
+    values = {name: v for name, (_, v) in decay.modal_gradients(al, w).items()}
+    wn = values["omega_n"]
+    if mass is not None:
+        values.update(k=mass * wn ** 2, c=2 * mass * al)
+    params = {name: Param(values[name], sd[name], UNITS[name]) for name in names}
+    f = friction.summary(tested, opts.unit, inflate, (mass, mass_sd), s.t0, float(s.win.tau[-1]))
+    params["friction_d"] = Param(f["d"], f["d_stderr"], f["d_unit"])
+    if f["force_N"] is not None:
+        params["friction_N"] = Param(f["force_N"], f["force_stderr_N"], UNITS["friction_N"])
+    fisher = friction.fisher_covariance(b.tau, ff.p, ff.kind, sigma, b.w, b.width, b.q)
+    bq = friction.modal(ff.p, fisher)
+    bound = {k: bq[k][1] for k in REPORTED}
+    bound["friction_d"] = bq["d"][1] * friction.displacement_unit(opts.unit)[1]
+    if mass is not None:
+        bound["k"] = 2 * mass * wn * bound["omega_n"]
+        bound["c"] = 2 * mass * bound["alpha"]
+    undetermined = _undetermined(s, al, sd["alpha"], wn, bound)
+    if undetermined is not None:
+        for name in ("zeta", "alpha") + (("c",) if mass is not None else ()):
+            params[name] = Param(float("nan"), float("nan"), UNITS[name], determined=False)
+    cov = Covariance(names, matrix).without([n for n, p in params.items() if not p.determined])
+    model = DecayModel(float(s.t0), viscous.theta, np.array(s.fit.poly, float), float(s.fit.span),
+                       tuple(float(x) for x in s.fit.lines), cov6,
+                       {"kind": ff.kind, "p": [float(v) for v in ff.p], "rest": ff.rest})
+    fitted = ff.predict(s.win.tau) + s.fit.offset_curve(s.win.tau)
+    return params, bound, undetermined, cov, model, fitted
+
+
 def _undetermined(s: _State, al: float, sd_al: float, wn: float, bound: dict) -> Undetermined | None:
     """Why ζ is not determined, or None when it is.
 
@@ -548,10 +688,13 @@ def _checks(s: _State, noise: _Noise, params: dict, snr_db: float) -> dict:
     amp_dep = sweep = stiffness = None
     second = s.second
     if opts.diagnostics:
-        amp_dep = amplitude_dependence(b.tau, noise.yb, fit, s.t0, opts.unit, s.warnings,
+        # the sliding-window and start checks refit the viscous decay: for its errors, not the
+        # friction model's (whose ζ rising as the amplitude falls is the friction itself)
+        viscous = opts.model == "viscous"
+        amp_dep = amplitude_dependence(b.tau, noise.yb, fit, s.t0, opts.unit, s.warnings if viscous else [],
                                        blocks=Blocks(b.w, b.q))
-        sweep = start_sweep(b.tau, noise.yb, fit, s.t0, s.warnings, weights=b.w)
-        if opts.modes == 1:  # r_full: the residuals of this same fit
+        sweep = start_sweep(b.tau, noise.yb, fit, s.t0, s.warnings if viscous else [], weights=b.w)
+        if opts.modes == 1:  # r_full: the residuals of the reported fit
             second = _residual_mode(s.win.tau, noise.r_full, fit, opts.unit, s.warnings, s.on_grid,
                                     [h["f_hz"] for h in s.hum_lines])
     if opts.sag_m is not None:
@@ -908,7 +1051,7 @@ def _coloured_noise_factor(tau, r, f0, warnings, exclude=()) -> float:
     if ratio <= 1 + 3 / np.sqrt(band.sum()):
         return 1.0
     factor = float(np.sqrt(ratio))
-    warnings.append(f"the residual noise is coloured ({ratio:.1f}× the average density near the decay's "
+    warnings.append(f"{COLOURED} ({ratio:.1f}× the average density near the decay's "
                     f"own frequency): standard errors widened by {factor:.2f}×; the CRLB column stays "
                     "the white-noise bound")
     return factor
@@ -1086,21 +1229,29 @@ def amplitude_dependence(tau, y, fit, t0, unit, warnings, max_cycles=4.0, blocks
 
 
 def start_sweep(tau, y, fit, t0, warnings, step_cycles=0.5, n_steps=6, weights=None) -> dict:
-    """Refit with the window start moved later by half periods; how much do ωn and ζ move?
+    """Refit with the window start moved later by half periods; how much do the estimates move?
 
     Nested windows share data, so a shift is judged against √(se_shift² − se_0²), the sd of the
-    difference between the two estimates; |z| > 4 means the start matters (transient not over,
-    or a nonlinear line).
+    difference between the two estimates (at least se_0/2); |z| > 4 means the start matters (transient not over,
+    or a nonlinear line). Then that quantity gets a systematic term: the largest movement beyond
+    what the noise explains, √max(Δ² − sd_Δ²), which the reported standard error includes.
     """
     al, w = float(fit.theta[2]), float(fit.theta[3])
     period = 2 * np.pi / w
     q0 = decay.modal_quantities(al, w, fit.cov[2:4, 2:4])
     rows, zmax = [], 0.0
     starts = [i * step_cycles * period for i in range(n_steps + 1)]
+    # then geometrically later, up to a quarter of the window: a slow drift of the estimates (a
+    # nonlinear line's amplitude dependence) shows over more than a few cycles
+    lo = starts[-1]
+    while lo * 1.6 <= 0.25 * float(tau[-1]):
+        lo *= 1.6
+        starts.append(lo)
     starts = [lo for lo in starts if tau[-1] - lo >= MIN_WINDOW_CYCLES * period]
     th0 = fit.theta[[0, 1, 2, 3, -1]]
     subs = nls.polish_windows(tau, y, [(lo, float(tau[-1])) for lo in starts[1:]],
                               [_shifted_start(th0, lo) for lo in starts[1:]], weights=weights, fixed_offset=False)
+    moves = {name: [] for name in q0}           # (Δ, sd of Δ) of each shift
     for i, lo in enumerate(starts):
         if i == 0:
             q = q0
@@ -1109,17 +1260,50 @@ def start_sweep(tau, y, fit, t0, warnings, step_cycles=0.5, n_steps=6, weights=N
             if sub is None:
                 continue
             q = decay.modal_quantities(float(sub.theta[2]), float(sub.theta[3]), sub.cov[2:4, 2:4])
-            for name in ("omega_n", "zeta"):
-                dv = np.sqrt(max(q[name][1] ** 2 - q0[name][1] ** 2, 0.0)) or q0[name][1]
+            for name in q0:
+                # floored at half the main fit's sd: a start moved by a sample or two leaves the two
+                # estimates nearly one, and the formula's tiny sd would make noise in the fixed drift
+                # and lines (not refitted here) look like a systematic movement
+                dv = max(np.sqrt(max(q[name][1] ** 2 - q0[name][1] ** 2, 0.0)), 0.5 * q0[name][1])
                 if dv > 0 and np.isfinite(dv):
-                    zmax = max(zmax, abs(q[name][0] - q0[name][0]) / dv)
+                    moves[name].append((q[name][0] - q0[name][0], dv))
+                    if name in ("omega_n", "zeta"):
+                        zmax = max(zmax, abs(q[name][0] - q0[name][0]) / dv)
         rows.append({"start_s": t0 + lo, "omega_n": q["omega_n"][0], "zeta": q["zeta"][0]})
-    stable = zmax <= 4.0
+    systematic = {}
+    for name, mv in moves.items():
+        if mv and max(abs(d) / sd for d, sd in mv) > SWEEP_Z:
+            systematic[name] = float(np.sqrt(max(d * d - sd * sd for d, sd in mv)))
+    stable = zmax <= SWEEP_Z
     if not stable:
         warnings.append(f"the estimates move with the window start (up to {zmax:.1f} sd over "
-                        f"{len(rows) - 1} half-period shifts): check the release transient or try a later start_s")
+                        f"{len(rows) - 1} later starts, to {(starts[-1]) / period:.3g} periods): the standard errors include that spread as a "
+                        "systematic term (see start_sweep); check the release transient or try a later --start")
     spread = {n: float(np.ptp([r[n] for r in rows])) for n in ("omega_n", "zeta")} if rows else {}
-    return {"shifts": rows, "max_z": zmax, "stable": stable, "spread": spread}
+    return {"shifts": rows, "max_z": zmax, "stable": stable, "spread": spread, "systematic": systematic}
+
+
+def _with_systematic(params: dict, cov: Covariance, sweep: dict | None, mass: float | None):
+    """The parameters and covariance with the start sweep's systematic terms added in quadrature."""
+    sys_sd = dict((sweep or {}).get("systematic") or {})
+    if not sys_sd:
+        return params, cov
+    if mass is not None:   # k = m·ωn², c = 2·m·α
+        if "omega_n" in sys_sd:
+            sys_sd["k"] = 2 * mass * params["omega_n"].value * sys_sd["omega_n"]
+        if "alpha" in sys_sd:
+            sys_sd["c"] = 2 * mass * sys_sd["alpha"]
+    out = dict(params)
+    m = np.array(cov.matrix, float)
+    for name, extra in sys_sd.items():
+        p = params.get(name)
+        if p is None or not p.determined or not np.isfinite(extra):
+            continue
+        out[name] = Param(p.value, float(np.hypot(p.stderr, extra)), p.unit, True, p.stderr, extra)
+        if name in cov.names:
+            i = cov.names.index(name)
+            m[i, i] += extra ** 2
+    return out, Covariance(cov.names, m)
 
 
 def _residual_mode(tau, r, fit, unit, warnings, on_grid=True, hum_hz=()) -> dict | None:

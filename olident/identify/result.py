@@ -14,12 +14,12 @@ from olident.common.checks import is_number
 from olident.common.deprecation import RenamedReport
 from olident.common.jsonsafe import json_number as _num, json_text, plain
 from olident.errors import InputError, OlidentError, ParameterError
-from olident.identify import decay
+from olident.identify import decay, friction
 from olident.identify.plots import fit_figure
 from olident.identify.text import format_single, html_table
 from olident.io.schemas import FIT, loaded, result_document
 
-UNITS = {"omega_n": "rad/s", "omega_d": "rad/s", "f_n": "Hz", "zeta": "1", "alpha": "1/s",
+UNITS = {"friction_N": "N", "omega_n": "rad/s", "omega_d": "rad/s", "f_n": "Hz", "zeta": "1", "alpha": "1/s",
          "k": "N/m", "c": "N*s/m", "omega_n_2": "rad/s", "f_n_2": "Hz", "zeta_2": "1",
          "K1": "1/s", "K2": "1/s^2"}
 
@@ -44,26 +44,41 @@ class Param:
     unit : str
     determined : bool
         False: the record cannot fix this quantity.
+    stderr_statistical, stderr_systematic : float or None
+        When the estimate moves with the window start beyond its noise (``FitResult.start_sweep``):
+        the statistical part and the systematic term, ``stderr`` being their root sum of squares.
+        None otherwise (``stderr`` is then statistical only).
     """
     value: float
     stderr: float
     unit: str
     determined: bool = True   # False: the record cannot fix this quantity (value and stderr NaN)
+    stderr_statistical: float | None = None
+    stderr_systematic: float | None = None
 
     def __post_init__(self):   # plain floats, whatever numpy type the estimate came as
         object.__setattr__(self, "value", float(self.value))
         object.__setattr__(self, "stderr", float(self.stderr))
+        for name in ("stderr_statistical", "stderr_systematic"):
+            if getattr(self, name) is not None:
+                object.__setattr__(self, name, float(getattr(self, name)))
 
     def to_dict(self) -> dict:
         d = {"value": _num(self.value), "stderr": _num(self.stderr), "unit": self.unit}
         if not self.determined:
             d["determined"] = False
+        if self.stderr_systematic is not None:
+            d["stderr_statistical"] = _num(self.stderr_statistical)
+            d["stderr_systematic"] = _num(self.stderr_systematic)
         return d
 
     @classmethod
     def from_dict(cls, d: dict) -> "Param":
         """The inverse of ``to_dict``."""
-        return cls(_nan(d["value"]), _nan(d["stderr"]), d["unit"], bool(d.get("determined", True)))
+        sys_sd = d.get("stderr_systematic")
+        return cls(_nan(d["value"]), _nan(d["stderr"]), d["unit"], bool(d.get("determined", True)),
+                   None if sys_sd is None else _nan(d.get("stderr_statistical")),
+                   None if sys_sd is None else _nan(sys_sd))
 
 
 class _Record:
@@ -180,6 +195,53 @@ class SecondMode(_Record):
 
 
 @dataclass(frozen=True)
+class Friction(_Record):
+    """Dry (Coulomb) friction beside the viscous damping: the test, and the fit with both.
+
+    Attributes
+    ----------
+    kind : str
+        The signal's kind the model was written for: ``displacement``, ``velocity`` or
+        ``acceleration`` (from its unit; an unknown unit is taken for a displacement).
+    d, d_stderr : float
+        The friction displacement d = F/k (the shift of the equilibrium while moving) in ``d_unit``.
+    d_unit : str
+        The displacement's unit: the signal's for a displacement, ``m`` for a velocity or
+        acceleration in a known unit (else the signal's unit·s or ·s²).
+    force_N, force_stderr_N : float or None
+        F = k·d [N], with a mass and a known length unit.
+    z, p_value : float
+        The likelihood-ratio test of the viscous decay against viscous + Coulomb: z = sign(d)·√Δχ²,
+        normal under a purely viscous line; p one-sided.
+    detected : bool
+        z above ``DETECT_Z`` (3.29).
+    share : float
+        Friction's share of the amplitude lost over the first half cycle.
+    zeta, zeta_stderr : float
+        ζ of the viscous part fitted beside the friction.
+    stopped_s : float or None
+        Where the motion stopped in the window (the spring no longer beats the friction) [s].
+    fitted : bool
+        The reported parameters are this model's (``model="coulomb"``), not the viscous fit's.
+    """
+    kind: str
+    d: float
+    d_stderr: float
+    d_unit: str
+    force_N: float | None
+    force_stderr_N: float | None
+    z: float
+    p_value: float
+    detected: bool
+    share: float
+    zeta: float
+    zeta_stderr: float
+    stopped_s: float | None = None
+    fitted: bool = False
+    _numbers = ("d", "d_stderr", "z", "p_value", "share", "zeta", "zeta_stderr")
+
+
+@dataclass(frozen=True)
 class Covariance:
     """A covariance (or correlation) matrix of named quantities.
 
@@ -262,6 +324,9 @@ class DecayModel:
         Steady lines fitted with the decay.
     theta_cov : ndarray or None
         The covariance of ``theta`` (the nls method only; None for the others).
+    friction : dict or None
+        With ``model="coulomb"``: ``{"kind", "p", "rest"}`` of ``friction.response``, whose
+        parameters p then replace θ (``theta_cov`` is p's covariance).
     """
     t_ref_s: float
     theta: np.ndarray = field(compare=False)
@@ -269,10 +334,17 @@ class DecayModel:
     span_s: float = 1.0
     lines_hz: tuple = ()
     theta_cov: np.ndarray | None = field(default=None, compare=False)
+    friction: dict | None = field(default=None, compare=False)
+
+    def _curve(self, tau: np.ndarray) -> np.ndarray:
+        if self.friction is None:
+            return decay.model(tau, self.theta)
+        f = self.friction
+        return friction.response(tau, np.asarray(f["p"], float), f["kind"], rest=f.get("rest"))
 
     def __call__(self, t) -> np.ndarray:
         tau = np.asarray(t, float) - self.t_ref_s
-        y = decay.model(tau, self.theta)
+        y = self._curve(np.atleast_1d(tau)).reshape(np.shape(tau))
         if self.poly.size:
             deg = int(self.poly.size - 2 * len(self.lines_hz))
             y = y + decay.poly_columns(tau, deg, self.span_s, self.lines_hz) @ self.poly
@@ -283,7 +355,12 @@ class DecayModel:
         if self.theta_cov is None:
             raise OlidentError("no covariance of the full parameter vector: a confidence band needs the nls "
                                "method (the other methods give the pole's covariance only)")
-        J = decay.jacobian(np.atleast_1d(np.asarray(t, float)) - self.t_ref_s, self.theta)
+        tau = np.atleast_1d(np.asarray(t, float)) - self.t_ref_s
+        if self.friction is None:
+            J = decay.jacobian(tau, self.theta)
+        else:
+            f = self.friction
+            J = friction.jacobian(tau, np.asarray(f["p"], float), f["kind"], rest=f.get("rest"))
         var = np.einsum("ij,jk,ik->i", J, self.theta_cov, J)
         return np.sqrt(np.maximum(var, 0.0)).reshape(np.shape(t))
 
@@ -291,7 +368,8 @@ class DecayModel:
         """Plain data: ``t_ref_s, theta, poly, span_s, lines_hz, theta_cov``."""
         return {"t_ref_s": _num(self.t_ref_s), "theta": plain(self.theta), "poly": plain(self.poly),
                 "span_s": _num(self.span_s), "lines_hz": plain(self.lines_hz),
-                "theta_cov": None if self.theta_cov is None else plain(self.theta_cov)}
+                "theta_cov": None if self.theta_cov is None else plain(self.theta_cov),
+                **({"friction": plain(self.friction)} if self.friction is not None else {})}
 
     @classmethod
     def from_dict(cls, d: dict | None) -> "DecayModel | None":
@@ -301,7 +379,8 @@ class DecayModel:
         cov = d.get("theta_cov")
         return cls(_nan(d["t_ref_s"]), np.array([_nan(v) for v in d["theta"]]),
                    np.array([_nan(v) for v in d["poly"]], float), _nan(d["span_s"]),
-                   tuple(float(f) for f in d["lines_hz"]), None if cov is None else _matrix(cov))
+                   tuple(float(f) for f in d["lines_hz"]), None if cov is None else _matrix(cov),
+                   _friction_model(d.get("friction")))
 
 
 @dataclass(frozen=True)
@@ -356,6 +435,9 @@ class FitResult(RenamedReport):
         by the delta method from the main pole's; ``correlation`` is its correlation matrix.
     model : DecayModel or None
         The fitted curve's parameters (and θ's covariance for nls): what ``eval`` needs.
+    friction : Friction or None
+        The test for dry friction and the viscous + Coulomb fit (None when not run: no
+        diagnostics, two modes).
     t, y, fitted : ndarray or None
         The samples kept for the fit and the fitted curve on the window's samples; for plots, not
         in the JSON (None on a result loaded with ``from_json``).
@@ -386,6 +468,7 @@ class FitResult(RenamedReport):
     mass_sd_kg: float | None = None
     covariance: Covariance | None = None
     model: DecayModel | None = None
+    friction: Friction | None = None
     # for plots; not serialised
     t: np.ndarray = field(default=None, repr=False, compare=False)
     y: np.ndarray = field(default=None, repr=False, compare=False)
@@ -496,7 +579,8 @@ class FitResult(RenamedReport):
                 undetermined=Undetermined.from_dict(d.get("undetermined")), input=d.get("input"),
                 signal=d.get("signal"), time_column=d.get("time_column"), time_unit=d.get("time_unit", "s"),
                 mass_kg=d.get("mass_kg"), mass_sd_kg=d.get("mass_sd_kg"),
-                covariance=Covariance.from_dict(d.get("covariance")), model=DecayModel.from_dict(d.get("model"))),
+                covariance=Covariance.from_dict(d.get("covariance")), model=DecayModel.from_dict(d.get("model")),
+                friction=Friction.from_dict(d.get("friction"))),
             InputError, "FitResult", FIT)
 
     def plot(self, ax=None, title: str | None = None):
@@ -536,12 +620,23 @@ class FitResult(RenamedReport):
             "offset_model": plain(self.offset_model),
             "hum": plain(self.hum),
             **({"undetermined": _plain_record(self.undetermined)} if self.undetermined else {}),
+            **({"friction": _plain_record(self.friction)} if self.friction else {}),
             **({"method_details": plain(self.extra)} if self.extra else {}),
             **({"covariance": self.covariance.to_dict(),
                 "correlation": self.correlation.to_dict()} if self.covariance is not None else {}),
             **({"model": self.model.to_dict()} if self.model is not None else {}),
             "warnings": list(self.warnings),
         }
+
+
+def _friction_model(f) -> dict | None:
+    """The friction curve's parameters read back, checked in shape."""
+    if f is None:
+        return None
+    if not isinstance(f, dict) or f.get("kind") not in friction.KINDS or len(f.get("p") or ()) != len(friction.NAMES):
+        raise TypeError("model.friction must hold kind and the six parameters p")
+    rest = f.get("rest")
+    return {"kind": f["kind"], "p": [_nan(v) for v in f["p"]], "rest": None if rest is None else float(rest)}
 
 
 def _plain_record(r):

@@ -6,7 +6,7 @@ import math
 from pathlib import Path
 
 SYMBOLS = {"omega_n": "ωn", "omega_d": "ωd", "f_n": "fn", "zeta": "ζ", "alpha": "α", "k": "k", "c": "c",
-           "omega_n_2": "ωn₂", "f_n_2": "fn₂", "zeta_2": "ζ₂"}
+           "omega_n_2": "ωn₂", "f_n_2": "fn₂", "zeta_2": "ζ₂", "friction_d": "d = F/k", "friction_N": "F"}
 
 
 def _sig(x, n=2):
@@ -44,9 +44,23 @@ def format_single(res) -> str:
                          f"({len(a['windows'])} of 3 needed); (k, c) stand for {rng[0]:.3g}–{rng[1]:.3g} {unit}")
     if res.start_sweep and res.start_sweep["shifts"]:
         s = res.start_sweep
-        lines.append(f"  start sweep: {len(s['shifts'])} starts over {0.5 * (len(s['shifts']) - 1):g} cycles, "
+        span = s["shifts"][-1]["start_s"] - s["shifts"][0]["start_s"]
+        lines.append(f"  start sweep: {len(s['shifts'])} starts over {span:.3g} s, "
                      f"ωn spread {_sig(s['spread']['omega_n'])} rad/s, ζ spread {_sig(s['spread']['zeta'])}, "
                      f"{'stable' if s['stable'] else 'NOT stable'} (max {s['max_z']:.1f} sd)")
+    with_sys = [(n, p) for n, p in res.params.items() if p.stderr_systematic is not None]
+    if with_sys:
+        lines.append("\n  stderr = statistical ⊕ systematic (the spread between window starts, see the start sweep):")
+        lines += [f"    {SYMBOLS.get(n, n)}: ± {_sig(p.stderr_statistical)} statistical, ± {_sig(p.stderr_systematic)} "
+                  f"systematic {p.unit}" for n, p in with_sys]
+    if res.friction:
+        f = res.friction
+        if f.detected or f.fitted:
+            lines.append(f"  dry friction: {'detected' if f.detected else 'not detected'} (z = {f.z:.1f}, {f.kind} "
+                         f"model), d = F/k = {format_pm(f.d, f.d_stderr)} {f.d_unit}"
+                         + (f", stopped at {f.stopped_s:.3f} s" if f.stopped_s is not None else ""))
+        else:
+            lines.append(f"  dry friction: not detected (z = {f.z:.1f}; viscous + Coulomb against viscous)")
     warns = res.warnings
     if warns:
         lines.append("\n  warnings:")
