@@ -239,3 +239,32 @@ def test_what_a_hostile_review_found_reads_right_or_is_refused(tmp_path, run_cli
     (tmp_path / "s.lvm").write_text("".join(f"\t{b:.4f}\n" for b in y))
     code, _, err = run_cli("fit", tmp_path / "s.lvm", "--format", "lvm", "--rate", 100)
     assert code == 1 and "no LabVIEW measurement header" in err and "without --format" in err, err
+
+
+def test_a_second_hostile_review_space_aligned_names_a_wrong_sep_thousands_and_json_flags(tmp_path, run_cli):
+    """A header aligned by runs of spaces whose names hold single spaces gives those names (and the
+    unit in them), not a headerless read; a --sep that leaves one column says which separator the
+    name holds; a thousands separator is named as such; the JSON's warnings say flags, as the text does."""
+    t, y = _decay()
+    ref = _plain(tmp_path, t, y, run_cli)
+    p = tmp_path / "aligned.txt"
+    p.write_text(f"{'Time (s)':>12}  {'Disp (mm)':>12}\n" + "".join(f"{a:12.2f}  {b:12.4f}\n" for a, b in zip(t, y)))
+    doc = _fit(run_cli, p)
+    assert (doc["signal"], doc["time_column"], doc["unit"]) == ("Disp (mm)", "Time (s)", "mm"), doc
+    _same_fit(doc, ref)
+    semi = tmp_path / "semi.csv"
+    semi.write_text("t_s;y\n" + "".join(f"{a:.2f};{b:.4f}\n" for a, b in zip(t, y)))
+    code, _, err = run_cli("fit", semi, "--sep", ",")
+    assert code == 1 and "--sep ';'" in err and "leave --sep out" in err, err
+    th = tmp_path / "th.csv"
+    th.write_text("t_s,y\n" + "".join(f'{a:.2f},"{1000 * b:,.1f}"\n' for a, b in zip(t, y)))
+    code, _, err = run_cli("fit", th)
+    assert code == 1 and "thousands separator (','" in err, err
+    # a second mode 19 dB down: its warning says how to fit it, as a flag
+    tt = np.arange(0, 10, 0.005)
+    yy = np.exp(-0.3 * tt) * (np.cos(2 * np.pi * 3 * tt) + 0.3 * np.cos(2 * np.pi * 7.3 * tt)) \
+        + np.random.default_rng(1).normal(0, 0.002, tt.size)
+    two = tmp_path / "two.csv"
+    two.write_text("t_s,y\n" + "".join(f"{a:.3f},{b:.5f}\n" for a, b in zip(tt, yy)))
+    warns = _fit(run_cli, two)["warnings"]
+    assert any("--modes 2" in w for w in warns) and not any(re.search(r"\bmodes=|\bstart_s\b", w) for w in warns), warns

@@ -226,6 +226,9 @@ def _fit(args) -> int:
             print(f"olident fit: plot written to {out}", file=sys.stderr)
     if args.json:
         docs = fs.documents()
+        for d in docs:   # the warnings are read by the person who typed the flags: said as flags
+            if isinstance(d.get("warnings"), list):
+                d["warnings"] = [flagify(w) if isinstance(w, str) else w for w in d["warnings"]]
         if grouped is not None:
             docs.append(plain({"schema": FIT_SCHEMA, "kind": "groups", **grouped}))
         print(json.dumps(docs[0] if len(inputs) == 1 and grouped is None else docs, indent=2, ensure_ascii=False))

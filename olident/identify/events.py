@@ -256,7 +256,7 @@ def _chunks(path: Path, time, signal, time_unit, fmt, layout: dict | None = None
     idx = [table.columns.index(c) for c in wanted]
     order = sorted(set(idx))
     kw = pandas_args(table)
-    kw.update(header=0 if table.header else None, usecols=order, chunksize=CHUNK_ROWS, dtype="float64")
+    kw.update(header=table.pandas_header, usecols=order, chunksize=CHUNK_ROWS, dtype="float64")
     n = 0
     for frame in pd.read_csv(path, **kw):
         cols = [frame.iloc[:, order.index(i)].to_numpy() for i in idx]

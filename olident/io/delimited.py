@@ -35,6 +35,8 @@ HEAD_LINES = 200
 SCAN_BLOCK = 1 << 22     # bytes per block when checking every row's field count
 COMMENT = re.compile(r"\s*(#|%|//)")     # comment lines, skipped wherever they are in the head
 _COMMA_NUMBER = re.compile(r"[+-]?(\d+,\d*|,\d+)([eE][+-]?\d+)?")
+# 1,234.5 or 12,345,678 (or 1.234,5 with a decimal comma): digits in groups of three
+_THOUSANDS_NUMBER = re.compile(r"[-+]?\d{1,3}([,.]\d{3})+([.,]\d*)?")
 _POINT_NUMBER = re.compile(r"[+-]?(\d+\.\d*|\.\d+)([eE][+-]?\d+)?")
 EVEN_SPACING = 0.02      # a first column is a time when its steps differ by at most 2 % of the median step
 
@@ -70,6 +72,16 @@ class Layout:
     header: bool
     decimal: str = "."
     units: int | None = None   # the 0-based line of a units row under the header (s;g), if any
+    spaced_names: tuple[str, ...] | None = None   # a header aligned by runs of spaces, its names holding single ones
+
+
+def _spaced_names(line: str, n: int, decimal: str) -> tuple[str, ...] | None:
+    """The names of a header aligned over ``n`` columns by runs of two or more spaces (or tabs),
+    each name free to hold single spaces ("Time (s)   Disp (mm)"); None when it does not split so."""
+    names = tuple(x.strip() for x in re.split(r"\s{2,}|\t", line.strip()) if x.strip())
+    if len(names) != n or all(_is_number(x, decimal) for x in names):
+        return None
+    return names
 
 
 def _delim_for(lines: list[str], sep: str | None, decimal: str | None = None) -> str | None:
@@ -170,6 +182,13 @@ def sniff(lines: list[str], skip_rows: int | None = None, sep: str | None = None
                     (header is not False or _data_like(lines[rows[j]], dj, decj, m)):
                 k, d, dec, n = j, dj, decj, m
                 break
+        # a space-aligned header whose names hold spaces splits into more fields than the rows:
+        # it is the line just above them, read by runs of two or more spaces
+        if k > 0 and d == WHITESPACE and header is not False:
+            names = _spaced_names(lines[rows[k - 1]], n, dec)
+            if names is not None:
+                start = rows[k - 1]
+                return Layout(d, start, True, dec, None, names)
     if dec == d and not any('"' in ln for ln in lines[:50]):   # quoted cells ("0,01","1,5") may share it
         raise InputError(f"the separator and the decimal mark cannot both be {shown(d)}")
     start = rows[k] if skip_rows is None else skip_rows
@@ -205,6 +224,12 @@ class Table:
     first_is_time: bool | None = None   # headerless: does the first column increase evenly (in the head)?
     keep_blank: bool = False   # blank lines are rows (empty cells): with a sample rate each line is a sample time
     units: int | None = None   # the line of a units row under the header, left out of the rows
+    spaced_names: bool = False  # the header is split by runs of spaces: pandas skips it, the names are ours
+
+    @property
+    def pandas_header(self) -> int | None:
+        """pandas.read_csv's ``header``: the row of names, or None when there is none for it to read."""
+        return 0 if self.header and not self.spaced_names else None
 
 
 def _head(path: Path, skip_rows: int | None) -> list[str]:
@@ -236,6 +261,8 @@ def pandas_args(table_or_layout) -> dict:
     d = table_or_layout.delim
     units = getattr(table_or_layout, "units", None)
     skip = table_or_layout.skip
+    if getattr(table_or_layout, "spaced_names", None):   # its names are split by olident, not pandas
+        skip += 1
     kw = dict(skiprows=[*range(skip), units] if units is not None else skip, keep_default_na=False,
               skip_blank_lines=not getattr(table_or_layout, "keep_blank", False), engine="c",
               encoding="utf-8", decimal=table_or_layout.decimal, comment=None)
@@ -292,7 +319,9 @@ def open_table(path: Path, skip_rows: int | None = None, sep: str | None = None,
     except InputError as exc:
         raise InputError(f"{path}: {exc}") from None
     kw = pandas_args(lay)
-    if lay.header:   # pandas names the columns, as the full read would (quotes, duplicates as a.1)
+    if lay.spaced_names:
+        columns = lay.spaced_names
+    elif lay.header:   # pandas names the columns, as the full read would (quotes, duplicates as a.1)
         names = _pandas_errors(path, lambda: pd.read_csv(path, header=0, nrows=0, dtype=str, **kw)).columns
         columns = tuple(str(c).strip() for c in names)
     else:
@@ -311,15 +340,17 @@ def open_table(path: Path, skip_rows: int | None = None, sep: str | None = None,
         warnings.append(f"{path}: read with a decimal comma (separator {sep_name(lay.delim)!r}), as its cells are written")
     first_is_time = None if lay.header or len(columns) < 2 else _first_is_time(lines, lay)
     return Table(path, lay.delim, lay.skip, lay.header, columns, first, tuple(warnings), lay.decimal,
-                 first_is_time, units=lay.units)
+                 first_is_time, units=lay.units, spaced_names=lay.spaced_names is not None)
 
 
 def read_strings(table: Table) -> pd.DataFrame:
     """Every cell of the file as text (the slow reader, for exact error messages)."""
     frame = _pandas_errors(table.path, lambda: pd.read_csv(
-        table.path, header=0 if table.header else None, dtype=str, **pandas_args(table)))
+        table.path, header=table.pandas_header, dtype=str, **pandas_args(table)))
     if not table.header:
         frame.columns = [str(i) for i in range(frame.shape[1])]
+    elif table.spaced_names and frame.shape[1] == len(table.columns):
+        frame.columns = list(table.columns)
     frame.columns = [str(c).strip() for c in frame.columns]
     if table.units is not None and frame.shape[1] == len(table.columns):
         frame.columns = list(table.columns)      # the names with their units, as the table says them
@@ -373,7 +404,7 @@ def read_fast(table: Table, wanted: list[int]) -> list[np.ndarray] | None:
     if not whole and (widest is None or widest > len(table.columns)):
         return None
     kw = pandas_args(table)
-    kw.update(header=0 if table.header else None, dtype="float64", na_values=NA_VALUES)
+    kw.update(header=table.pandas_header, dtype="float64", na_values=NA_VALUES)
     try:
         if whole:   # all columns, so that the parser checks every row's width itself
             frame = pd.read_csv(table.path, **kw)
@@ -405,6 +436,10 @@ def numeric(frame: pd.DataFrame, col: str, label: str, table: Table) -> np.ndarr
         hint = ""
         if table.decimal == "." and all(_COMMA_NUMBER.fullmatch(raw.iloc[i]) for i in idx[:5]):
             hint = "; these are numbers with a decimal comma: give --decimal , (and --sep if the separator is not found)"
+        elif all(_THOUSANDS_NUMBER.fullmatch(raw.iloc[i]) for i in idx[:5]):
+            mark = "," if table.decimal == "." else "."
+            hint = (f"; these numbers hold a thousands separator ({mark!r} between groups of three digits), which "
+                    "olident does not read: write the numbers without it")
         raise InputError(f"{label}: column {shown(col)} holds non-numeric values ({cells}{more}){hint}")
     return vals.to_numpy(float)
 

@@ -41,6 +41,7 @@ from olident.io.signal import (
     TIME_UNIT_CHOICES,
     Signal,
     choose_columns,
+    one_column_hint,
     pick_column,
     rate_agrees,
     regular_file,
@@ -312,7 +313,7 @@ def _time_and_signal(table: Table, label: str, time, signal) -> tuple[str, str]:
     cols = table.columns
     if len(cols) == 1:
         raise InputError(f"{label}: one column ({shown(cols[0])}) and no time beside it: give its sample rate "
-                         "with rate_hz")
+                         f"with rate_hz{one_column_hint(cols[0])}")
     if not table.header and time is None and table.first_is_time is False:
         raise InputError(f"{label}: no header row, and the first column does not increase evenly, so no column is "
                          f"a time: every column is a signal; give the sample rate with rate_hz and the signal with "

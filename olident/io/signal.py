@@ -185,11 +185,21 @@ def pick_column(columns, key: str, label: str) -> str:
     return _column(columns, key, label)
 
 
+def one_column_hint(name) -> str:
+    """For a file read as one column whose name holds another separator (a wrong ``sep``): say so."""
+    found = [c for c in (";", ",", "\t", "|") if c in str(name)]
+    if not found:
+        return ""
+    c = found[0]
+    return (f" (or, if {c!r} in its name {shown(name)} separates the columns, read it with sep={c!r}, or leave "
+            "sep= out to detect it)")
+
+
 def choose_columns(columns, label, time, signal) -> tuple[str, str]:
     cols = list(columns)
     if len(cols) < 2:
         raise InputError(f"{label}: only one column ({shown(cols[0])}) and no time beside it: give its sample "
-                         "rate with rate_hz")
+                         f"rate with rate_hz{one_column_hint(cols[0])}")
     # the default time: t_s, else the first column with a name (a leading delimiter's is empty)
     named = [c for c in cols if not re.fullmatch(r"(Unnamed: \d+)?", str(c).strip())] or cols
     tcol = _column(cols, time, label) if time is not None else ("t_s" if "t_s" in cols else named[0])
