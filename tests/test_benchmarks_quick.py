@@ -22,7 +22,8 @@ from .conftest import ROOT
     ("response.py", ["exact O(N) ms"]),         # exits 1 when the exact response leaves the closed form
     ("parse_scale.py", ["real frames"]),        # the adversarial byte patterns parse to the end
     ("fit_accuracy.py", ["nls targets hold: True"]),    # bias, sd/CRLB and coverage within their band
-    ("friction.py", ["friction targets hold: True"]),   # the Coulomb model at the bound, detection, no false alarms
+    ("friction.py", ["friction targets hold: True"]),
+    ("few_cycles.py", ["few-cycle targets hold: True"]),    # fitted share, coverage, no oscillation invented   # the Coulomb model at the bound, detection, no false alarms
     ("drive.py", ["checks hold: True"]),        # the drive ends with its commands sent; every abort stops the motors
     ("record_soak.py", ["checks hold: True"]),  # complete, every stream has rows, no forged row written
     ("under_load.py", ["checks hold: True"]),   # the harness's whole path, idle and under both loads

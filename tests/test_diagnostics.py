@@ -40,6 +40,35 @@ def test_start_sweep_catches_an_unskipped_transient():
     assert any("move with the window start" in w for w in r.warnings)
 
 
+@pytest.mark.parametrize("cubic", [8.0, 30.0])
+def test_a_window_dependent_estimate_gets_a_systematic_term_that_covers_it(cubic):
+    """A hardening spring shifting ωn by 0.07 % and 0.3 % between the release's amplitude and rest:
+    the statistical stderr alone leaves the small-amplitude ωn 15 of them away; with the start
+    sweep's systematic term (in quadrature, both in the JSON) the automatic estimate and each later
+    window's lie within 2 total stderr of it (measured: 1.3 and ≤ 0.7)."""
+    wn = 31.3
+    t, y = synthetic.nonlinear_decay(omega_n=wn, zeta=0.01, cubic=cubic, x0=1.0, noise_sd=0.01, duration_s=20)
+    r = identify(t, y)
+    p = r.params["omega_n"]
+    assert p.stderr_systematic is not None and p.stderr_systematic > p.stderr_statistical
+    assert p.stderr == pytest.approx(np.hypot(p.stderr_statistical, p.stderr_systematic))
+    assert abs(p.value - wn) > 5 * p.stderr_statistical       # the statistical error bar alone fails
+    assert abs(p.value - wn) < 2 * p.stderr
+    for k in (5, 10, 20):
+        later = identify(t, y, start_s=r.window.start_s + k * 2 * np.pi / wn).params["omega_n"]
+        assert abs(later.value - wn) < 2 * p.stderr
+    d = r.to_dict()["params"]["omega_n"]
+    assert d["stderr_systematic"] == pytest.approx(p.stderr_systematic)
+    assert d["stderr_statistical"] == pytest.approx(p.stderr_statistical)
+
+
+def test_a_linear_decay_gets_no_systematic_term():
+    for seed in range(3):
+        t, y = synthetic.nonlinear_decay(omega_n=31.3, zeta=0.01, x0=1.0, noise_sd=0.01, duration_s=20, seed=seed)
+        p = identify(t, y).params["omega_n"]
+        assert p.stderr_systematic is None and "stderr_systematic" not in p.to_dict()
+
+
 def test_aggregate_interval_is_students_t_and_adds_the_mass_term():
     runs = [identify(*(lambda d: (d["t_s"], d["acc_z_g"]))(synthetic.free_vibration_imu(seed=s)),
                      mass_kg=6.6, diagnostics=False) for s in range(4)]

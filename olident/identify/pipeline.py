@@ -330,16 +330,27 @@ def _short_decay(t: np.ndarray, y: np.ndarray, opts: IdentifyOptions, exc: Ident
     from, but has one in its rate of change (window.velocity_line). Placed from that line, the
     window starts before the envelope has fallen to a third. ``exc`` is raised when this finds
     nothing either, or when the window was given."""
-    if opts.start_s is not None or "no oscillation found" not in str(exc):
+    if opts.start_s is not None or not ("no oscillation found" in exc.args[0] or isinstance(exc, _TooFewCycles)):
         raise exc
     s = _clean(t, y, opts)
-    f_v = window.velocity_line(s.t, s.y)
+    f_v, release = window.short_decay_line(s.t, s.y)
+    if not np.isfinite(f_v):
+        f_v, release = window.velocity_line(s.t, s.y), float("nan")
     if not np.isfinite(f_v):
         raise exc
     onset = window.find_onset(s.t, s.y, f_hz=f_v)
-    s.onset, s.t0, s.release, s.t_last = onset, onset.start_s, onset.release_s, float(s.t[-1])
+    if np.isfinite(release) and onset.start_s > release + 0.1 / f_v:
+        # the decay was fitted from its release in the time domain: a strongly damped one keeps
+        # little past the half period find_onset skips, so the window starts a tenth of a period in
+        at = min(int(np.searchsorted(s.t, release + 0.1 / f_v)), s.t.size - 1)
+        onset = window.Onset(release, float(s.t[at]), f_v, float(s.t[at]) - release,
+                             "a tenth of a period after the release of a short decay fitted in the time domain")
+    s.onset, s.t0, s.release = onset, onset.start_s, onset.release_s
+    s.t_last = float(s.t[-1]) if opts.end_s is None else min(float(opts.end_s), float(s.t[-1]))
     try:
-        _first_fit(s)
+        # a line from the time-domain fit was tested there against a release without oscillation,
+        # with the lead's level as well: more than the window alone can tell
+        _first_fit(s, underdamped_tested=bool(np.isfinite(release)))
     except IdentificationError:
         raise exc from None
     s.warnings.append(f"a short, strongly damped decay: its window placed from the line of its rate of change "
@@ -347,21 +358,26 @@ def _short_decay(t: np.ndarray, y: np.ndarray, opts: IdentifyOptions, exc: Ident
     return s
 
 
+class _TooFewCycles(IdentificationError):
+    """A record or window of too few cycles of the line it was placed from (a short decay's
+    misread line, a long lead's drift, can be that line: the short-decay route looks again)."""
+
+
 def _too_short(s: _State, f_hz: float) -> IdentificationError | None:
     """The error for a record or window of too few cycles of ``f_hz``; None when long enough."""
     cycles = (s.t_last - s.release) * f_hz
     if cycles < MIN_CYCLES:
-        return IdentificationError(
+        return _TooFewCycles(
             f"the record holds only {cycles:.1f} cycles of its {f_hz:.3g} Hz line after the release "
             f"at {s.release:.3f} s; at least {MIN_CYCLES:g} are needed (record a longer decay)")
     if (s.t_last - s.t0) * f_hz < MIN_WINDOW_CYCLES:
-        return IdentificationError(
+        return _TooFewCycles(
             f"the window {s.t0:.3f}…{s.t_last:.3f} s holds only {(s.t_last - s.t0) * f_hz:.1f} cycles; at "
             f"least {MIN_WINDOW_CYCLES:g} are needed (set an earlier start or a later end)")
     return None
 
 
-def _first_fit(s: _State) -> None:
+def _first_fit(s: _State, underdamped_tested: bool = False) -> None:
     """The first damped-cosine fit; is there an oscillation? glitches out; is the record long enough?"""
     unit, f_onset = s.opts.unit, s.onset.f_hz
     s.rewindow(f_onset)
@@ -372,10 +388,15 @@ def _first_fit(s: _State) -> None:
         s.fit = nls.fit_decay(b.tau, b.y, f_hint=f_onset, weights=b.w)
     except ValueError as exc:
         raise (_too_short(s, f_onset) or _no_oscillation(s.t, s.y, unit, str(exc))) from None
+    if s.fit_hz >= 0.49 / s.dt:   # past Nyquist: an alias of a slow drift (near the rate), no line
+        raise _no_oscillation(s.t, s.y, unit, f"the best damped cosine ({s.fit_hz:.4g} Hz) lies at or above half "
+                              f"the sample rate ({0.5 / s.dt:.4g} Hz): no line the samples can hold")
     if (b.tau[-1] - b.tau[0]) * s.fit_hz < 1.0:
         raise _no_oscillation(s.t, s.y, unit, f"the best damped cosine ({s.fit_hz:.3g} Hz) makes less "
                               "than one cycle in the window")
     _check_significance(b, s.fit, s.t, s.y, unit)
+    if not underdamped_tested:
+        _check_underdamped(b, s.fit, s.t, s.y, unit)
     # glitches the first fit shows: isolated residuals far beyond the noise; out, and fit again
     glitch = window.residual_spikes(s.win.y - _predict(s.win, s.fit))
     if glitch.any():
@@ -707,7 +728,8 @@ def _checks(s: _State, noise: _Noise, params: dict, snr_db: float) -> dict:
 
 def _result_window(s: _State) -> Window:
     a = s.automatic
-    return Window(s.t0, float(s.t_last), s.onset.release_s if a else s.t0, s.onset.transient_s if a else 0.0, a)
+    return Window(s.t0, float(s.t_last), s.onset.release_s if a else s.t0, s.onset.transient_s if a else 0.0, a,
+                  s.onset.reason if a else "")
 
 
 def _method_details(est: methods.Estimate, b: binning.Binned) -> dict:
@@ -1077,19 +1099,54 @@ def _check_significance(b, fit, t_all, y_all, unit):
                               f"{threshold:.0f}σ²)")
 
 
-def _no_oscillation(t, y, unit, why) -> IdentificationError:
-    """The error for a record without oscillation, with an overdamped estimate when one fits.
+def _check_underdamped(b, fit, t_all, y_all, unit):
+    """Is it an oscillation, or an overdamped decay a damped cosine of large ζ mimics?
 
-    The overdamped model is fitted from the sample farthest from the final level onwards.
+    A well-damped cosine (ζ ≳ 0.5) and two exponentials (ζ ≥ 1) have nearly the same shape over
+    the window; the oscillation stands only when it explains window.DETECT_CHI2 noise variances
+    more (a visible overshoot does: one is enough). Lightly damped fits (ζ < 0.15) cross zero
+    too often for any exponential pair and are not tried.
     """
-    msg = f"no oscillation found ({why})"
-    final = np.median(y[-max(3, y.size // 10):])
-    i0 = int(np.argmax(np.abs(y - final)))
-    od = overdamped(t[i0:] - t[i0], y[i0:]) if y.size - i0 >= 10 else None
-    if od is not None:
-        msg += (f"; an overdamped decay fits: λ1 = {od['lambda1']:.3g} 1/s, λ2 = {od['lambda2']:.3g} 1/s, "
-                f"so ωn ≈ {od['omega_n']:.3g} rad/s and ζ ≈ {od['zeta']:.3g} (≥ 1)")
-    return IdentificationError(msg)
+    al, w = float(fit.theta[2]), float(fit.theta[3])
+    zeta = al / np.hypot(al, w)
+    if zeta < 0.15:
+        return
+    sigma = max(fit.sigma, 1e-12 * float(np.ptp(y_all)) or 1e-300)
+    wts = b.w if b.w is not None else np.ones(b.tau.size)
+    chi_osc = float(np.sum(wts * (b.y - fit.predict(b.tau)) ** 2)) / sigma ** 2
+    chi_exp = window.overdamped_chi2(b.tau, b.y, sigma, al, w=wts)
+    if chi_exp - chi_osc < window.DETECT_CHI2:
+        raise _no_oscillation(t_all, y_all, unit,
+                              f"an overdamped decay (ζ ≥ 1) fits the window as well as the best damped cosine "
+                              f"(ζ = {zeta:.2f}: it explains only {max(chi_exp - chi_osc, 0.0):.1f}σ² more, "
+                              f"{window.DETECT_CHI2:.1f}σ² needed)")
+
+
+class _NoOscillation(IdentificationError):
+    """No oscillation, with an overdamped estimate when one fits: worked out only when the message
+    is read (the short-decay route may still find the decay, and discards this)."""
+
+    def __init__(self, t, y, why):
+        super().__init__(f"no oscillation found ({why})")
+        self._record, self._text = (t, y), None
+
+    def __str__(self) -> str:
+        if self._text is None:
+            t, y = self._record
+            msg = self.args[0]
+            final = np.median(y[-max(3, y.size // 10):])
+            i0 = int(np.argmax(np.abs(y - final)))   # fitted from the sample farthest from the final level on
+            od = overdamped(t[i0:] - t[i0], y[i0:]) if y.size - i0 >= 10 else None
+            if od is not None:
+                msg += (f"; an overdamped decay fits: λ1 = {od['lambda1']:.3g} 1/s, λ2 = {od['lambda2']:.3g} 1/s, "
+                        f"so ωn ≈ {od['omega_n']:.3g} rad/s and ζ ≈ {od['zeta']:.3g} (≥ 1)")
+            self._text = msg
+        return self._text
+
+
+def _no_oscillation(t, y, unit, why) -> IdentificationError:
+    """The error for a record without oscillation (its message adds an overdamped estimate)."""
+    return _NoOscillation(t, y, why)
 
 
 def overdamped(tau, y) -> dict | None:
@@ -1247,7 +1304,10 @@ def start_sweep(tau, y, fit, t0, warnings, step_cycles=0.5, n_steps=6, weights=N
     while lo * 1.6 <= 0.25 * float(tau[-1]):
         lo *= 1.6
         starts.append(lo)
-    starts = [lo for lo in starts if tau[-1] - lo >= MIN_WINDOW_CYCLES * period]
+    # a start is admissible while the window keeps enough cycles and its decay a quarter of its
+    # amplitude: past that a strongly damped record's later window is noise, its estimate wild
+    # and its spread no measure of the model
+    starts = [lo for lo in starts if tau[-1] - lo >= MIN_WINDOW_CYCLES * period and al * lo <= np.log(4.0)]
     th0 = fit.theta[[0, 1, 2, 3, -1]]
     subs = nls.polish_windows(tau, y, [(lo, float(tau[-1])) for lo in starts[1:]],
                               [_shifted_start(th0, lo) for lo in starts[1:]], weights=weights, fixed_offset=False)

@@ -391,6 +391,7 @@ class Window:
     release_s: float
     transient_s: float
     automatic: bool
+    start_reason: str = ""     # why the automatic start is where it is (empty when given)
 
     def to_dict(self) -> dict:
         """Plain data."""
@@ -398,9 +399,9 @@ class Window:
 
     @classmethod
     def from_dict(cls, d: dict) -> "Window":
-        """The inverse of ``to_dict``."""
+        """The inverse of ``to_dict`` (a file written before ``start_reason`` existed reads with none)."""
         return cls(_nan(d["start_s"]), _nan(d["end_s"]), _nan(d["release_s"]), _nan(d["transient_s"]),
-                   bool(d["automatic"]))
+                   bool(d["automatic"]), str(d.get("start_reason", "")))
 
 
 @dataclass(frozen=True)

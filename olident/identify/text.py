@@ -21,6 +21,8 @@ def format_single(res) -> str:
              f"  signal {res.signal or 'y'} [{res.unit or 'no unit given'}] against {res.time_column or 't'}, method {res.method}",
              f"  window {w.start_s:.3f} … {w.end_s:.3f} s ({'automatic' if w.automatic else 'as given'}; "
              f"release at {w.release_s:.3f} s), {res.n_samples} samples",
+             *([f"  start {w.start_s - w.release_s:.3g} s after the release: {w.start_reason}"]
+               if w.automatic and w.start_reason else []),
              f"  SNR {res.snr_db:.1f} dB at the window start, noise sd {_sig(res.noise_sd, 3)} {unit}",
              "",
              f"  {'quantity':<10}{'value ± stderr':>26}{'CRLB':>12}  unit"]

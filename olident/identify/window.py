@@ -18,12 +18,16 @@ from scipy.ndimage import median_filter, uniform_filter1d
 from olident.identify import spectral
 
 
+DETECT_CHI2 = 3.29 ** 2     # an oscillation in a short decay: Δχ² over the best non-oscillating release
+
+
 @dataclass(frozen=True)
 class Onset:
     release_s: float       # where the free decay begins
     start_s: float         # first sample worth fitting: after the release transient
     f_hz: float            # dominant frequency of the record
     transient_s: float     # length of the release transient that was skipped
+    reason: str = ""       # why the start is there, in words for the report
 
 
 def _detrended(yu: np.ndarray) -> np.ndarray:
@@ -178,7 +182,7 @@ def band_noise_power(x: np.ndarray, dt: float, f0: float, sos, median_power: flo
     return min(median_power, density * enbw)
 
 
-def _around_the_release(yu: np.ndarray) -> tuple[np.ndarray, float]:
+def _around_the_release(yu: np.ndarray, with_start: bool = False) -> tuple:
     """The stretch of a record that holds its short decay, and the noise sd (from the sample-to-
     sample differences): from the release step (the largest mean shift) back by the decay's length,
     to the decay's end (its last sample 6 noise sd from the final level) on by as much. A long
@@ -187,15 +191,20 @@ def _around_the_release(yu: np.ndarray) -> tuple[np.ndarray, float]:
     d = np.diff(yu)
     noise = 1.4826 * float(np.median(np.abs(d - np.median(d)))) / np.sqrt(2.0) if n > 2 else 0.0
     if n < 64 or not noise > 0:
-        return yu, noise
+        return (yu, noise, 0) if with_start else (yu, noise)
     k = int(np.argmax(np.abs(np.cumsum(yu - yu.mean())[:-1]))) + 1          # the release step
     final = float(np.median(yu[-max(10, n // 10):]))
     away = np.flatnonzero(np.abs(uniform_filter1d(yu[k:] - final, 5)) > 6.0 * noise)
-    if not away.size:
-        return yu, noise
-    end = k + int(away[-1])
-    length = max(end - k, 32)
-    return yu[max(0, k - length):min(n, end + length)], noise
+    # a decay whose overshoots stay within 6 sd ends at its step; its length is then read on the
+    # lead's side, from where the record leaves its lead level
+    end = k + int(away[-1]) if away.size else k
+    lead = float(np.median(yu[:max(10, n // 10)]))
+    near = np.flatnonzero(np.abs(uniform_filter1d(yu[:k] - lead, 5)) <= 6.0 * noise)
+    leaves = int(near[-1]) if near.size else 0
+    length = max(end - k, k - leaves, 32)
+    i0 = max(0, min(k, leaves) - length)
+    x = yu[i0:min(n, end + length)]
+    return (x, noise, i0) if with_start else (x, noise)
 
 
 def velocity_line(t: np.ndarray, y: np.ndarray) -> float:
@@ -223,6 +232,123 @@ def velocity_line(t: np.ndarray, y: np.ndarray) -> float:
     if not ok.size:
         return float("nan")
     return float(f[ok[int(np.argmax(p[ok] * f[ok] ** 2))]])
+
+
+def short_decay_line(t: np.ndarray, y: np.ndarray, grid_samples: int = 1024) -> tuple[float, float]:
+    """(f_hz, release_s) of a short, strongly damped decay, fitted in the time domain; NaNs when none.
+
+    With one or two visible cycles neither the record's spectrum nor its rate of change may peak
+    near the line (at ζ = 0.5 the rate's peak is broad and a long lead or tail's step outweighs
+    it). So around the release (``_around_the_release``) the decay itself is fitted:
+
+        y = d + e·[τ < 0] + [τ ≥ 0]·e^(−ατ)·(a·cos ωd τ + b·sin ωd τ),   τ = t − t_r
+
+    which holds a release from rest (e = a, b = aα/ωd) and a strike (a = e = 0) alike. The four
+    amplitudes come by linear least squares for each (t_r, ζ, ωd) of a coarse grid on a copy
+    block-averaged to at most ``grid_samples`` samples (so the cost does not grow with the rate),
+    the best polished by least squares. A line is returned only when the oscillation explains
+    ``DETECT_CHI2`` noise variances more than the same release decaying without one (ζ ≥ 1: two
+    exponentials) — 3.29² (p ≈ 10⁻³ for one more parameter), the fit's later checks judge the rest.
+    """
+    from scipy.optimize import least_squares   # imported here: start-up; only short decays need it
+
+    tu, yu, dt = spectral.uniform(t, y)
+    x, noise, i0 = _around_the_release(despike(yu), with_start=True)
+    nan = (float("nan"), float("nan"))
+    if x.size < 32 or not noise > 0:
+        return nan
+    q = max(1, int(np.ceil(x.size / grid_samples)))
+    m = x.size // q
+    xb = x[:m * q].reshape(m, q).mean(axis=1)
+    tb = (np.arange(m) * q + 0.5 * (q - 1)) * dt
+    sd = noise / np.sqrt(q)
+
+    def resid(tr, al, wd):
+        tau = tb - tr
+        on = tau >= 0
+        ts = np.where(on, tau, 0.0)
+        env = np.where(on, np.exp(-al * ts), 0.0)
+        A = np.column_stack([np.ones(m), ~on, env * np.cos(wd * ts), env * np.sin(wd * ts)])
+        coef, *_ = np.linalg.lstsq(A, xb, rcond=None)
+        return xb - A @ coef
+
+    span = tb[-1] - tb[0]
+    periods = np.geomspace(4 * q * dt, span, 20)
+    best = (np.inf, None)
+    for tr in np.linspace(tb[0], tb[0] + 0.8 * span, 16):
+        for P in periods:
+            wn = 2 * np.pi / P
+            for zeta in (0.05, 0.2, 0.4, 0.6, 0.8):
+                r = resid(tr, zeta * wn, wn * np.sqrt(1 - zeta ** 2))
+                ss = float(r @ r)
+                if ss < best[0]:
+                    best = (ss, (tr, zeta * wn, wn * np.sqrt(1 - zeta ** 2)))
+    tr, al, wd = best[1]
+    # t_r in grid samples, offset to stay positive: least_squares' difference steps are relative,
+    # and a quarter sample is the step that sees the release move
+    u0 = tr / (q * dt) + 1.0
+    fit = least_squares(lambda p: resid((p[0] - 1.0) * q * dt, np.exp(min(p[1], 50.0)),
+                                        np.exp(min(p[2], 50.0))) / sd,
+                        [u0, np.log(al), np.log(wd)], diff_step=[0.25 / u0, 1e-4, 1e-4])
+    tr, al, wd = (fit.x[0] - 1.0) * q * dt, float(np.exp(fit.x[1])), float(np.exp(fit.x[2]))
+    ss_osc = 2 * fit.cost
+    ss_exp = overdamped_chi2(tb, xb, sd, al, tr)   # the same release without oscillation
+    if not (np.isfinite(ss_osc) and ss_exp - ss_osc > DETECT_CHI2 and wd * dt < 0.5 * np.pi
+            and tb[0] <= tr <= tb[-1]):
+        return nan
+    return wd / (2 * np.pi), float(tu[0] + (i0 * dt) + tr)
+
+
+def exponential_resid(tb, xb, tr, l1, l2, w=None):
+    """Residuals of a release at ``tr`` decaying without oscillation, e^(−λ1 τ) and e^(−λ2 τ)
+    (λ1 = λ2: critically damped, τ·e^(−λτ)), the amplitudes fitted by (``w``-weighted) linear
+    least squares."""
+    tau = tb - tr
+    on = tau >= 0
+    ts = np.where(on, tau, 0.0)
+    e1 = np.where(on, np.exp(-l1 * ts), 0.0)
+    e2 = e1 * ts if l1 == l2 else np.where(on, np.exp(-l2 * ts), 0.0)
+    A = np.column_stack([np.ones(tb.size), ~on, e1, e2])
+    Aw = A * w[:, None] if w is not None else A
+    # the 4×4 normal equations, solved by lstsq so that an empty lead column (a release before the
+    # first sample) or two equal rates leave a minimum-norm answer: N·16 work, not an N×4 SVD
+    coef, *_ = np.linalg.lstsq(Aw.T @ A, Aw.T @ xb, rcond=1e-12)
+    return xb - A @ coef
+
+
+def overdamped_chi2(tb, xb, sd, rate, tr=None, w=None) -> float:
+    """The least χ² (in noise variances ``sd``²) of a decay without oscillation (ζ ≥ 1), its two
+    rates on a grid from ``rate``/8 up to 8× it or a sample's (a step). Released at ``tr``, or
+    (None) anywhere in the first third of the samples: a window placed from a misread line can
+    start before the release."""
+    dtb = float(np.median(np.diff(tb))) if tb.size > 1 else 1.0
+    lams = np.geomspace(rate / 8, max(rate * 8, 2.0 / dtb), 14)
+    if tr is not None:
+        trs = [tr]
+    else:   # before the window, a grid over its first third, and around its largest jump there
+        third = max(2, tb.size // 3)
+        jump = int(np.argmax(np.abs(np.diff(xb[:third]))))
+        trs = [tb[0] - dtb] + list(tb[0] + np.linspace(0.03, 0.33, 8) * (tb[-1] - tb[0])) \
+            + list(tb[max(0, jump - 1):jump + 3] - 0.5 * dtb)
+    from scipy.optimize import least_squares   # imported here: start-up; only well-damped fits need it
+
+    sw = np.sqrt(w) if w is not None else 1.0
+    best = min((float(np.sum((sw * exponential_resid(tb, xb, r, l1, l2, w)) ** 2)), r, l1, l2)
+               for r in trs for i, l1 in enumerate(lams) for l2 in lams[i:])
+    # the grid's rates are 40 % apart and its releases a few % of the window: polish the rates (as
+    # λ1 and λ2/λ1 ≥ 1) and, unless given, the release (in samples, offset to keep steps relative)
+    _, r, l1, l2 = best
+    free = tr is None
+    u0 = (r - tb[0]) / dtb + 10.0
+
+    def resid(p):
+        at = tb[0] + (p[2] - 10.0) * dtb if free else r
+        return sw * exponential_resid(tb, xb, at, np.exp(np.clip(p[0], -50, 50)),
+                                       np.exp(np.clip(p[0] + p[1] ** 2, -50, 50)), w)
+    p0 = [np.log(l1), np.sqrt(np.log(l2 / l1)) + 1e-3] + ([u0] if free else [])
+    res = least_squares(lambda p: resid(p if free else list(p) + [0.0]), p0,
+                        diff_step=[1e-4, 1e-4] + ([0.25 / u0] if free else []))
+    return min(best[0], 2 * float(res.cost)) / sd ** 2
 
 
 def find_onset(t: np.ndarray, y: np.ndarray, f_hz: float | None = None) -> Onset:
@@ -274,6 +400,7 @@ def find_onset(t: np.ndarray, y: np.ndarray, f_hz: float | None = None) -> Onset
     # half a period at least, also where the record starts at the release itself (a ramp or a tap
     # may still be acting there: it cannot be told from a record that starts mid-decay)
     transient = 0.5 * period
+    reason = "half a period after the release (the least skipped)"
     if 2.5 * f0 < 0.9 * nyq:
         sos_hp = butter_sos(2, 2.5 * f0, "highpass", 1.0 / dt)
         hp = np.abs(sps.sosfiltfilt(sos_hp, yu))
@@ -284,22 +411,33 @@ def find_onset(t: np.ndarray, y: np.ndarray, f_hz: float | None = None) -> Onset
             # last contiguous stretch of elevated HF energy that starts near the release
             runs = np.split(after, np.flatnonzero(np.diff(after) > 1) + 1)
             first = runs[0]
-            if tu[first[0]] - release < period:
-                transient = max(transient, float(tu[first[-1]] - release))
-    transient = min(transient, 5.0 * period)
+            if tu[first[0]] - release < period and tu[first[-1]] - release > transient:
+                transient = float(tu[first[-1]] - release)
+                reason = (f"after the release transient: energy above {2.5 * f0:.3g} Hz (higher modes, a "
+                          "strike's or release's broad band) back at its floor")
+    # skipped at most five periods, or (a lightly damped line, a fork's slow fundamental under its
+    # fast higher modes) until the decay's envelope has fallen to half its peak
+    half = np.flatnonzero(env[ipk:] < 0.5 * env[ipk])
+    longest = max(5.0 * period, float(tu[ipk + half[0]]) - release if half.size else 0.0)
+    if transient > longest:
+        transient = longest
+        reason = (f"{transient / period:.3g} periods after the release, the most skipped (the decay at half its "
+                  "amplitude); high-frequency energy lasts longer")
     start = release + transient
     # A free decay is largest at its start. If the envelope still grows well past the transient,
     # the record began with an excitation (a hand, a pull): start at its peak instead.
     i_start = min(int(np.searchsorted(tu, start)), tu.size - 1)
     if ipk > i_start and env[ipk] > 1.5 * env[i_start]:
         start = float(tu[ipk])
+        reason = "at the envelope's peak: the record begins with an excitation that grows after the release"
     if f_hz is not None:
         below = np.flatnonzero(env[ipk:] < env[ipk] / 3.0)
         if below.size and tu[ipk + below[0]] < start:
             start = max(release, float(tu[ipk + below[0]]))
             transient = start - release
+            reason = "before a short decay's envelope falls to a third of its peak"
     start = float(t[np.searchsorted(t, start)]) if start <= t[-1] else float(t[-1])
-    return Onset(release, start, float(f0), transient)
+    return Onset(release, start, float(f0), transient, reason)
 
 
 def isolated(far: np.ndarray, longest: int = 2) -> np.ndarray:

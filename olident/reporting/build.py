@@ -206,6 +206,18 @@ def _summary(w: Writer, g: Gathered, figs: dict) -> None:
 
 # -- 2 identification ------------------------------------------------------------------------------
 
+
+def _start_reasons(w, fits) -> None:
+    """One line saying where and why each automatic window starts, the runs grouped by reason."""
+    by = {}
+    for d in fits:
+        wd = d.get("window") or {}
+        if wd.get("automatic") and wd.get("start_reason"):
+            by.setdefault(wd["start_reason"], []).append(f"{_name(d['input'])} +{wd['start_s'] - wd['release_s']:.3g} s")
+    if by:
+        w.para("Window starts (after the release found): " + "; ".join(
+            f"{reason} — {', '.join(runs)}" for reason, runs in by.items()) + ".", "small")
+
 def _identification(w: Writer, g: Gathered) -> None:
     w.heading("Identification of the line")
     if not g.fits:
@@ -231,6 +243,7 @@ def _identification(w: Writer, g: Gathered) -> None:
             rows, "Each run's fit: value and standard error (σ, at the Cramér–Rao bound for the model fitted; "
             "k and c only with a mass).", widths=[1.6, 1.3, 0.8, 1.1, 0.8, 1, 0.9, 1, 0.8, 1, 0.8],
             numeric=[False, False] + [True] * 9)
+    _start_reasons(w, g.fits)
     agg = g.aggregate
     if agg:
         arows = []

@@ -244,6 +244,66 @@ def nonlinear_decay(conditions: NonlinearDecayConditions | None = None, /, *, se
     return t, sol.y[0] + rng.normal(0.0, c.noise_sd, t.size)
 
 
+def short_release(seed: int, zeta_range=(0.1, 0.6)) -> tuple[np.ndarray, np.ndarray, dict]:
+    """A teaching lab's record of a strongly damped release from rest: (t, y, truth).
+
+    Drawn at random: ζ in ``zeta_range``, f_n 1–8 Hz, 100 or 200 Hz sampling, a flat lead of
+    0–5 s at 10 units, the decay to e⁻⁶ of its envelope, a flat tail of 1–10 s, SNR 20–40 dB
+    (10·log10(A²/2σ²), white noise). With ζ ≥ 1 (``zeta_range`` above 1) the release is
+    overdamped: two exponentials, no crossing of the final level — a record with no oscillation.
+    ``truth`` holds zeta, omega_n, the release time and the noise sd.
+    """
+    g = np.random.default_rng(seed)
+    zeta = float(g.uniform(*zeta_range))
+    wn = 2 * np.pi * float(g.uniform(1.0, 8.0))
+    fs = float(g.choice([100.0, 200.0]))
+    lead, tail, snr = float(g.uniform(0.0, 5.0)), float(g.uniform(1.0, 10.0)), float(g.uniform(20.0, 40.0))
+    if zeta < 1:
+        al, wd = zeta * wn, wn * np.sqrt(1 - zeta ** 2)
+        slowest = al
+    else:   # λ1,2 = ωn(ζ ∓ √(ζ² − 1)); from rest: (λ2·e^(−λ1τ) − λ1·e^(−λ2τ)) / (λ2 − λ1)
+        root = np.sqrt(max(zeta ** 2 - 1, 1e-8))
+        l1, l2 = wn * (zeta - root), wn * (zeta + root)
+        slowest = l1
+    t = np.arange(0.0, lead + 6.0 / slowest + tail, 1.0 / fs)
+    tau = np.clip(t - lead, 0.0, None)
+    if zeta < 1:
+        y = 10.0 * np.exp(-al * tau) * (np.cos(wd * tau) + al / wd * np.sin(wd * tau))
+    else:
+        y = 10.0 * (l2 * np.exp(-l1 * tau) - l1 * np.exp(-l2 * tau)) / (l2 - l1)
+    sd = noise_for_snr(10.0, snr)
+    y = y + g.normal(0.0, sd, t.size)
+    return t, y, {"zeta": zeta, "omega_n": wn, "release_s": lead, "noise_sd": sd, "fs_hz": fs, "snr_db": snr}
+
+
+def strike(seed: int) -> tuple[np.ndarray, np.ndarray, dict]:
+    """A struck tuning fork or bar as a 5 kHz DAQ records it: (t, y, truth).
+
+    Drawn at random: the fundamental f1 100–500 Hz decaying at α1 1–4 1/s, the second mode at
+    6.27·f1 (a fork's; left out above 0.45 of the rate) decaying at 30–100 1/s with 0.3–1.5× the
+    fundamental's amplitude, and the strike itself, a broad-band click (white noise dying in 1 ms,
+    twice the amplitude), all starting at rest at 0.2–0.5 s; 2.5 s in all, the fundamental at
+    30–50 dB. ``truth`` holds the fundamental's zeta, omega_n, the strike time and the noise sd.
+    """
+    g = np.random.default_rng(seed)
+    fs, T = 5000.0, 2.5
+    f1, a1 = float(g.uniform(100.0, 500.0)), float(g.uniform(1.0, 4.0))
+    strike_s, snr = float(g.uniform(0.2, 0.5)), float(g.uniform(30.0, 50.0))
+    t = np.arange(0.0, T, 1.0 / fs)
+    tau = np.clip(t - strike_s, 0.0, None)
+    on = t >= strike_s
+    y = np.where(on, np.exp(-a1 * tau) * np.sin(2 * np.pi * f1 * tau), 0.0)
+    if 6.27 * f1 < 0.45 * fs:
+        a2, amp2 = float(g.uniform(30.0, 100.0)), float(g.uniform(0.3, 1.5))
+        y += np.where(on, amp2 * np.exp(-a2 * tau) * np.sin(2 * np.pi * 6.27 * f1 * tau + g.uniform(0, 2 * np.pi)), 0.0)
+    y += np.where(on, 2.0 * np.exp(-tau / 1e-3) * g.normal(0.0, 1.0, t.size), 0.0)
+    sd = noise_for_snr(1.0, snr)
+    y = y + g.normal(0.0, sd, t.size)
+    wd = 2 * np.pi * f1
+    wn = float(np.hypot(a1, wd))
+    return t, y, {"zeta": a1 / wn, "omega_n": wn, "release_s": strike_s, "noise_sd": sd, "snr_db": snr}
+
+
 SAMPLE_RUNS = 5
 
 
