@@ -353,14 +353,26 @@ def _short_decay(t: np.ndarray, y: np.ndarray, opts: IdentifyOptions, exc: Ident
         _first_fit(s, underdamped_tested=bool(np.isfinite(release)))
     except IdentificationError:
         raise exc from None
-    s.warnings.append(f"a short, strongly damped decay: its window placed from the line of its rate of change "
-                      f"({f_v:.3g} Hz), starting {s.t0 - s.release:.3g} s after the release")
+    how = "a time-domain fit of its release" if np.isfinite(release) else "the line of its rate of change"
+    s.warnings.append(f"a short, strongly damped decay: its window placed from {how} ({f_v:.3g} Hz), "
+                      f"starting {s.t0 - s.release:.3g} s after the release")
     return s
 
 
 class _TooFewCycles(IdentificationError):
     """A record or window of too few cycles of the line it was placed from (a short decay's
     misread line, a long lead's drift, can be that line: the short-decay route looks again)."""
+
+
+def _decay_is_over(s: _State) -> bool:
+    """Has the first fit's envelope fallen below 3 noise sd before the record ends? Then the record
+    holds every cycle the decay has: fewer than MIN_CYCLES is the damping's doing, and a longer
+    record would add nothing (a strongly damped mass on a spring)."""
+    if s.opts.end_s is not None or s.fit is None:
+        return False
+    al = float(s.fit.theta[2])
+    left = decay.amplitude(s.fit.theta) * np.exp(-al * (s.t_last - s.t0)) if al > 0 else np.inf
+    return bool(left < 3.0 * s.fit.sigma)
 
 
 def _too_short(s: _State, f_hz: float) -> IdentificationError | None:
@@ -415,12 +427,19 @@ def _first_fit(s: _State, underdamped_tested: bool = False) -> None:
                           f"{g[0]:.6g} s, value {g[1]:.4g}{' ' + unit if unit else ''}: far "
                           "from its neighbours and from the fit, a spike or a bit error)")
     s.f_hz = s.fit_hz
-    err = _too_short(s, s.f_hz)
+    err = None if _decay_is_over(s) else _too_short(s, s.f_hz)
     if err:
         raise err
     if abs(s.f_hz - f_onset) > 0.25 * f_onset:  # binned for another line: bin again for this one
+        theta = s.fit.theta
+        if s.automatic and not underdamped_tested:
+            # the start was placed from the misread line (half of its period): place it from this one
+            onset = window.find_onset(s.t, s.y, f_hz=s.f_hz)
+            if s.release - 0.25 / s.f_hz <= onset.start_s < s.t0:
+                theta = _shifted_start(theta, onset.start_s - s.t0)
+                s.onset, s.t0 = onset, onset.start_s
         s.rewindow(s.f_hz)
-        s.fit = _refit(s.win, s.fit)
+        s.fit = _refit(s.win, replace(s.fit, theta=theta))
         s.f_hz = s.fit_hz
 
 
@@ -1134,14 +1153,32 @@ class _NoOscillation(IdentificationError):
         if self._text is None:
             t, y = self._record
             msg = self.args[0]
-            final = np.median(y[-max(3, y.size // 10):])
-            i0 = int(np.argmax(np.abs(y - final)))   # fitted from the sample farthest from the final level on
+            i0 = _leaves_its_level(y)
             od = overdamped(t[i0:] - t[i0], y[i0:]) if y.size - i0 >= 10 else None
-            if od is not None:
+            dt = float(np.median(np.diff(t))) if t.size > 1 else 1.0
+            if od is not None and od["lambda1"] * dt > 0.5:
+                msg += "; the record changes level in a step, faster than its sampling: no decay to measure"
+            elif od is not None:
                 msg += (f"; an overdamped decay fits: λ1 = {od['lambda1']:.3g} 1/s, λ2 = {od['lambda2']:.3g} 1/s, "
                         f"so ωn ≈ {od['omega_n']:.3g} rad/s and ζ ≈ {od['zeta']:.3g} (≥ 1)")
             self._text = msg
         return self._text
+
+
+def _leaves_its_level(y: np.ndarray) -> int:
+    """Where an overdamped decay starts: the last sample of the stretch farthest from the final level
+    (a flat lead at the released position is no part of the decay) before the record leaves it by
+    5 noise sd (the noise from sample-to-sample differences, the level a running 5-sample mean)."""
+    final = float(np.median(y[-max(3, y.size // 10):]))
+    far = int(np.argmax(np.abs(y - final)))
+    if y.size < 16:
+        return far
+    d = np.diff(y)
+    noise = 1.4826 * float(np.median(np.abs(d - np.median(d)))) / np.sqrt(2.0)
+    level = float(np.median(y[max(0, far - 10):far + 11]))
+    smooth = np.convolve(y, np.ones(5) / 5, mode="same")
+    off = np.flatnonzero(np.abs(smooth[far:] - level) > 5.0 * noise / np.sqrt(5.0) + 1e-300)
+    return far + max(int(off[0]) - 3, 0) if off.size else far
 
 
 def _no_oscillation(t, y, unit, why) -> IdentificationError:
@@ -1317,8 +1354,8 @@ def start_sweep(tau, y, fit, t0, warnings, step_cycles=0.5, n_steps=6, weights=N
             q = q0
         else:
             sub = subs[i - 1]
-            if sub is None:
-                continue
+            if sub is None or not _significant(tau, y, lo, sub, weights):
+                continue    # a later window the noise fills: its estimate says nothing of the model
             q = decay.modal_quantities(float(sub.theta[2]), float(sub.theta[3]), sub.cov[2:4, 2:4])
             for name in q0:
                 # floored at half the main fit's sd: a start moved by a sample or two leaves the two
@@ -1341,6 +1378,16 @@ def start_sweep(tau, y, fit, t0, warnings, step_cycles=0.5, n_steps=6, weights=N
                         "systematic term (see start_sweep); check the release transient or try a later --start")
     spread = {n: float(np.ptp([r[n] for r in rows])) for n in ("omega_n", "zeta")} if rows else {}
     return {"shifts": rows, "max_z": zmax, "stable": stable, "spread": spread, "systematic": systematic}
+
+
+def _significant(tau, y, lo, sub, weights) -> bool:
+    """Does the fit ``sub`` of the window from ``lo`` explain more than noise alone would (the
+    threshold of _check_significance)?"""
+    sel = tau >= lo
+    w = weights[sel] if weights is not None else 1.0
+    expl = float(np.sum(w * (decay.model(tau[sel] - lo, sub.theta) - sub.theta[-1]) ** 2))
+    M = max(int(sel.sum()) / 2, 2)
+    return expl / max(sub.sigma, 1e-300) ** 2 >= 2 * (np.log(M) + np.log(1e3)) + 6
 
 
 def _with_systematic(params: dict, cov: Covariance, sweep: dict | None, mass: float | None):

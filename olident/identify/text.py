@@ -44,7 +44,9 @@ def format_single(res) -> str:
         else:
             lines.append(f"\n  amplitude check: too few cycles above 3× the noise for sliding windows "
                          f"({len(a['windows'])} of 3 needed); (k, c) stand for {rng[0]:.3g}–{rng[1]:.3g} {unit}")
-    if res.start_sweep and res.start_sweep["shifts"]:
+    if res.start_sweep and len(res.start_sweep["shifts"]) == 1:
+        lines.append("  start sweep: no later start keeps enough of the decay above the noise to refit")
+    elif res.start_sweep and res.start_sweep["shifts"]:
         s = res.start_sweep
         span = s["shifts"][-1]["start_s"] - s["shifts"][0]["start_s"]
         lines.append(f"  start sweep: {len(s['shifts'])} starts over {span:.3g} s, "

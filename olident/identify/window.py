@@ -184,9 +184,11 @@ def band_noise_power(x: np.ndarray, dt: float, f0: float, sos, median_power: flo
 
 def _around_the_release(yu: np.ndarray, with_start: bool = False) -> tuple:
     """The stretch of a record that holds its short decay, and the noise sd (from the sample-to-
-    sample differences): from the release step (the largest mean shift) back by the decay's length,
-    to the decay's end (its last sample 6 noise sd from the final level) on by as much. A long
-    quiet lead or tail would bury a decay of a few cycles in noise."""
+    sample differences), and (``with_start``) the stretch's first index. The decay's length L is
+    the longer of its fall (from where the record leaves its lead level by 6 noise sd to the
+    release step, the largest mean shift) and its end (its last sample 6 noise sd from the final
+    level) after the step; the stretch runs from 2 L before the fall to 6 L after the step or the
+    end. A long quiet lead or tail would bury a decay of a few cycles in noise."""
     n = yu.size
     d = np.diff(yu)
     noise = 1.4826 * float(np.median(np.abs(d - np.median(d)))) / np.sqrt(2.0) if n > 2 else 0.0
@@ -201,9 +203,11 @@ def _around_the_release(yu: np.ndarray, with_start: bool = False) -> tuple:
     lead = float(np.median(yu[:max(10, n // 10)]))
     near = np.flatnonzero(np.abs(uniform_filter1d(yu[:k] - lead, 5)) <= 6.0 * noise)
     leaves = int(near[-1]) if near.size else 0
-    length = max(end - k, k - leaves, 32)
-    i0 = max(0, min(k, leaves) - length)
-    x = yu[i0:min(n, end + length)]
+    # after the step the decay's overshoots (within 6 sd at a low SNR) last several times as long
+    # as the fall from the lead did: six lengths on that side, two before
+    length = max(end - k, k - leaves, 16)
+    i0 = max(0, min(k, leaves) - 2 * length)
+    x = yu[i0:min(n, max(end, k) + 6 * length)]
     return (x, noise, i0) if with_start else (x, noise)
 
 
@@ -241,10 +245,10 @@ def short_decay_line(t: np.ndarray, y: np.ndarray, grid_samples: int = 1024) -> 
     near the line (at ζ = 0.5 the rate's peak is broad and a long lead or tail's step outweighs
     it). So around the release (``_around_the_release``) the decay itself is fitted:
 
-        y = d + e·[τ < 0] + [τ ≥ 0]·e^(−ατ)·(a·cos ωd τ + b·sin ωd τ),   τ = t − t_r
+        y = d + a  before t_r,   d + e^(−ατ)·(a·cos ωd τ + b·sin ωd τ)  after (τ = t − t_r)
 
-    which holds a release from rest (e = a, b = aα/ωd) and a strike (a = e = 0) alike. The four
-    amplitudes come by linear least squares for each (t_r, ζ, ωd) of a coarse grid on a copy
+    continuous at the release, which holds a release from rest (b = aα/ωd) and a strike (a = 0,
+    the lead at the final level) alike. The three amplitudes come by linear least squares for each (t_r, ζ, ωd) of a coarse grid on a copy
     block-averaged to at most ``grid_samples`` samples (so the cost does not grow with the rate),
     the best polished by least squares. A line is returned only when the oscillation explains
     ``DETECT_CHI2`` noise variances more than the same release decaying without one (ζ ≥ 1: two
@@ -267,8 +271,8 @@ def short_decay_line(t: np.ndarray, y: np.ndarray, grid_samples: int = 1024) -> 
         tau = tb - tr
         on = tau >= 0
         ts = np.where(on, tau, 0.0)
-        env = np.where(on, np.exp(-al * ts), 0.0)
-        A = np.column_stack([np.ones(m), ~on, env * np.cos(wd * ts), env * np.sin(wd * ts)])
+        env = np.exp(-al * ts)       # 1 before the release: the record is continuous there
+        A = np.column_stack([np.ones(m), env * np.cos(wd * ts), np.where(on, env * np.sin(wd * ts), 0.0)])
         coef, *_ = np.linalg.lstsq(A, xb, rcond=None)
         return xb - A @ coef
 
@@ -301,53 +305,50 @@ def short_decay_line(t: np.ndarray, y: np.ndarray, grid_samples: int = 1024) -> 
 
 def exponential_resid(tb, xb, tr, l1, l2, w=None):
     """Residuals of a release at ``tr`` decaying without oscillation, e^(−λ1 τ) and e^(−λ2 τ)
-    (λ1 = λ2: critically damped, τ·e^(−λτ)), the amplitudes fitted by (``w``-weighted) linear
-    least squares."""
+    (λ1 = λ2: critically damped, τ·e^(−λτ)), continuous there (the lead at the sum of the
+    terms), the amplitudes fitted by (``w``-weighted) linear least squares."""
     tau = tb - tr
     on = tau >= 0
     ts = np.where(on, tau, 0.0)
-    e1 = np.where(on, np.exp(-l1 * ts), 0.0)
-    e2 = e1 * ts if l1 == l2 else np.where(on, np.exp(-l2 * ts), 0.0)
-    A = np.column_stack([np.ones(tb.size), ~on, e1, e2])
+    e1 = np.exp(-l1 * ts)            # 1 before the release: the record is continuous there
+    e2 = e1 * ts if l1 == l2 else np.exp(-l2 * ts)
+    A = np.column_stack([np.ones(tb.size), e1, e2])
     Aw = A * w[:, None] if w is not None else A
-    # the 4×4 normal equations, solved by lstsq so that an empty lead column (a release before the
-    # first sample) or two equal rates leave a minimum-norm answer: N·16 work, not an N×4 SVD
+    # the 3×3 normal equations, solved by lstsq so that two equal rates (or a release before the
+    # first sample, where e1 and the constant may be one) leave a minimum-norm answer
     coef, *_ = np.linalg.lstsq(Aw.T @ A, Aw.T @ xb, rcond=1e-12)
     return xb - A @ coef
 
 
-def overdamped_chi2(tb, xb, sd, rate, tr=None, w=None) -> float:
+def overdamped_chi2(tb, xb, sd, rate, near=None, w=None) -> float:
     """The least χ² (in noise variances ``sd``²) of a decay without oscillation (ζ ≥ 1), its two
-    rates on a grid from ``rate``/8 up to 8× it or a sample's (a step). Released at ``tr``, or
-    (None) anywhere in the first third of the samples: a window placed from a misread line can
-    start before the release."""
+    rates on a grid from ``rate``/8 up to 8× it or a sample's (a step), its release anywhere in the
+    first third of the samples or before them (a window placed from a misread line can start
+    before the release), by its largest jump there, or (``near``) by the oscillation's own release;
+    the best polished, the release with the rates: the comparison must give the non-oscillating
+    decay every freedom the oscillating one had."""
     dtb = float(np.median(np.diff(tb))) if tb.size > 1 else 1.0
     lams = np.geomspace(rate / 8, max(rate * 8, 2.0 / dtb), 14)
-    if tr is not None:
-        trs = [tr]
-    else:   # before the window, a grid over its first third, and around its largest jump there
-        third = max(2, tb.size // 3)
-        jump = int(np.argmax(np.abs(np.diff(xb[:third]))))
-        trs = [tb[0] - dtb] + list(tb[0] + np.linspace(0.03, 0.33, 8) * (tb[-1] - tb[0])) \
-            + list(tb[max(0, jump - 1):jump + 3] - 0.5 * dtb)
+    third = max(2, tb.size // 3)
+    jump = int(np.argmax(np.abs(np.diff(xb[:third]))))
+    trs = [tb[0] - dtb] + list(tb[0] + np.linspace(0.03, 0.33, 8) * (tb[-1] - tb[0])) \
+        + list(tb[max(0, jump - 1):jump + 3] - 0.5 * dtb) \
+        + ([near + k * dtb for k in (-2, -1, 0, 1, 2)] if near is not None else [])
     from scipy.optimize import least_squares   # imported here: start-up; only well-damped fits need it
 
     sw = np.sqrt(w) if w is not None else 1.0
     best = min((float(np.sum((sw * exponential_resid(tb, xb, r, l1, l2, w)) ** 2)), r, l1, l2)
                for r in trs for i, l1 in enumerate(lams) for l2 in lams[i:])
     # the grid's rates are 40 % apart and its releases a few % of the window: polish the rates (as
-    # λ1 and λ2/λ1 ≥ 1) and, unless given, the release (in samples, offset to keep steps relative)
+    # λ1 and λ2/λ1 ≥ 1) and the release (in samples, offset to keep the difference steps relative)
     _, r, l1, l2 = best
-    free = tr is None
     u0 = (r - tb[0]) / dtb + 10.0
 
     def resid(p):
-        at = tb[0] + (p[2] - 10.0) * dtb if free else r
-        return sw * exponential_resid(tb, xb, at, np.exp(np.clip(p[0], -50, 50)),
-                                       np.exp(np.clip(p[0] + p[1] ** 2, -50, 50)), w)
-    p0 = [np.log(l1), np.sqrt(np.log(l2 / l1)) + 1e-3] + ([u0] if free else [])
-    res = least_squares(lambda p: resid(p if free else list(p) + [0.0]), p0,
-                        diff_step=[1e-4, 1e-4] + ([0.25 / u0] if free else []))
+        return sw * exponential_resid(tb, xb, tb[0] + (p[2] - 10.0) * dtb, np.exp(np.clip(p[0], -50, 50)),
+                                      np.exp(np.clip(p[0] + p[1] ** 2, -50, 50)), w)
+    res = least_squares(resid, [np.log(l1), np.sqrt(np.log(l2 / l1)) + 1e-3, u0],
+                        diff_step=[1e-4, 1e-4, 0.25 / max(u0, 1.0)])
     return min(best[0], 2 * float(res.cost)) / sd ** 2
 
 
@@ -400,7 +401,7 @@ def find_onset(t: np.ndarray, y: np.ndarray, f_hz: float | None = None) -> Onset
     # half a period at least, also where the record starts at the release itself (a ramp or a tap
     # may still be acting there: it cannot be told from a record that starts mid-decay)
     transient = 0.5 * period
-    reason = "half a period after the release (the least skipped)"
+    reason = f"half a period of the {f0:.3g} Hz line the window was placed from (the least skipped)"
     if 2.5 * f0 < 0.9 * nyq:
         sos_hp = butter_sos(2, 2.5 * f0, "highpass", 1.0 / dt)
         hp = np.abs(sps.sosfiltfilt(sos_hp, yu))

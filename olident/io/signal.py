@@ -188,11 +188,13 @@ def pick_column(columns, key: str, label: str) -> str:
 def one_column_hint(name) -> str:
     """For a file read as one column whose name holds another separator (a wrong ``sep``): say so."""
     found = [c for c in (";", ",", "\t", "|") if c in str(name)]
-    if not found:
+    if found:
+        what, sep = f"{found[0]!r} in its name {shown(name)} separates", repr(found[0])
+    elif re.search(r"\S\s{2,}\S", str(name)):
+        what, sep = f"the runs of spaces in its name {shown(name)} separate", "space"
+    else:
         return ""
-    c = found[0]
-    return (f" (or, if {c!r} in its name {shown(name)} separates the columns, read it with sep={c!r}, or leave "
-            "sep= out to detect it)")
+    return f" (or, if {what} the columns, read it with sep={sep}, or leave sep= out to detect it)"
 
 
 def choose_columns(columns, label, time, signal) -> tuple[str, str]:
