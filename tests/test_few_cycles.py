@@ -72,3 +72,52 @@ def test_an_overdamped_release_or_a_step_is_no_oscillation(seed):
         y = np.where(t < truth["release_s"], 10.0, 0.0) + np.random.default_rng(seed).normal(0, truth["noise_sd"], t.size)
     with pytest.raises(IdentificationError, match="no oscillation found"):
         _fit(t, y)
+
+
+def _release(t, t0, A, fn, zeta):
+    """A release from rest at t0 (underdamped): A before it, A·e^(−ζωn s)(cos ωd s + ζ/√(1−ζ²)·sin ωd s) after."""
+    wn = 2 * np.pi * fn
+    s = np.clip(t - t0, 0, None)
+    wd = wn * np.sqrt(1 - zeta ** 2)
+    return A * np.exp(-zeta * wn * s) * (np.cos(wd * s) + zeta / np.sqrt(1 - zeta ** 2) * np.sin(wd * s))
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_a_single_overshoot_two_and_a_half_noise_sd_high_is_fitted(seed):
+    """ζ 0.4 at 100 Hz, σ a tenth of the release (17 dB): the one overshoot stands 2.5 σ above the
+    final level for about 35 samples. A hostile review found all three refused as 'no oscillation'
+    (the stretch around the release cut the overshoot in half); ωn within 3 stderr."""
+    t = np.arange(1000) / 100
+    y = _release(t, 3.0, 10.0, 1.5, 0.4) + np.random.default_rng(seed).normal(0, 1.0, t.size)
+    r = _fit(t, y)
+    assert abs(r.params["omega_n"].value - 2 * np.pi * 1.5) < 3 * r.params["omega_n"].stderr
+    assert abs(r.params["zeta"].value - 0.4) < 3 * r.params["zeta"].stderr
+
+
+def test_a_decay_that_has_died_out_is_not_refused_for_too_few_cycles():
+    """ζ 0.5, 1 Hz, the record ending 2.5 s after the release with the envelope at e^−7.9: 2.1
+    cycles are all the decay has, and "record a longer decay" was wrong advice."""
+    t = np.arange(450) / 100
+    y = _release(t, 2.0, 10.0, 1.0, 0.5) + np.random.default_rng(5).normal(0, 0.1, t.size)
+    r = _fit(t, y)
+    assert abs(r.params["omega_n"].value - 2 * np.pi) < 3 * r.params["omega_n"].stderr
+
+
+def test_a_later_window_the_noise_fills_adds_no_systematic_term():
+    """ζ 0.3–0.5 at 100 Hz and 17–20 dB: a start half a period later leaves a window the noise
+    fills, whose refit (refused on its own as 'no oscillation') had made ζ ± 0.26 of a ± 0.04 fit.
+    Such starts no longer count: any systematic term stays below three statistical errors. (At
+    these SNRs a ζ ≈ 0.47 overshoot may stand only 1.4 σ high: refused, and not what this tests.)"""
+    fitted = 0
+    for seed in range(6):
+        g = np.random.default_rng(50 + seed)
+        zeta, fn = g.uniform(0.3, 0.5), g.uniform(2.0, 3.0)
+        t = np.arange(int((3 + 6 / (zeta * 2 * np.pi * fn)) * 100)) / 100
+        y = _release(t, 1.5, 10.0, fn, zeta) + g.normal(0, 10 / 10 ** (g.uniform(17, 20) / 20), t.size)
+        try:
+            z = _fit(t, y).params["zeta"]
+        except IdentificationError:
+            continue
+        fitted += 1
+        assert z.stderr_systematic is None or z.stderr_systematic < 3 * z.stderr_statistical, (seed, z)
+    assert fitted >= 4
