@@ -121,3 +121,18 @@ def test_a_later_window_the_noise_fills_adds_no_systematic_term():
         fitted += 1
         assert z.stderr_systematic is None or z.stderr_systematic < 3 * z.stderr_statistical, (seed, z)
     assert fitted >= 4
+
+
+@pytest.mark.parametrize("seed", [1, 4])
+def test_a_strongly_damped_decay_found_the_usual_way_starts_near_its_release(seed):
+    """ζ 0.4, 1.5 Hz at 100 Hz and 37 dB, the noise draws (of eight) whose decay the spectrum finds
+    without the short-decay route: half a period after the release a quarter of the decay is left,
+    and the fit started there had 3–5× the error it needs (±0.15 and ±0.20 rad/s against ±0.043).
+    With no transient seen, the start is a tenth of a period after the release; ωn within 3 stderr."""
+    t = np.arange(1000) / 100
+    y = _release(t, 3.0, 10.0, 1.5, 0.4) + np.random.default_rng(seed).normal(0, 0.1, t.size)
+    r = _fit(t, y)
+    period = 1 / (1.5 * np.sqrt(1 - 0.4 ** 2))
+    assert r.window.start_s - 3.0 < 0.2 * period and "tenth of a period" in r.window.start_reason
+    w = r.params["omega_n"]
+    assert abs(w.value - 2 * np.pi * 1.5) < 3 * w.stderr and w.stderr < 0.1

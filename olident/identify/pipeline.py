@@ -441,6 +441,35 @@ def _first_fit(s: _State, underdamped_tested: bool = False) -> None:
         s.rewindow(s.f_hz)
         s.fit = _refit(s.win, replace(s.fit, theta=theta))
         s.f_hz = s.fit_hz
+    if s.automatic and not underdamped_tested:
+        _early_start(s)
+
+
+def _early_start(s: _State) -> None:
+    """A strongly damped decay (ζ ≥ 0.2) keeps a quarter of its amplitude or less half a period
+    after its release: where no transient made the start later, start a tenth of a period after
+    the release, when the time-domain fit of the release (window.short_decay_line) confirms the
+    line to 30 % and the release to a quarter period (the later of the two releases is taken)."""
+    al, w = float(s.fit.theta[2]), float(s.fit.theta[3])
+    if al / np.hypot(al, w) < 0.2 or not s.onset.reason.startswith("half a period"):
+        return
+    f_v, release = window.short_decay_line(s.t, s.y)
+    if not (np.isfinite(f_v) and abs(f_v - s.f_hz) < 0.3 * s.f_hz and abs(release - s.release) < 0.25 / s.f_hz):
+        return
+    # never before the release found on the record itself: the time-domain fit assumes a
+    # displacement, continuous at the release, which an acceleration or a velocity is not
+    release = max(release, s.release)
+    at = min(int(np.searchsorted(s.t, release + 0.1 / s.f_hz)), s.t.size - 1)
+    if not s.t[at] < s.t0:
+        return
+    theta = _shifted_start(s.fit.theta, float(s.t[at]) - s.t0)
+    s.onset = window.Onset(s.release, float(s.t[at]), s.f_hz, float(s.t[at]) - s.release,
+                           "a tenth of a period after the release (no transient seen; a strongly damped decay keeps "
+                           "little of itself half a period on)")
+    s.t0 = s.onset.start_s
+    s.rewindow(s.f_hz)
+    s.fit = _refit(s.win, replace(s.fit, theta=theta))
+    s.f_hz = s.fit_hz
 
 
 def _refine(s: _State) -> None:
