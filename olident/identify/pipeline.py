@@ -1137,10 +1137,8 @@ def _check_significance(b, fit, t_all, y_all, unit):
     if spread == 0.0:
         raise _no_oscillation(t_all, y_all, unit, "the record is constant")
     sigma = max(fit.sigma, 1e-12 * spread)  # a noiseless record is no division by zero
-    w = b.w if b.w is not None else 1.0
-    expl = float(np.sum(w * (decay.model(b.tau, fit.theta) - fit.theta[-1]) ** 2)) / sigma ** 2
-    M = max(b.tau.size / 2, 2)
-    threshold = 2 * (np.log(M) + np.log(1e3)) + 6
+    expl = _explained(b.tau, fit.theta, b.w, sigma)
+    threshold = _noise_reaches(b.tau.size)
     if expl < threshold:
         raise _no_oscillation(t_all, y_all, unit,
                               f"the best damped cosine explains only {expl:.0f}σ² (noise alone reaches "
@@ -1409,14 +1407,24 @@ def start_sweep(tau, y, fit, t0, warnings, step_cycles=0.5, n_steps=6, weights=N
     return {"shifts": rows, "max_z": zmax, "stable": stable, "spread": spread, "systematic": systematic}
 
 
+def _explained(tau, theta, w, sigma) -> float:
+    """The energy the damped cosine ``theta`` explains over ``tau`` (less its offset), in σ²."""
+    wts = w if w is not None else 1.0
+    return float(np.sum(wts * (decay.model(tau, theta) - theta[-1]) ** 2)) / sigma ** 2
+
+
+def _noise_reaches(n: int) -> float:
+    """The most a damped cosine fitted to n samples of white noise explains, at a false-alarm
+    probability of 1e-3: 2(ln M + ln 10³) + 6 σ², M ≈ n/2 periodogram ordinates."""
+    return 2 * (np.log(max(n / 2, 2)) + np.log(1e3)) + 6
+
+
 def _significant(tau, y, lo, sub, weights) -> bool:
     """Does the fit ``sub`` of the window from ``lo`` explain more than noise alone would (the
     threshold of _check_significance)?"""
     sel = tau >= lo
-    w = weights[sel] if weights is not None else 1.0
-    expl = float(np.sum(w * (decay.model(tau[sel] - lo, sub.theta) - sub.theta[-1]) ** 2))
-    M = max(int(sel.sum()) / 2, 2)
-    return expl / max(sub.sigma, 1e-300) ** 2 >= 2 * (np.log(M) + np.log(1e3)) + 6
+    w = weights[sel] if weights is not None else None
+    return _explained(tau[sel] - lo, sub.theta, w, max(sub.sigma, 1e-300)) >= _noise_reaches(int(sel.sum()))
 
 
 def _with_systematic(params: dict, cov: Covariance, sweep: dict | None, mass: float | None):
